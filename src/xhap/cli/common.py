@@ -1,0 +1,83 @@
+"""Helpers shared by the CLI commands: one-line errors, config overrides, output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from ..config import Config, load
+from ..errors import XhapError
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def finite(name: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+        return v
+
+    return conv
+
+
+def positive_int(name: str):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be positive, got {v}")
+        return v
+
+    return conv
+
+
+def add_config_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML config file (defaults: xhap config show)")
+
+
+def add_json_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def config_from(args, **overrides) -> Config:
+    """Load ``--config`` and apply the CLI overrides that are not None (validated)."""
+    cfg = load(getattr(args, "config", None))
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return cfg.replace(**changes) if changes else cfg
+
+
+def emit(args, obj, table_rows: list[tuple[str, object]] | None = None) -> None:
+    if getattr(args, "json", False) or table_rows is None:
+        print(json.dumps(obj, indent=2))
+        return
+    width = max(len(k) for k, _ in table_rows)
+    for k, v in table_rows:
+        print(f"{k:<{width}}  {_fmt(v)}")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def fail(message: str) -> int:
+    print(f"xhap: error: {message}", file=sys.stderr)
+    return 2
+
+
+__all__ = ["Parser", "finite", "positive_int", "add_config_arg", "add_json_arg", "config_from",
+           "emit", "fail", "XhapError"]

@@ -1,0 +1,83 @@
+"""``xhap coverage`` (d_max for a required SNR) and ``xhap coverage curve`` (p_cov(d))."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import add_config_arg, add_json_arg, config_from, emit, finite
+
+
+def _cov_options(p, multi: bool) -> None:
+    p.add_argument("--snr-req-db", type=finite("--snr-req-db"), nargs="+" if multi else None,
+                   required=multi, help="required SNR (dB)" + (" (one or more)" if multi else ""))
+    p.add_argument("--target", type=finite("--target"), help="coverage target p* in (0, 1)")
+    p.add_argument("--noise-floor", choices=["paper", "ktb"],
+                   help="paper: -90 dBm as stated; ktb: -174 + 10log10(B) + NF")
+    p.add_argument("--nlos-model", choices=["standard", "optional"])
+    add_config_arg(p)
+
+
+def _cfg(args):
+    return config_from(args, **{"coverage.target": args.target,
+                                "coverage.noise_floor": args.noise_floor,
+                                "coverage.nlos_model": args.nlos_model})
+
+
+def register(sub) -> None:
+    cov = sub.add_parser("coverage", help="UMa coverage and cell-edge distance (Sec. VI-A)")
+    _cov_options(cov, multi=False)
+    add_json_arg(cov)
+    csub = cov.add_subparsers(dest="coverage_cmd", metavar="{curve}")
+    p = csub.add_parser("curve", help="p_cov versus distance as CSV and PNG")
+    _cov_options(p, multi=True)
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=run_curve)
+    cov.set_defaults(func=run_dmax, _parser=cov)
+
+
+def run_dmax(args) -> int:
+    from ..coverage.budget import d_max, noise_floor_dbm, pl_max_db
+
+    if args.snr_req_db is None:
+        args._parser.error("the following arguments are required: --snr-req-db")
+    cfg = _cfg(args)
+    c = cfg.coverage
+    out = {"d_max_m": d_max(args.snr_req_db, c), "pl_max_db": pl_max_db(args.snr_req_db, c),
+           "snr_req_db": args.snr_req_db, "target": c.target,
+           "noise_floor_dbm": noise_floor_dbm(c), "nlos_model": c.nlos_model}
+    emit(args, out, list(out.items()))
+    return 0
+
+
+def run_curve(args) -> int:
+    import numpy as np
+
+    from ..coverage.budget import coverage_curve, d_max
+    from ..io import write_csv
+    from ..plotting import save_figure
+
+    cfg = _cfg(args)
+    c = cfg.coverage
+    out = Path(args.out)
+    curves = []
+    for s in args.snr_req_db:
+        d, p = coverage_curve(s, c)
+        curves.append((s, d, p, d_max(s, c)))
+    d = curves[0][1]
+    header = ["distance_m"] + [f"p_cov_snr{s:g}db" for s, *_ in curves]
+    rows = [[float(d[i])] + [float(cv[2][i]) for cv in curves] for i in range(d.size)]
+
+    def draw(ax):
+        for s, dd, p, dm in curves:
+            ax.semilogx(dd, p, label=f"SNR_req {s:g} dB: d_max {dm:.1f} m")
+        ax.axhline(c.target, color="k", ls="--", lw=0.8)
+        ax.set_xlabel("cell-edge distance d (m)")
+        ax.set_ylabel("coverage probability")
+        ax.set_ylim(0, 1.02)
+        ax.legend()
+
+    csv_path = write_csv(out / "coverage_curve.csv", header, rows)
+    png_path = save_figure(out / "coverage_curve.png", draw)
+    print(f"wrote {csv_path} and {png_path}")
+    _ = np
+    return 0

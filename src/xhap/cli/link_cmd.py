@@ -1,0 +1,73 @@
+"""``xhap link plr`` and ``xhap link min-snr``."""
+
+from __future__ import annotations
+
+from .common import add_config_arg, add_json_arg, config_from, emit, finite, positive_int
+
+
+def _link_options(p) -> None:
+    p.add_argument("--mcs", help="qpsk, 16qam or bpsk")
+    p.add_argument("--code-rate", type=finite("--code-rate"), help="code rate R in (0, 1]")
+    p.add_argument("--rho", type=finite("--rho"), help="shadowing correlation in [0, 1)")
+    p.add_argument("--sigma-sh-db", type=finite("--sigma-sh-db"), help="shadowing std (dB)")
+    p.add_argument("--l-div", type=positive_int("--l-div"), help="diversity branches")
+    p.add_argument("--snr-process", help="ar1 (default) or literal")
+    add_config_arg(p)
+    add_json_arg(p)
+
+
+def _cfg(args, **extra):
+    return config_from(args, **{"link.mcs": args.mcs, "link.code_rate": args.code_rate,
+                                "link.rho": args.rho, "link.sigma_sh_db": args.sigma_sh_db,
+                                "link.l_div": args.l_div, "link.snr_process": args.snr_process},
+                       **extra)
+
+
+def register(sub) -> None:
+    link = sub.add_parser("link", help="wireless link model (paper Sec. III)")
+    lsub = link.add_subparsers(dest="link_cmd", required=True, metavar="{plr,min-snr}")
+
+    p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR")
+    p.add_argument("--snr-db", type=finite("--snr-db"), required=True, help="mean SNR (dB)")
+    p.add_argument("--steps", type=positive_int("--steps"), default=1_000_000)
+    p.add_argument("--seed", type=int, help="root seed (default: config seed)")
+    _link_options(p)
+    p.set_defaults(func=run_plr)
+
+    p = lsub.add_parser("min-snr", help="minimum mean SNR for a target PLR (bisection)")
+    p.add_argument("--target-plr", type=finite("--target-plr"))
+    p.add_argument("--steps", type=positive_int("--steps"))
+    p.add_argument("--seeds", type=positive_int("--seeds"))
+    p.add_argument("--seed", type=int)
+    _link_options(p)
+    p.set_defaults(func=run_min_snr)
+
+
+def run_plr(args) -> int:
+    from ..link import analytic_plr, simulate_plr
+
+    cfg = _cfg(args, seed=args.seed)
+    res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed)
+    out = res.to_dict()
+    if cfg.link.snr_process == "ar1":
+        out["analytic_plr"] = analytic_plr(args.snr_db, cfg.link)
+    rows = [(k, v) for k, v in out.items()]
+    emit(args, out, rows)
+    return 0
+
+
+def run_min_snr(args) -> int:
+    from ..link import min_snr
+
+    cfg = _cfg(args, seed=args.seed, **{"search.target_plr": args.target_plr,
+                                        "search.steps": args.steps, "search.seeds": args.seeds})
+    res = min_snr(cfg.link, cfg.search, cfg.seed)
+    out = res.to_dict()
+    out.update(mcs=cfg.link.mcs, code_rate=cfg.link.code_rate)
+    rows = [("min_snr_db", out["min_snr_db"]), ("spread_db", out["spread_db"]),
+            ("seeds", out["seeds"]), ("per_seed_db", ", ".join(f"{v:.2f}" for v in
+                                                               out["per_seed_db"])),
+            ("target_plr", out["target_plr"]), ("steps", out["steps"]),
+            ("mcs", out["mcs"]), ("code_rate", out["code_rate"])]
+    emit(args, out, rows)
+    return 0

@@ -1,0 +1,313 @@
+"""One configuration schema for every parameter, with the paper's values as defaults.
+
+A config file is TOML with one table per section (``[link]``, ``[coverage]``, ...) and a top-level
+``seed``. Loading validates every key: an unknown key, a wrong type or an out-of-range value
+raises :class:`~xhap.errors.ConfigError` naming the dotted key. ``xhap config show`` prints the
+defaults (``Config().to_toml()``).
+
+Every random draw in the project flows from ``Config.seed`` through :func:`seed_sequence`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError, XhapError
+
+MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
+
+
+def _choice(*options: str):
+    return {"choices": options}
+
+
+def _range(lo=None, hi=None, lo_open=False, hi_open=False):
+    return {"range": (lo, hi, lo_open, hi_open)}
+
+
+@dataclass(frozen=True)
+class FecConfig:
+    """Heuristic FEC gain ``G = gain_db * (1 - R) * ramp(SNR)``; see docs/link-model.md."""
+
+    gain_db: float = field(default=6.93, metadata=_range(0.0, 60.0))
+    snr_lo_db: float = field(default=-5.0, metadata=_range(-50.0, 50.0))
+    snr_hi_db: float = field(default=5.0, metadata=_range(-50.0, 80.0))
+
+    def validate(self, prefix: str) -> None:
+        if self.snr_hi_db <= self.snr_lo_db:
+            raise ConfigError(f"{prefix}.snr_hi_db", "must be greater than snr_lo_db")
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Link-level model of paper Sec. III (Table III defaults)."""
+
+    snr_process: str = field(default="ar1", metadata=_choice("ar1", "literal"))
+    rho: float = field(default=0.95, metadata=_range(0.0, 1.0, hi_open=True))
+    sigma_sh_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
+    fading: str = field(default="rayleigh", metadata=_choice("rayleigh", "none"))
+    l_div: int = field(default=3, metadata=_range(1, 64))
+    mcs: str = field(default="qpsk", metadata=_choice(*MCS_BITS))
+    code_rate: float = field(default=0.602, metadata=_range(0.0, 1.0, lo_open=True))
+    packet_bits: int = field(default=256, metadata=_range(1, 1_000_000))
+    snr_definition: str = field(default="es_n0", metadata=_choice("es_n0", "eb_n0"))
+    fec: FecConfig = field(default_factory=FecConfig)
+
+    @property
+    def bits_per_symbol(self) -> int:
+        return MCS_BITS[self.mcs]
+
+    @property
+    def spectral_efficiency(self) -> float:
+        """eta = b(M) * R in bit/s/Hz (paper Eq. 7)."""
+        return self.bits_per_symbol * self.code_rate
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Minimum-SNR search (bisection over mean SNR with common random numbers)."""
+
+    target_plr: float = field(default=1e-5, metadata=_range(0.0, 1.0, True, True))
+    steps: int = field(default=1_000_000, metadata=_range(1, 10**10))
+    seeds: int = field(default=5, metadata=_range(1, 1000))
+    lo_db: float = field(default=-10.0, metadata=_range(-100.0, 100.0))
+    hi_db: float = field(default=60.0, metadata=_range(-100.0, 150.0))
+    tol_db: float = field(default=0.01, metadata=_range(1e-6, 10.0))
+
+    def validate(self, prefix: str) -> None:
+        if self.hi_db <= self.lo_db:
+            raise ConfigError(f"{prefix}.hi_db", "must be greater than lo_db")
+
+
+@dataclass(frozen=True)
+class CoverageConfig:
+    """3GPP TR 38.901 UMa link budget and coverage (paper Sec. VI-A, Table III)."""
+
+    fc_ghz: float = field(default=1.8, metadata=_range(0.5, 100.0))
+    bandwidth_hz: float = field(default=20e6, metadata=_range(1e3, 1e10))
+    ptx_dbm: float = field(default=43.0, metadata=_range(-50.0, 80.0))
+    gtx_dbi: float = field(default=8.0, metadata=_range(-30.0, 50.0))
+    grx_dbi: float = field(default=0.0, metadata=_range(-30.0, 50.0))
+    noise_figure_db: float = field(default=7.0, metadata=_range(0.0, 30.0))
+    noise_floor: str = field(default="paper", metadata=_choice("paper", "ktb"))
+    noise_floor_dbm: float = field(default=-90.0, metadata=_range(-200.0, 0.0))
+    h_bs_m: float = field(default=25.0, metadata=_range(10.0, 150.0))
+    h_ut_m: float = field(default=1.5, metadata=_range(1.0, 22.5))
+    nlos_model: str = field(default="standard", metadata=_choice("standard", "optional"))
+    sigma_los_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
+    sigma_nlos_db: float = field(default=6.0, metadata=_range(0.0, 30.0))
+    target: float = field(default=0.99, metadata=_range(0.0, 1.0, True, True))
+    d_min_m: float = field(default=10.0, metadata=_range(1.0, 5000.0))
+    d_max_m: float = field(default=5000.0, metadata=_range(10.0, 1e5))
+
+    def validate(self, prefix: str) -> None:
+        if self.d_max_m <= self.d_min_m:
+            raise ConfigError(f"{prefix}.d_max_m", "must be greater than d_min_m")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration. ``seed`` is the root of every random draw."""
+
+    seed: int = field(default=2025, metadata=_range(0, 2**63 - 1))
+    link: LinkConfig = field(default_factory=LinkConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    coverage: CoverageConfig = field(default_factory=CoverageConfig)
+
+    def replace(self, **changes) -> Config:
+        """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""
+        return from_dict(_merge(to_dict(self), _undot(changes)))
+
+    def to_toml(self) -> str:
+        return to_toml(self)
+
+
+# --------------------------------------------------------------------------- generic loader
+
+
+def seed_sequence(seed: int, *stream: int | str) -> np.random.SeedSequence:
+    """A child seed for a named stream: the same ``(seed, stream)`` always gives the same draws.
+
+    Strings are hashed stably (not with ``hash()``, which is salted per process).
+    """
+    words = [int(seed)]
+    for s in stream:
+        if isinstance(s, str):
+            words.extend(s.encode("utf-8"))
+            words.append(0x5EED)
+        else:
+            words.append(int(s))
+    return np.random.SeedSequence(words)
+
+
+def rng_for(seed: int, *stream: int | str) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(seed_sequence(seed, *stream)))
+
+
+def load(path: str | Path | None) -> Config:
+    """Load and validate a TOML config file; ``None`` gives the defaults."""
+    if path is None:
+        return Config()
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise XhapError(f"config file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise XhapError(f"config file {path}: invalid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise XhapError(f"config file {path}: cannot read: {exc}") from None
+    return from_dict(raw)
+
+
+def from_dict(raw: dict[str, Any], cls: type = Config, prefix: str = "") -> Any:
+    if not isinstance(raw, dict):
+        raise ConfigError(prefix or "<root>", "must be a table")
+    hints = typing.get_type_hints(cls)
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    for key in raw:
+        if key not in names:
+            raise ConfigError(_join(prefix, key), f"unknown key (known: {', '.join(names)})")
+    values = {}
+    for name, f in names.items():
+        key = _join(prefix, name)
+        typ = hints[name]
+        if name not in raw:
+            continue
+        value = raw[name]
+        if dataclasses.is_dataclass(typ):
+            values[name] = from_dict(value, typ, key)
+            continue
+        values[name] = _check_scalar(key, value, typ, f.metadata)
+    obj = cls(**values)
+    if hasattr(obj, "validate"):
+        obj.validate(prefix or "<root>")
+    return obj
+
+
+def _check_scalar(key: str, value: Any, typ: type, meta) -> Any:
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(key, f"expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(key, f"must be finite, got {value!r}")
+    elif typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(key, f"expected an integer, got {value!r}")
+    elif typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(key, f"expected a string, got {value!r}")
+    elif typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(key, f"expected true or false, got {value!r}")
+    elif typing.get_origin(typ) is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(key, f"expected a list, got {value!r}")
+        inner = typing.get_args(typ)[0]
+        value = tuple(_check_scalar(f"{key}[{i}]", v, inner, {}) for i, v in enumerate(value))
+    if "choices" in meta and value not in meta["choices"]:
+        raise ConfigError(key, f"must be one of {', '.join(meta['choices'])}, got {value!r}")
+    if "range" in meta:
+        lo, hi, lo_open, hi_open = meta["range"]
+        items = value if isinstance(value, tuple) else (value,)
+        for v in items:
+            if lo is not None and (v < lo or (lo_open and v == lo)):
+                raise ConfigError(key, f"must be {'>' if lo_open else '>='} {lo}, got {v!r}")
+            if hi is not None and (v > hi or (hi_open and v == hi)):
+                raise ConfigError(key, f"must be {'<' if hi_open else '<='} {hi}, got {v!r}")
+    return value
+
+
+def validate(obj: Any, prefix: str = "") -> Any:
+    """Re-validate an already built config object (for values set from the CLI)."""
+    return from_dict(to_dict(obj), type(obj), prefix)
+
+
+def to_dict(obj: Any) -> dict[str, Any]:
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        out[f.name] = to_dict(v) if dataclasses.is_dataclass(v) else (
+            list(v) if isinstance(v, tuple) else v)
+    return out
+
+
+def to_toml(obj: Any) -> str:
+    lines: list[str] = []
+    tables: list[tuple[str, Any]] = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            tables.append((f.name, v))
+        else:
+            lines.append(f"{f.name} = {_toml_value(v)}")
+    for name, sub in tables:
+        _toml_table(lines, name, sub)
+    return "\n".join(lines) + "\n"
+
+
+def _toml_table(lines: list[str], name: str, obj: Any) -> None:
+    lines.append("")
+    lines.append(f"[{name}]")
+    doc = (type(obj).__doc__ or "").strip().splitlines()
+    if doc:
+        lines.append(f"# {doc[0]}")
+    subs = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            subs.append((f"{name}.{f.name}", v))
+            continue
+        meta = f.metadata
+        note = ""
+        if "choices" in meta:
+            note = "  # one of: " + ", ".join(meta["choices"])
+        lines.append(f"{f.name} = {_toml_value(v)}{note}")
+    for sub_name, sub in subs:
+        _toml_table(lines, sub_name, sub)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+def _undot(changes: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in changes.items():
+        parts = key.split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in changes.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out

@@ -1,0 +1,16 @@
+"""The one exception type that the CLI turns into a single error line and exit code 2."""
+
+
+class XhapError(Exception):
+    """Bad input or an unrecoverable user-facing condition (never a programming bug)."""
+
+
+class ConfigError(XhapError):
+    """A configuration value is missing, of the wrong type, or out of range.
+
+    ``key`` is the dotted path of the offending entry (for instance ``link.rho``).
+    """
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(f"config key '{key}': {message}")

@@ -1,0 +1,17 @@
+"""Wireless link model of paper Sec. III: SNR process -> FEC gain -> BER -> PER -> losses.
+
+Public API::
+
+    from xhap.link import simulate_plr, min_snr, ber, per, fec_gain_db, analytic_plr
+"""
+
+from .channel import ChannelDraws, draw_channel
+from .ber import analytic_plr, ber, goodput, per, per_from_snr_db
+from .fec import fec_gain_db
+from .search import MinSnrResult, min_snr, min_snr_single
+from .simulate import LinkResult, simulate_plr
+
+__all__ = [
+    "ChannelDraws", "draw_channel", "ber", "per", "per_from_snr_db", "goodput", "analytic_plr",
+    "fec_gain_db", "simulate_plr", "LinkResult", "min_snr", "min_snr_single", "MinSnrResult",
+]

@@ -1,0 +1,30 @@
+"""Heuristic forward-error-correction gain G_FEC(R, SNR) in dB (paper Sec. III-B).
+
+The paper gives no formula, only its shape: the gain decreases with the code rate and saturates at
+very low and very high SNR. We use the smallest model with that shape::
+
+    G_FEC(R, s) = G0 * (1 - R) * clip((s - s_lo) / (s_hi - s_lo), 0, 1)
+
+* ``(1 - R)``: an uncoded link (R = 1) gains nothing; more redundancy gains more.
+* the ramp: below ``s_lo`` the decoder is past its threshold and gives nothing (flat at 0);
+  above ``s_hi`` the gain is the asymptotic coding gain (flat at G0 (1 - R)); in between it
+  grows linearly (the waterfall region).
+
+The effective SNR ``s + G_FEC(R, s)`` is non-decreasing in ``s`` (the ramp's slope is >= 0), so
+PER stays monotone in SNR, which the minimum-SNR bisection relies on.
+G0 is calibrated (docs/link-model.md) so that the no-restoration minimum SNR for PLR <= 1e-5 with
+QPSK, R = 0.602, 256-bit packets and the Table III channel matches the paper's 30.82 dB.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import FecConfig
+
+
+def fec_gain_db(code_rate: float, snr_db, fec: FecConfig = FecConfig()):
+    """G_FEC in dB for code rate ``R`` in (0, 1] at instantaneous SNR ``snr_db`` (any shape)."""
+    s = np.asarray(snr_db, dtype=np.float64)
+    ramp = np.clip((s - fec.snr_lo_db) / (fec.snr_hi_db - fec.snr_lo_db), 0.0, 1.0)
+    return fec.gain_db * (1.0 - float(code_rate)) * ramp

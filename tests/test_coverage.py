@@ -1,0 +1,91 @@
+"""UMa path loss against hand-computed values; coverage properties."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from xhap.config import CoverageConfig
+from xhap.coverage import coverage_probability, d_max, los_probability, pathloss_los, pathloss_nlos
+from xhap.coverage.budget import noise_floor_dbm, pl_max_db
+from xhap.coverage.uma import breakpoint_m
+
+COV = CoverageConfig()
+
+
+def hand_los(d2d, fc=1.8, hb=25.0, hu=1.5):
+    d3 = math.hypot(d2d, hb - hu)
+    dbp = 4 * (hb - 1) * (hu - 1) * fc * 1e9 / 299792458.0
+    if d2d <= dbp:
+        return 28 + 22 * math.log10(d3) + 20 * math.log10(fc)
+    return 28 + 40 * math.log10(d3) + 20 * math.log10(fc) - 9 * math.log10(dbp ** 2 + (hb - hu) ** 2)
+
+
+def test_breakpoint():
+    # 4 * 24 * 0.5 * 1.8e9 / c
+    assert breakpoint_m(1.8, 25, 1.5) == pytest.approx(288.2, abs=0.1)
+
+
+@pytest.mark.parametrize("d", [10.0, 50.0, 100.0, 288.0, 300.0, 1000.0, 4000.0])
+def test_los_pathloss_hand_values(d):
+    assert float(pathloss_los(d)) == pytest.approx(hand_los(d), abs=1e-9)
+
+
+def test_los_pathloss_worked_numbers():
+    # d2D = 100 m: d3D = 102.74 m, PL1 = 28 + 22*2.01174 + 5.10545 = 77.364 dB
+    assert float(pathloss_los(100.0)) == pytest.approx(77.364, abs=2e-3)
+    # d2D = 1000 m, beyond the breakpoint: PL2
+    d3 = math.hypot(1000, 23.5)
+    pl2 = 28 + 40 * math.log10(d3) + 20 * math.log10(1.8) - 9 * math.log10(288.19 ** 2 + 23.5 ** 2)
+    assert float(pathloss_los(1000.0)) == pytest.approx(pl2, abs=1e-3)
+
+
+def test_nlos_pathloss_is_max_with_los():
+    d = np.array([10.0, 30.0, 200.0, 2000.0])
+    d3 = np.hypot(d, 23.5)
+    pl_n = 13.54 + 39.08 * np.log10(d3) + 20 * np.log10(1.8)
+    assert np.allclose(pathloss_nlos(d), np.maximum(pl_n, pathloss_los(d)))
+    assert np.allclose(pathloss_nlos(d, model="optional"),
+                       32.4 + 20 * np.log10(1.8) + 30 * np.log10(d3))
+
+
+def test_los_probability_table_values():
+    assert float(los_probability(10.0)) == 1.0
+    assert float(los_probability(18.0)) == 1.0
+    d = 100.0
+    assert float(los_probability(d)) == pytest.approx(0.18 + math.exp(-d / 63) * 0.82)
+    # C'(h_UT) raises LOS probability for a high UE
+    assert float(los_probability(200.0, h_ut=20.0)) > float(los_probability(200.0, h_ut=1.5))
+
+
+def test_noise_floor_and_budget():
+    assert noise_floor_dbm(COV) == -90.0
+    ktb = dataclasses.replace(COV, noise_floor="ktb")
+    assert noise_floor_dbm(ktb) == pytest.approx(-174 + 10 * math.log10(20e6) + 7)
+    assert noise_floor_dbm(ktb) == pytest.approx(-94.0, abs=0.05)
+    assert pl_max_db(30.82, COV) == pytest.approx(43 + 8 + 0 + 90 - 30.82)
+
+
+@settings(max_examples=40, deadline=None)
+@given(snr=st.floats(0, 40), d1=st.floats(10, 3000), dd=st.floats(0, 1000))
+def test_p_cov_non_increasing(snr, d1, dd):
+    assert float(coverage_probability(d1 + dd, snr, COV)) <= float(
+        coverage_probability(d1, snr, COV)) + 1e-12
+
+
+@pytest.mark.parametrize("snr", [19.91, 26.9, 30.82])
+def test_p_cov_at_d_max_equals_target(snr):
+    d = d_max(snr, COV)
+    assert float(coverage_probability(d, snr, COV)) == pytest.approx(0.99, abs=1e-4)
+
+
+def test_d_max_paper_scale():
+    # the paper reports 94.5 m for 30.82 dB; the standard NLOS model gives ~100 m, the optional
+    # model ~95 m (see docs/link-model.md)
+    assert 85 < d_max(30.82, COV) < 110
+    assert d_max(30.82, dataclasses.replace(COV, nlos_model="optional")) == pytest.approx(
+        94.5, abs=3)
+    assert d_max(19.91, COV) > d_max(30.82, COV)

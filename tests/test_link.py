@@ -1,0 +1,163 @@
+"""Link model against closed forms, naive loops and statistical properties."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.stats import binomtest
+
+from xhap.config import Config, FecConfig, LinkConfig, SearchConfig
+from xhap.link import analytic_plr, ber, fec_gain_db, min_snr, per, per_from_snr_db, simulate_plr
+from xhap.link.channel import draw_channel, fading_db, shadowing_ar1
+from xhap.link.simulate import lost_indices
+
+LINK = LinkConfig()
+
+
+def test_ber_closed_forms():
+    g = np.array([0.1, 1.0, 4.0, 10.0])
+    assert np.allclose(ber(g, "qpsk"), [0.5 * math.erfc(math.sqrt(x)) for x in g], rtol=1e-14)
+    assert np.allclose(ber(g, "16qam"), [0.375 * math.erfc(math.sqrt(0.4 * x)) for x in g],
+                       rtol=1e-14)
+    assert ber(0.0, "qpsk") == pytest.approx(0.5)
+
+
+def test_per_closed_form_and_tiny_ber():
+    assert per(0.01, 256) == pytest.approx(1 - 0.99 ** 256, rel=1e-12)
+    # naive 1 - (1 - 1e-12)^256 loses every digit; the first-order value is N_b * BER
+    assert per(1e-12, 256) == pytest.approx(256e-12, rel=1e-9)
+    assert per(1e-12, 256) > 0
+    assert per(0.0, 256) == 0.0 and per(1.0, 256) == 1.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(s1=st.floats(-20, 60), ds=st.floats(0.0, 10.0), r=st.floats(0.1, 1.0),
+       mcs=st.sampled_from(["qpsk", "16qam", "bpsk"]))
+def test_per_monotone_in_snr_and_code_rate(s1, ds, r, mcs):
+    link = dataclasses.replace(LINK, mcs=mcs, code_rate=r)
+    assert per_from_snr_db(s1 + ds, link) <= per_from_snr_db(s1, link) + 1e-300
+    # a lower code rate (more redundancy) never has a higher PER
+    lower = dataclasses.replace(link, code_rate=max(0.05, r - 0.1))
+    assert per_from_snr_db(s1, lower) <= per_from_snr_db(s1, link) + 1e-300
+
+
+def test_fec_gain_shape():
+    f = FecConfig(gain_db=10.0, snr_lo_db=0.0, snr_hi_db=10.0)
+    assert fec_gain_db(0.5, -30.0, f) == 0.0          # saturated at low SNR
+    assert fec_gain_db(0.5, 50.0, f) == pytest.approx(5.0)  # saturated at high SNR
+    assert fec_gain_db(0.5, 5.0, f) == pytest.approx(2.5)
+    assert fec_gain_db(1.0, 50.0, f) == 0.0           # uncoded: no gain
+    assert fec_gain_db(0.3, 50.0, f) > fec_gain_db(0.7, 50.0, f)
+
+
+def test_ar1_stationary_std_and_lag1_correlation():
+    rng = np.random.default_rng(3)
+    n, rho, sigma = 400_000, 0.95, 4.0
+    s = shadowing_ar1(rng, n, rho, sigma).astype(np.float64)
+    # effective sample size of an AR(1): n (1 - rho) / (1 + rho)
+    n_eff = n * (1 - rho) / (1 + rho)
+    assert abs(s.std() - sigma) < 5 * sigma / math.sqrt(2 * n_eff)
+    r1 = np.corrcoef(s[:-1], s[1:])[0, 1]
+    assert abs(r1 - rho) < 5 * (1 - rho ** 2) / math.sqrt(n)
+    assert abs(s.mean()) < 5 * sigma / math.sqrt(n_eff)
+
+
+def test_fading_mean_and_diversity_variance():
+    rng = np.random.default_rng(4)
+    for L in (1, 3):
+        g = 10 ** (fading_db(rng, 200_000, L).astype(np.float64) / 10)
+        assert g.mean() == pytest.approx(1.0, abs=0.01)
+        assert g.var() == pytest.approx(1.0 / L, rel=0.03)  # variance shrinks by 1/L (Eq. 33)
+
+
+def test_per_packet_diversity_counts():
+    rng = np.random.default_rng(5)
+    counts = np.where(np.arange(200_000) % 2 == 0, 1, 3)
+    g = 10 ** (fading_db(rng, 200_000, counts).astype(np.float64) / 10)
+    assert g[counts == 1].var() == pytest.approx(1.0, rel=0.04)
+    assert g[counts == 3].var() == pytest.approx(1 / 3, rel=0.04)
+
+
+@pytest.mark.parametrize("mu", [15.0, 22.0, 28.0])
+def test_simulated_plr_matches_analytic_mean(mu):
+    steps = 1_000_000
+    res = simulate_plr(LINK, mu, steps, seed=11)
+    p = analytic_plr(mu, LINK)
+    # shadowing is correlated (rho 0.95), so widen the binomial interval by sqrt((1+rho)/(1-rho))
+    inflate = math.sqrt((1 + LINK.rho) / (1 - LINK.rho))
+    ci = binomtest(res.lost, steps, p).proportion_ci(0.999)
+    half = (ci.high - ci.low) / 2 * inflate
+    assert abs(res.plr - p) <= half + 1e-6, (res.plr, p, half)
+
+
+def test_lost_indices_equal_naive_loop():
+    draws = draw_channel(LINK, 20_000, seed=1)
+    mu = 12.0
+    naive = []
+    for t in range(draws.n):
+        snr = mu + float(draws.offset_db[t])
+        if draws.uniform[t] < per_from_snr_db(snr, LINK):
+            naive.append(t)
+    assert lost_indices(draws, mu, LINK).tolist() == naive
+
+
+def test_common_random_numbers_make_losses_monotone():
+    draws = draw_channel(LINK, 200_000, seed=2)
+    counts = [lost_indices(draws, mu, LINK).size for mu in np.arange(0, 40, 2.5)]
+    assert all(a >= b for a, b in zip(counts, counts[1:]))
+    # and the loss sets are nested
+    a = set(lost_indices(draws, 10.0, LINK).tolist())
+    b = set(lost_indices(draws, 14.0, LINK).tolist())
+    assert b <= a
+
+
+def test_determinism_by_seed():
+    a = draw_channel(LINK, 1000, seed=7)
+    b = draw_channel(LINK, 1000, seed=7)
+    c = draw_channel(LINK, 1000, seed=8)
+    assert np.array_equal(a.offset_db, b.offset_db) and np.array_equal(a.uniform, b.uniform)
+    assert not np.array_equal(a.offset_db, c.offset_db)
+
+
+def test_literal_process_drifts_and_smooths():
+    link = dataclasses.replace(LINK, snr_process="literal")
+    d = draw_channel(link, 50_000, seed=1)
+    snr = d.snr_db(30.0)
+    assert snr[0] == pytest.approx(30.0 * 0.95 + float(d.offset_db[0]), abs=1e-4)
+    tail = snr[5000:].astype(np.float64)
+    # drifted from mu = 30 dB to E[Z] = E[F] (mean of a Gamma(3, 1/3) gain in dB, ~ -0.8 dB)
+    f = fading_db(np.random.default_rng(0), 400_000, 3).astype(np.float64)
+    assert tail.mean() == pytest.approx(f.mean(), abs=0.3)
+    # AR(1) low-pass of i.i.d. Z: std = (1 - rho) / sqrt(1 - rho^2) * std(Z)
+    std_z = math.sqrt(link.sigma_sh_db ** 2 + f.var())
+    expect = (1 - link.rho) / math.sqrt(1 - link.rho ** 2) * std_z
+    assert tail.std() == pytest.approx(expect, rel=0.1)
+
+
+def test_min_snr_calibrated_near_paper_value():
+    cfg = Config()
+    res = min_snr(cfg.link, dataclasses.replace(cfg.search, seeds=3), cfg.seed)
+    assert abs(res.min_snr_db - 30.82) <= 1.0
+    assert res.spread_db >= 0 and res.seeds == 3
+
+
+def test_min_snr_bisection_meets_target_and_is_tight():
+    cfg = Config()
+    search = SearchConfig(target_plr=1e-3, steps=100_000, seeds=1, tol_db=0.01)
+    mu = min_snr(cfg.link, search, cfg.seed).min_snr_db
+    d = draw_channel(cfg.link, search.steps, cfg.seed, stream="search0")
+    assert lost_indices(d, mu, cfg.link).size <= 100
+    assert lost_indices(d, mu - 0.02, cfg.link).size > 100
+
+
+def test_min_snr_loss_counter_hook():
+    cfg = Config()
+    search = SearchConfig(target_plr=1e-3, steps=100_000, seeds=1)
+    base = min_snr(cfg.link, search, cfg.seed).min_snr_db
+    # a receiver that restores every other loss needs a lower SNR
+    half = min_snr(cfg.link, search, cfg.seed,
+                   loss_counter=lambda lost, i: int(lost.size - lost.size // 2)).min_snr_db
+    assert half < base
