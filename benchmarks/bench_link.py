@@ -59,8 +59,9 @@ def main() -> None:
     t = time.perf_counter()
     res = min_snr(cfg.link, cfg.search, cfg.seed)
     dt = time.perf_counter() - t
-    print(f"min-SNR search: {cfg.search.seeds} seeds x {cfg.search.steps:.0e} steps in {dt:.2f} s "
-          f"({dt / cfg.search.seeds:.3f} s per seed) -> {res.min_snr_db:.2f} +- {res.spread_db:.2f} dB")
+    print(f"min-SNR search: {cfg.search.seeds} seeds x {cfg.search.steps:.0e} steps in "
+          f"{dt:.2f} s ({dt / cfg.search.seeds:.3f} s per seed) -> "
+          f"{res.min_snr_db:.2f} +- {res.spread_db:.2f} dB")
 
 
 if __name__ == "__main__":

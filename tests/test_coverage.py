@@ -21,7 +21,8 @@ def hand_los(d2d, fc=1.8, hb=25.0, hu=1.5):
     dbp = 4 * (hb - 1) * (hu - 1) * fc * 1e9 / 299792458.0
     if d2d <= dbp:
         return 28 + 22 * math.log10(d3) + 20 * math.log10(fc)
-    return 28 + 40 * math.log10(d3) + 20 * math.log10(fc) - 9 * math.log10(dbp ** 2 + (hb - hu) ** 2)
+    return (28 + 40 * math.log10(d3) + 20 * math.log10(fc)
+            - 9 * math.log10(dbp ** 2 + (hb - hu) ** 2))
 
 
 def test_breakpoint():

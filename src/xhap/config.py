@@ -113,6 +113,42 @@ class CoverageConfig:
             raise ConfigError(f"{prefix}.d_max_m", "must be greater than d_min_m")
 
 
+ACTIVITY_NAMES = ("dyn_push", "dyn_tap", "rb_inter", "rb_push_hold", "rb_tap")
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Haptic traces, splits and windows (paper Sec. V-A)."""
+
+    activities: tuple[str, ...] = field(default=ACTIVITY_NAMES)
+    repetitions: int = field(default=3, metadata=_range(1, 100))
+    duration_s: float = field(default=120.0, metadata=_range(1.0, 3600.0))
+    trim_head: int = field(default=10_000, metadata=_range(0, 10**8))
+    trim_tail: int = field(default=10_000, metadata=_range(0, 10**8))
+    val_repetitions: tuple[int, ...] = field(default=(2,))
+    window: int = field(default=20, metadata=_range(2, 10_000))
+    horizon: int = field(default=1, metadata=_range(1, 1000))
+    cache_dir: str = ""
+
+    def validate(self, prefix: str) -> None:
+        for a in self.activities:
+            if a not in ACTIVITY_NAMES:
+                raise ConfigError(f"{prefix}.activities", f"unknown activity {a!r} "
+                                  f"(known: {', '.join(ACTIVITY_NAMES)})")
+        if not self.activities:
+            raise ConfigError(f"{prefix}.activities", "must not be empty")
+        for r in self.val_repetitions:
+            if not 0 <= r < self.repetitions:
+                raise ConfigError(f"{prefix}.val_repetitions",
+                                  f"repetition {r} outside 0..{self.repetitions - 1}")
+        if len(set(self.val_repetitions)) >= self.repetitions:
+            raise ConfigError(f"{prefix}.val_repetitions", "leaves no repetition for training")
+
+    @property
+    def train_repetitions(self) -> tuple[int, ...]:
+        return tuple(r for r in range(self.repetitions) if r not in self.val_repetitions)
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole configuration. ``seed`` is the root of every random draw."""
@@ -121,6 +157,7 @@ class Config:
     link: LinkConfig = field(default_factory=LinkConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
     coverage: CoverageConfig = field(default_factory=CoverageConfig)
+    data: DataConfig = field(default_factory=DataConfig)
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""

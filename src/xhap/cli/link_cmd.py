@@ -44,9 +44,9 @@ def register(sub) -> None:
 
 
 def run_plr(args) -> int:
+    cfg = _cfg(args, seed=args.seed)
     from ..link import analytic_plr, simulate_plr
 
-    cfg = _cfg(args, seed=args.seed)
     res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed)
     out = res.to_dict()
     if cfg.link.snr_process == "ar1":
@@ -57,10 +57,10 @@ def run_plr(args) -> int:
 
 
 def run_min_snr(args) -> int:
-    from ..link import min_snr
-
     cfg = _cfg(args, seed=args.seed, **{"search.target_plr": args.target_plr,
                                         "search.steps": args.steps, "search.seeds": args.seeds})
+    from ..link import min_snr
+
     res = min_snr(cfg.link, cfg.search, cfg.seed)
     out = res.to_dict()
     out.update(mcs=cfg.link.mcs, code_rate=cfg.link.code_rate)

@@ -5,8 +5,8 @@ Public API::
     from xhap.link import simulate_plr, min_snr, ber, per, fec_gain_db, analytic_plr
 """
 
-from .channel import ChannelDraws, draw_channel
 from .ber import analytic_plr, ber, goodput, per, per_from_snr_db
+from .channel import ChannelDraws, draw_channel
 from .fec import fec_gain_db
 from .search import MinSnrResult, min_snr, min_snr_single
 from .simulate import LinkResult, simulate_plr

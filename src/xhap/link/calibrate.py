@@ -7,7 +7,7 @@ import math
 
 from scipy.optimize import brentq
 
-from ..config import FecConfig, LinkConfig
+from ..config import LinkConfig
 from .ber import analytic_plr
 
 

@@ -11,7 +11,8 @@ fading is independent per packet and per diversity branch and is combined on the
 
 Literal reading ``literal`` (the paper's equation as printed)::
 
-    SNR_0 = mu,  SNR_t = rho SNR_{t-1} + (1 - rho) Z_t,  Z_t = S_t + F_t,  S_t ~ N(0, sigma_sh^2) iid
+    SNR_0 = mu,  SNR_t = rho SNR_{t-1} + (1 - rho) Z_t,
+    Z_t = S_t + F_t,  S_t ~ N(0, sigma_sh^2) iid
 
 It decays from mu to E[Z] (about -1 dB) and its low-pass filter leaves ~1.3 dB of fluctuation,
 so it cannot produce the deep fades that decide a 1e-5 PLR; it is kept for comparison only.
@@ -27,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..config import LinkConfig, rng_for
 
@@ -56,6 +56,8 @@ class ChannelDraws:
 
 def shadowing_ar1(rng: np.random.Generator, n: int, rho: float, sigma_db: float) -> np.ndarray:
     """[n] stationary AR(1) with std ``sigma_db`` and lag-1 correlation ``rho`` (float32)."""
+    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
+
     w = rng.standard_normal(n, dtype=np.float32)
     if sigma_db == 0.0:
         return np.zeros(n, dtype=np.float32)
@@ -105,6 +107,8 @@ def draw_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "l
         offset = s + f
         gain: float | np.ndarray = 1.0
     elif link.snr_process == "literal":
+        from scipy.signal import lfilter
+
         s = rng.standard_normal(steps, dtype=np.float32) * np.float32(link.sigma_sh_db)
         f = fading_db(rng, steps, ldiv, link.fading)
         z = (1.0 - link.rho) * (s.astype(np.float64) + f)

@@ -23,8 +23,9 @@ import numpy as np
 from ..config import FecConfig
 
 
-def fec_gain_db(code_rate: float, snr_db, fec: FecConfig = FecConfig()):
+def fec_gain_db(code_rate: float, snr_db, fec: FecConfig | None = None):
     """G_FEC in dB for code rate ``R`` in (0, 1] at instantaneous SNR ``snr_db`` (any shape)."""
+    fec = fec or FecConfig()
     s = np.asarray(snr_db, dtype=np.float64)
     ramp = np.clip((s - fec.snr_lo_db) / (fec.snr_hi_db - fec.snr_lo_db), 0.0, 1.0)
     return fec.gain_db * (1.0 - float(code_rate)) * ramp

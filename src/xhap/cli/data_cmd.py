@@ -1,0 +1,119 @@
+"""``xhap data generate | inspect | plot``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import XhapError
+from .common import add_config_arg, add_json_arg, config_from, emit, positive_int
+
+
+def register(sub) -> None:
+    data = sub.add_parser("data", help="haptic traces: simulate, inspect, plot")
+    dsub = data.add_subparsers(dest="data_cmd", required=True, metavar="{generate,inspect,plot}")
+
+    p = dsub.add_parser("generate", help="simulate sessions into a folder (NPZ, or CSV)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--activities", nargs="+", metavar="NAME")
+    p.add_argument("--repetitions", type=positive_int("--repetitions"))
+    p.add_argument("--seed", type=int)
+    p.add_argument("--duration-s", type=float)
+    p.add_argument("--format", choices=["npz", "csv"], default="npz")
+    add_config_arg(p)
+    p.set_defaults(func=run_generate)
+
+    p = dsub.add_parser("inspect", help="summarise a trace file or Kinaesthetic session")
+    p.add_argument("path")
+    add_json_arg(p)
+    p.set_defaults(func=run_inspect)
+
+    p = dsub.add_parser("plot", help="position, velocity and force over time, contact shaded")
+    p.add_argument("path")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.add_argument("--start-s", type=float, default=None)
+    p.add_argument("--seconds", type=float, default=None)
+    p.set_defaults(func=run_plot)
+
+
+def run_generate(args) -> int:
+    from ..traces import formats
+    from ..traces.dataset import generate, session_name
+
+    overrides = {"seed": args.seed, "data.repetitions": args.repetitions,
+                 "data.val_repetitions": [], "data.duration_s": args.duration_s}
+    if args.activities:
+        overrides["data.activities"] = list(args.activities)
+    cfg = config_from(args, **overrides)
+    d = cfg.data
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise XhapError(f"{out}: exists and is not a folder")
+    paths = generate(out, d.activities, d.repetitions, cfg.seed, d.duration_s)
+    if args.format == "csv":
+        new = []
+        for p in paths:
+            tr = formats.load_npz(p)
+            new.append(formats.save_csv(tr, p.with_suffix(".csv")))
+            p.unlink()
+        paths = new
+    for p in paths:
+        print(p)
+    _ = session_name
+    return 0
+
+
+def run_inspect(args) -> int:
+    from ..features import summary
+    from ..traces.loaders import load_any
+
+    tr = load_any(args.path)
+    s = summary(tr)
+    out = {"samples": s["samples"], "rate_hz": tr.rate_hz, "duration_s": tr.duration_s,
+           "force_abs_max_n": s["force_abs_max_n"], "activity": tr.activity,
+           "source": tr.meta.get("source", "unknown"),
+           "force_rate_mean": dict(zip("xyz", s["force_rate_mean"])),
+           "force_jerk_mean": dict(zip("xyz", s["force_jerk_mean"])),
+           "force_rate_p99": dict(zip("xyz", s["force_rate_p99"])),
+           "force_jerk_p99": dict(zip("xyz", s["force_jerk_p99"]))}
+    if "clock_offset_s" in tr.meta:
+        out["clock_offset_s"] = tr.meta["clock_offset_s"]
+    if "contact_fraction" in s:
+        out["contact_fraction"] = s["contact_fraction"]
+    rows = [(k, ", ".join(f"{a}={v:.4g}" for a, v in val.items()) if isinstance(val, dict)
+             else val) for k, val in out.items()]
+    emit(args, out, rows)
+    return 0
+
+
+def run_plot(args) -> int:
+    import numpy as np
+
+    from ..plotting import save_figure
+    from ..traces.loaders import load_any
+
+    tr = load_any(args.path)
+    if args.start_s is not None or args.seconds is not None:
+        t0 = tr.t[0] + (args.start_s or 0.0)
+        t1 = t0 + (args.seconds if args.seconds is not None else tr.duration_s)
+        k = np.flatnonzero((tr.t >= t0) & (tr.t <= t1))
+        if k.size < 2:
+            raise XhapError("the requested time range holds no samples")
+        tr = tr.slice(int(k[0]), int(k[-1]) + 1)
+
+    def draw(axes):
+        for ax, (arr, label) in zip(axes, [(tr.pos * 1e3, "position (mm)"),
+                                           (tr.vel * 1e3, "velocity (mm/s)"),
+                                           (tr.force, "force (N)")]):
+            for j, c in enumerate("xyz"):
+                ax.plot(tr.t, arr[:, j], lw=0.8, label=c)
+            ax.set_ylabel(label)
+            if tr.contact is not None:
+                ax.fill_between(tr.t, 0, 1, where=tr.contact > 0, color="0.85",
+                                transform=ax.get_xaxis_transform(), step="mid", label="contact")
+        axes[0].legend(loc="upper right", ncol=4, fontsize=8)
+        axes[-1].set_xlabel("time (s)")
+
+    path = save_figure(args.out, draw, nrows=3, size=(10, 7),
+                       title=f"{tr.activity} ({tr.meta.get('source', '')})")
+    print(path)
+    return 0

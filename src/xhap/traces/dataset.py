@@ -1,0 +1,90 @@
+"""The built-in default dataset: simulated sessions, generated on first use and cached.
+
+5 activities x ``repetitions`` sessions of ``duration_s`` each, from ``Config.seed``. The cache
+key covers the seed, the simulator parameters and the simulator version, so a change to any of
+them regenerates; the same seed always gives identical traces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from ..config import Config, DataConfig, rng_for
+from .formats import load_npz, save_npz
+from .params import SimParams, sample_params
+from .schema import Trace
+
+SIMULATOR_VERSION = 1
+
+
+def cache_root(data: DataConfig) -> Path:
+    if data.cache_dir:
+        return Path(data.cache_dir)
+    env = os.environ.get("XHAP_CACHE")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "xhap"
+
+
+def dataset_key(seed: int, data: DataConfig) -> str:
+    base = base_params(data.duration_s)
+    blob = json.dumps({"v": SIMULATOR_VERSION, "seed": seed, "params": base.to_dict()},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def base_params(duration_s: float) -> SimParams:
+    """Simulator parameters for a session of ``duration_s``: 10 s activation and shutdown
+    phases for the standard 120 s, scaled down for short sessions."""
+    start = min(10.0, 0.1 * duration_s)
+    stop = duration_s - start
+    return dataclasses.replace(SimParams(), duration_s=duration_s, start_s=start, stop_s=stop)
+
+
+def _one(args) -> Trace:
+    from .simulator import simulate
+
+    activity, rep, seed, duration = args
+    return simulate(activity, rep, seed, sample_params(rng_for(seed, "params", activity, rep),
+                                                       base_params(duration)))
+
+
+def session_name(activity: str, rep: int) -> str:
+    return f"{activity}_rep{rep}.npz"
+
+
+def generate(out: str | Path, activities, repetitions: int, seed: int,
+             duration_s: float = 120.0, workers: int | None = None) -> list[Path]:
+    """Simulate every (activity, repetition) into ``out`` as NPZ files, in parallel."""
+    out = Path(out)
+    jobs = [(a, r, seed, duration_s) for a in activities for r in range(repetitions)]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    paths = []
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            traces = list(pool.map(_one, jobs))
+    else:
+        traces = [_one(j) for j in jobs]
+    for (a, r, *_), tr in zip(jobs, traces):
+        paths.append(save_npz(tr, out / session_name(a, r)))
+    return paths
+
+
+def default_dataset(cfg: Config | None = None, progress=None) -> list[Trace]:
+    """All sessions of the default dataset (untrimmed), from the cache or freshly simulated."""
+    cfg = cfg or Config()
+    d = cfg.data
+    root = cache_root(d) / f"dataset-{dataset_key(cfg.seed, d)}"
+    want = [(a, r) for a in d.activities for r in range(d.repetitions)]
+    missing = [(a, r) for a, r in want if not (root / session_name(a, r)).exists()]
+    if missing:
+        if progress:
+            progress(f"simulating {len(missing)} sessions into {root}")
+        acts = sorted({a for a, _ in missing})
+        generate(root, acts, d.repetitions, cfg.seed, d.duration_s)
+    return [load_npz(root / session_name(a, r)) for a, r in want]

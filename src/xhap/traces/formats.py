@@ -1,0 +1,119 @@
+"""The project's own trace files: one session per file, CSV or NPZ.
+
+Schema (units in the column names; SI throughout)::
+
+    t_s, pos_x_m, pos_y_m, pos_z_m, vel_x_mps, vel_y_mps, vel_z_mps,
+    force_x_n, force_y_n, force_z_n [, contact]
+
+* CSV: the first line is ``# xhap-trace 1 {json metadata}``, then the header, then one row per
+  sample. ``contact`` (0 free, 1 rigid surface, 2 movable object) is present for simulated data.
+* NPZ: arrays ``t`` [n], ``pos``/``vel``/``force`` [n, 3], optional ``contact`` [n] int8, and
+  ``meta`` (the JSON metadata as a 0-d unicode array). Loaded with ``allow_pickle=False``.
+Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_path, write_text
+from .schema import Trace
+from .tables import TraceFileError, check_time, read_table
+
+MAGIC = "# xhap-trace 1 "
+COLUMNS = ["t_s", "pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps", "vel_z_mps",
+           "force_x_n", "force_y_n", "force_z_n"]
+
+
+def save_npz(trace: Trace, path: str | Path) -> Path:
+    arrays = {"t": trace.t, "pos": trace.pos, "vel": trace.vel, "force": trace.force,
+              "meta": np.array(json.dumps(trace.meta))}
+    if trace.contact is not None:
+        arrays["contact"] = trace.contact.astype(np.int8)
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+    return Path(path)
+
+
+def load_npz(path: str | Path) -> Trace:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("t", "pos", "vel", "force") if k not in z.files]
+            if missing:
+                raise TraceFileError(f"{path}: missing array(s) {', '.join(missing)}")
+            meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
+            contact = z["contact"] if "contact" in z.files else None
+            tr = Trace(z["t"].astype(np.float64), z["pos"].astype(np.float64),
+                       z["vel"].astype(np.float64), z["force"].astype(np.float64), meta, contact)
+    except FileNotFoundError:
+        raise TraceFileError(f"{path}: no such file") from None
+    except (zipfile.BadZipFile, ValueError, OSError, json.JSONDecodeError) as exc:
+        raise TraceFileError(f"{path}: not a valid xhap NPZ trace: {exc}") from None
+    for name in ("pos", "vel", "force"):
+        a = getattr(tr, name)
+        if not np.isfinite(a).all():
+            row = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
+            raise TraceFileError(f"{path}: array '{name}' row {row}: non-finite value")
+    check_time(path, tr.t, list(range(len(tr))), None)
+    return tr
+
+
+def save_csv(trace: Trace, path: str | Path) -> Path:
+    buf = io.StringIO()
+    buf.write(MAGIC + json.dumps(trace.meta) + "\n")
+    cols = COLUMNS + (["contact"] if trace.contact is not None else [])
+    buf.write(",".join(cols) + "\n")
+    data = np.column_stack([trace.t, trace.pos, trace.vel, trace.force])
+    fmt = ["%.6f"] + ["%.9g"] * 9
+    if trace.contact is not None:
+        data = np.column_stack([data, trace.contact])
+        fmt.append("%d")
+    np.savetxt(buf, data, delimiter=",", fmt=fmt)
+    return write_text(path, buf.getvalue())
+
+
+def is_project_csv(path: Path) -> bool:
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            return fh.readline().startswith(MAGIC.strip())
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def load_csv(path: str | Path, expected_hz: float | None = None) -> Trace:
+    path = Path(path)
+    with open(path, encoding="utf-8-sig") as fh:
+        first = fh.readline()
+    meta = {}
+    if first.startswith(MAGIC.strip()):
+        try:
+            meta = json.loads(first[len(MAGIC):])
+        except json.JSONDecodeError:
+            raise TraceFileError(f"{path}:1: metadata line is not valid JSON") from None
+    header, data, lines = read_table(path)
+    if header is None:
+        raise TraceFileError(f"{path}: missing header row")
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise TraceFileError(f"{path}: missing column(s) {', '.join(missing)}")
+    idx = [header.index(c) for c in COLUMNS]
+    t = data[:, idx[0]]
+    check_time(path, t, lines, expected_hz)
+    contact = data[:, header.index("contact")].astype(np.int8) if "contact" in header else None
+    return Trace(t, data[:, idx[1:4]], data[:, idx[4:7]], data[:, idx[7:10]], meta, contact)
+
+
+def save(trace: Trace, path: str | Path) -> Path:
+    path = Path(path)
+    if path.suffix == ".npz":
+        return save_npz(trace, path)
+    if path.suffix == ".csv":
+        return save_csv(trace, path)
+    raise ValueError(f"unknown trace format {path.suffix!r} (use .csv or .npz)")

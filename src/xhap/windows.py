@@ -1,0 +1,139 @@
+"""Windows for one-step (and H-step) force estimation, splits and normalisation.
+
+For a target sample t and history length L (paper Sec. IV-A)::
+
+    X_top = force[t-L .. t-1]           [L, 3]   the last L received forces
+    X_op  = operator[t-L+1 .. t]        [L, 6]   operator states up to *and including* t
+    Y     = force[t]                    [3]
+
+The operator state at t is known when the force at t is estimated (it is measured locally).
+With a rollout horizon H > 1, ``X_op`` extends to t+H-1 ([L+H-1, 6]) and ``Y`` is
+force[t .. t+H-1] ([H, 3]), for scheduled teacher forcing.
+
+Windows are strided views (``sliding_window_view``) of per-session arrays: no per-window copy
+and no Python loop over windows. Sessions are never mixed inside a window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .config import Config
+from .errors import XhapError
+from .traces.schema import Trace
+
+
+def window_views(force: np.ndarray, operator: np.ndarray, L: int, H: int = 1):
+    """Strided views over one session.
+
+    Returns (X_top [N, L, 3], X_op [N, L+H-1, 6], Y [N, H, 3]) with N = n - L - H + 1; window k
+    targets sample t = L + k.
+    """
+    n = force.shape[0]
+    N = n - L - H + 1
+    if N <= 0:
+        raise ValueError(f"session of {n} samples is too short for L={L}, H={H}")
+    xt = sliding_window_view(force, L, axis=0)[:N].transpose(0, 2, 1)
+    xo = sliding_window_view(operator[1:], L + H - 1, axis=0)[:N].transpose(0, 2, 1)
+    y = sliding_window_view(force[L:], H, axis=0)[:N].transpose(0, 2, 1)
+    return xt, xo, y
+
+
+@dataclass
+class Normalizer:
+    """Per-channel standardisation; statistics come from the training split only."""
+
+    force_mean: np.ndarray
+    force_std: np.ndarray
+    op_mean: np.ndarray
+    op_std: np.ndarray
+
+    @classmethod
+    def fit(cls, traces: list[Trace]) -> Normalizer:
+        f = np.concatenate([t.force for t in traces])
+        o = np.concatenate([t.operator for t in traces])
+        return cls(f.mean(0), np.maximum(f.std(0), 1e-6), o.mean(0), np.maximum(o.std(0), 1e-9))
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k).tolist() for k in ("force_mean", "force_std", "op_mean",
+                                                        "op_std")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Normalizer:
+        return cls(*(np.asarray(d[k], dtype=np.float64) for k in ("force_mean", "force_std",
+                                                                  "op_mean", "op_std")))
+
+
+@dataclass
+class Split:
+    train: list[Trace]
+    val: list[Trace]
+
+
+def prepare(traces: list[Trace], cfg: Config) -> Split:
+    """Trim activation/shutdown transients, then split by repetition (never inside a session)."""
+    d = cfg.data
+    val_reps = set(d.val_repetitions)
+    train, val = [], []
+    for tr in traces:
+        if d.trim_head + d.trim_tail >= len(tr):
+            raise XhapError(f"data.trim_head + data.trim_tail ({d.trim_head} + {d.trim_tail}) "
+                            f"removes the whole {len(tr)}-sample session {tr.activity}")
+        tt = tr.trimmed(d.trim_head, d.trim_tail)
+        (val if int(tr.meta.get("repetition", 0)) in val_reps else train).append(tt)
+    return Split(train, val)
+
+
+class WindowSet:
+    """All windows of several sessions, addressable by a flat index, gathered in batches.
+
+    ``gather(idx)`` returns float32 arrays (X_top [B, L, 3], X_op [B, L+H-1, 6], Y [B, H, 3]) in
+    newtons and SI units; normalisation is the estimator's business, so metrics stay in N.
+    """
+
+    def __init__(self, traces: list[Trace], L: int, H: int = 1, stride: int = 1):
+        self.L, self.H = L, H
+        self.traces = traces
+        self.views = [window_views(t.force.astype(np.float32), t.operator.astype(np.float32),
+                                   L, H) for t in traces]
+        counts = np.array([v[0].shape[0] for v in self.views])
+        self.session = np.repeat(np.arange(len(traces)), counts)
+        self.local = np.concatenate([np.arange(c) for c in counts])
+        if stride > 1:
+            self.session, self.local = self.session[::stride], self.local[::stride]
+        self.activity = np.array([traces[s].activity for s in range(len(traces))])
+
+    def __len__(self) -> int:
+        return int(self.session.shape[0])
+
+    def gather(self, idx: np.ndarray):
+        idx = np.asarray(idx)
+        s, k = self.session[idx], self.local[idx]
+        xt = np.empty((idx.size, self.L, 3), np.float32)
+        xo = np.empty((idx.size, self.L + self.H - 1, 6), np.float32)
+        y = np.empty((idx.size, self.H, 3), np.float32)
+        for j in np.unique(s):                 # loop over sessions, not windows
+            m = s == j
+            vt, vo, vy = self.views[j]
+            xt[m], xo[m], y[m] = vt[k[m]], vo[k[m]], vy[k[m]]
+        return xt, xo, y
+
+    def torch_dataset(self):
+        """A ``torch.utils.data.Dataset`` over these windows (tensors, one window per item)."""
+        import torch
+        from torch.utils.data import Dataset
+
+        ws = self
+
+        class _DS(Dataset):
+            def __len__(self):
+                return len(ws)
+
+            def __getitem__(self, i):
+                xt, xo, y = ws.gather(np.array([i]))
+                return torch.from_numpy(xt[0]), torch.from_numpy(xo[0]), torch.from_numpy(y[0])
+
+        return _DS()
