@@ -150,6 +150,27 @@ class DataConfig:
 
 
 @dataclass(frozen=True)
+class TrainConfig:
+    """Training recipe (paper Sec. V-A; subsampling documented in docs/estimators.md)."""
+
+    epochs: int = field(default=20, metadata=_range(1, 10_000))
+    batch_size: int = field(default=128, metadata=_range(1, 1 << 20))
+    lr: float = field(default=3e-3, metadata=_range(0.0, 1.0, lo_open=True))
+    lr_step: int = field(default=10, metadata=_range(1, 10_000))
+    lr_gamma: float = field(default=0.5, metadata=_range(0.0, 1.0, lo_open=True))
+    horizon: int = field(default=2, metadata=_range(1, 1000))
+    windows_per_epoch: int = field(default=50_000, metadata=_range(0, 10**9))
+    val_windows: int = field(default=20_000, metadata=_range(0, 10**9))
+    patience: int = field(default=4, metadata=_range(1, 10_000))
+    lambda_mse: float = field(default=0.5, metadata=_range(0.0, 1e6))
+    lambda_rel: float = field(default=0.5, metadata=_range(0.0, 1e6))
+    tau: float = field(default=0.01, metadata=_range(0.0, 1e3))
+    grad_clip: float = field(default=1.0, metadata=_range(0.0, 1e6))
+    threads: int = field(default=0, metadata=_range(0, 1024))
+    ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration. ``seed`` is the root of every random draw."""
 
@@ -158,6 +179,7 @@ class Config:
     search: SearchConfig = field(default_factory=SearchConfig)
     coverage: CoverageConfig = field(default_factory=CoverageConfig)
     data: DataConfig = field(default_factory=DataConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""

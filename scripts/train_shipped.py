@@ -1,0 +1,99 @@
+"""Train the shipped weights (xhap, tcn, convlstmtran, ridge) on the default dataset.
+
+    python scripts/train_shipped.py [--models xhap,tcn,convlstmtran,ridge] [--ablation]
+                                    [--runs runs] [--out src/xhap/weights]
+
+Each learned model has a recipe sized to finish in <= 30 minutes on 2 CPU cores; where it
+departs from the paper (fewer epochs, a subsample of the windows per epoch) the manifest's
+``departures`` says so. ``--ablation`` first trains xhap briefly at several history lengths L
+and prints the validation MSE of each (docs/estimators.md records the result).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+from xhap.config import Config
+from xhap.evaluation import VAL_STRIDE, default_split, evaluate, windows_of
+from xhap.estimators import load_learned, save_learned, save_ridge
+from xhap.estimators.base import TorchEstimator
+from xhap.io import write_json
+from xhap.training import fit_ridge, train
+from xhap.training.train import fingerprint
+
+RECIPES = {
+    "xhap": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
+    "tcn": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
+    "convlstmtran": {"epochs": 14, "windows_per_epoch": 30_000, "horizon": 2, "batch_size": 128},
+}
+
+
+def departures(recipe: dict, n_train: int) -> list[str]:
+    return [f"{recipe['epochs']} epochs (the paper does not state E)",
+            f"{recipe['windows_per_epoch']:,} of {n_train:,} training windows drawn per epoch "
+            "(the paper uses all)",
+            f"rollout horizon H = {recipe['horizon']} for scheduled teacher forcing",
+            "trained on the simulated default dataset, not the Phantom Omni recordings"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--models", default="xhap,tcn,convlstmtran,ridge")
+    ap.add_argument("--ablation", action="store_true")
+    ap.add_argument("--runs", default="runs")
+    ap.add_argument("--out", default="src/xhap/weights")
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    a = ap.parse_args()
+    cfg = Config().replace(**{"train.threads": a.threads})
+    split = default_split(cfg, print)
+    L = cfg.data.window
+    val = windows_of(split.val, L, stride=VAL_STRIDE)
+    fp = fingerprint(split.train + split.val)
+    n_train = sum(len(t) - L for t in split.train)
+
+    if a.ablation:
+        res = {}
+        for window in (10, 20, 40):
+            c = cfg.replace(**{"data.window": window, "train.epochs": 3,
+                               "train.windows_per_epoch": 20_000, "train.horizon": 1,
+                               "train.val_windows": 10_000})
+            r = train("xhap", split, c, Path(a.runs) / f"ablation-L{window}", progress=False)
+            res[window] = r.best_val_mse
+            print(f"ablation L={window}: best val MSE {r.best_val_mse:.4e} N^2 "
+                  f"({r.seconds:.0f} s)", flush=True)
+        write_json(Path(a.runs) / "ablation.json", res)
+
+    out = Path(a.out)
+    for name in a.models.split(","):
+        t0 = time.perf_counter()
+        if name == "ridge":
+            est = fit_ridge(split, cfg)
+            m = evaluate(est, val)
+            save_ridge(out / "ridge.safetensors", est, {
+                "dataset": fp, "seed": cfg.seed, "metrics": m, "val_stride": VAL_STRIDE,
+                "fit_windows": 200_000})
+            print(f"ridge: mse {m['mse']:.3e} r@0.05 {m['restoration_005']:.3f}", flush=True)
+            continue
+        recipe = RECIPES[name]
+        c = cfg.replace(**{f"train.{k}": v for k, v in recipe.items()})
+        r = train(name, split, c, Path(a.runs) / name, progress=False)
+        module, man = load_learned(name, Path(a.runs) / name / "best.safetensors")
+        est = TorchEstimator(name, module, L)
+        m = evaluate(est, val)
+        save_learned(out / f"{name}.safetensors", name, module, L, {
+            "dataset": fp, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
+            "val_stride": VAL_STRIDE, "train": dataclasses.asdict(c.train),
+            "history": r.history, "train_seconds": r.seconds, "departures":
+            departures(recipe, n_train)})
+        print(f"{name}: best epoch {r.best_epoch + 1}, mse {m['mse']:.3e}, "
+              f"r@0.05 {m['restoration_005']:.3f}, r@0.1 {m['restoration_01']:.3f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    _ = json
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""The one estimator interface, and the normalising wrapper that keeps everything in newtons.
+
+Every estimator maps ``(force [B, L, 3], operator [B, L, 6]) -> force at t [B, 3]``, where
+``force`` holds the L last forces (t-L .. t-1, N) and ``operator`` the operator states
+(t-L+1 .. t; position m, velocity m/s). Learned estimators are ``torch.nn.Module``s with
+``forward(force, operator)`` over *normalised* inputs; :class:`Normalized` wraps one with the
+training split's statistics (stored as buffers, so they travel with the weights) and works in
+physical units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..windows import Normalizer
+
+
+class Normalized(nn.Module):
+    """Physical-units front end of a learned estimator: standardise, predict, de-standardise."""
+
+    def __init__(self, core: nn.Module, norm: Normalizer | None = None):
+        super().__init__()
+        self.core = core
+        n = norm or Normalizer(np.zeros(3), np.ones(3), np.zeros(6), np.ones(6))
+        self.register_buffer("force_mean", torch.tensor(n.force_mean, dtype=torch.float32))
+        self.register_buffer("force_std", torch.tensor(n.force_std, dtype=torch.float32))
+        self.register_buffer("op_mean", torch.tensor(n.op_mean, dtype=torch.float32))
+        self.register_buffer("op_std", torch.tensor(n.op_std, dtype=torch.float32))
+
+    def set_normalizer(self, n: Normalizer) -> None:
+        for k in ("force_mean", "force_std", "op_mean", "op_std"):
+            getattr(self, k).copy_(torch.tensor(getattr(n, k), dtype=torch.float32))
+
+    def forward(self, force: torch.Tensor, operator: torch.Tensor) -> torch.Tensor:
+        f = (force - self.force_mean) / self.force_std
+        o = (operator - self.op_mean) / self.op_std
+        return self.core(f, o) * self.force_std + self.force_mean
+
+    def num_params(self) -> int:
+        return self.core.num_params()
+
+
+def count_params(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+class Estimator:
+    """A callable on numpy arrays: ``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``."""
+
+    name = "estimator"
+    learned = False
+
+    def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def num_params(self) -> int:
+        return 0
+
+
+class TorchEstimator(Estimator):
+    """Numpy front end of a :class:`Normalized` module (inference mode, batched)."""
+
+    learned = True
+
+    def __init__(self, name: str, module: Normalized, window: int, batch: int = 8192):
+        self.name, self.module, self.window, self.batch = name, module.eval(), window, batch
+
+    @torch.inference_mode()
+    def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        out = np.empty((force.shape[0], 3), dtype=np.float32)
+        for i in range(0, force.shape[0], self.batch):
+            f = torch.from_numpy(np.ascontiguousarray(force[i:i + self.batch], np.float32))
+            o = torch.from_numpy(np.ascontiguousarray(operator[i:i + self.batch], np.float32))
+            out[i:i + self.batch] = self.module(f, o).numpy()
+        return out
+
+    def num_params(self) -> int:
+        return self.module.num_params()

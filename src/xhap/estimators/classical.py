@@ -1,0 +1,76 @@
+"""Classical receivers, the honest floor for the learned estimators.
+
+* ``zoh``: zero-order hold, repeat the last received force (what an IEEE 1918.1.1 receiver
+  does with a missing sample).
+* ``linear``: linear extrapolation from the last two forces, 2 f[t-1] - f[t-2].
+* ``ridge``: ridge regression of the force change f[t] - f[t-1] on the standardised window
+  (L forces and L operator states, flattened), fitted in closed form on the training windows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Estimator
+
+
+class ZeroOrderHold(Estimator):
+    name = "zoh"
+
+    def predict(self, force, operator):
+        return np.asarray(force[:, -1], dtype=np.float32)
+
+
+class LinearExtrapolation(Estimator):
+    name = "linear"
+
+    def predict(self, force, operator):
+        f = np.asarray(force, dtype=np.float32)
+        if f.shape[1] < 2:
+            return f[:, -1]
+        return 2 * f[:, -1] - f[:, -2]
+
+
+class Ridge(Estimator):
+    """y - f[t-1] = standardised features @ W + b; ``alpha`` is the L2 penalty."""
+
+    name = "ridge"
+
+    def __init__(self, window: int, alpha: float = 1.0):
+        self.window, self.alpha = window, alpha
+        self.mean = self.std = self.W = self.b = None
+
+    @staticmethod
+    def _features(force, operator):
+        f = np.asarray(force, dtype=np.float64)
+        o = np.asarray(operator, dtype=np.float64)
+        rel = f - f[:, -1:, :]                 # history relative to the last force
+        return np.concatenate([rel.reshape(len(f), -1), f[:, -1], o.reshape(len(o), -1)], axis=1)
+
+    def fit(self, force, operator, y) -> Ridge:
+        X = self._features(force, operator)
+        self.mean = X.mean(0)
+        self.std = np.maximum(X.std(0), 1e-9)
+        Z = (X - self.mean) / self.std
+        t = np.asarray(y, dtype=np.float64) - np.asarray(force[:, -1], dtype=np.float64)
+        self.b = t.mean(0)
+        A = Z.T @ Z + self.alpha * np.eye(Z.shape[1])
+        self.W = np.linalg.solve(A, Z.T @ (t - self.b))
+        return self
+
+    def predict(self, force, operator):
+        if self.W is None:
+            raise RuntimeError("ridge estimator is not fitted")
+        Z = (self._features(force, operator) - self.mean) / self.std
+        return (np.asarray(force[:, -1], np.float64) + Z @ self.W + self.b).astype(np.float32)
+
+    def num_params(self) -> int:
+        return 0 if self.W is None else int(self.W.size + self.b.size)
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"mean": self.mean, "std": self.std, "W": self.W, "b": self.b}
+
+    def load_state(self, st: dict[str, np.ndarray]) -> Ridge:
+        self.mean, self.std, self.W, self.b = (np.asarray(st[k], np.float64)
+                                               for k in ("mean", "std", "W", "b"))
+        return self

@@ -1,0 +1,70 @@
+"""Weights as safetensors with a JSON manifest beside them; never pickle.
+
+``NAME.safetensors`` holds the tensors; ``NAME.json`` the manifest: model name, architecture
+config, window, dataset fingerprint, epoch, metrics, recipe. Loading checks that the manifest
+names the model asked for and that every tensor has the expected shape.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import XhapError
+from ..io import atomic_path, write_json
+
+FORMAT = 1
+
+
+def manifest_path(path: str | Path) -> Path:
+    return Path(path).with_suffix(".json")
+
+
+def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], manifest: dict) -> Path:
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    t = {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else
+             v.detach().contiguous().cpu()) for k, v in tensors.items()}
+    with atomic_path(path, suffix=".safetensors") as tmp:
+        save_file(t, str(tmp))
+    write_json(manifest_path(path), {"format": FORMAT, **manifest})
+    return path
+
+
+def read(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    mpath = manifest_path(path)
+    if not path.exists():
+        raise XhapError(f"{path}: weights file not found")
+    if not mpath.exists():
+        raise XhapError(f"{mpath}: manifest not found beside the weights")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise XhapError(f"{mpath}: corrupt manifest: {exc}") from None
+    try:
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise XhapError(f"{path}: corrupt weights file: {exc}") from None
+    return tensors, manifest
+
+
+def load_state(module: torch.nn.Module, tensors: dict[str, torch.Tensor], path) -> None:
+    own = module.state_dict()
+    missing = sorted(set(own) - set(tensors))
+    extra = sorted(set(tensors) - set(own))
+    if missing or extra:
+        raise XhapError(f"{path}: weights do not fit this model (missing {missing[:3]}, "
+                        f"unexpected {extra[:3]})")
+    for k, v in own.items():
+        if tuple(tensors[k].shape) != tuple(v.shape):
+            raise XhapError(f"{path}: tensor {k!r} has shape {tuple(tensors[k].shape)}, the "
+                            f"model expects {tuple(v.shape)}")
+    module.load_state_dict(tensors)

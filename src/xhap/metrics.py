@@ -1,0 +1,89 @@
+"""Estimation metrics of paper Table II and its figures, in newtons.
+
+For a sample i with estimate y^_i and truth y_i (3 axes):
+
+* absolute error ``e_i = (1/3) sum_c |y^_ic - y_ic|`` (the paper's restoration criterion,
+  Algorithm 2); restoration rate at T: the fraction of samples with ``e_i <= T``;
+* relative error ``r_i = sum_c |y^_ic - y_ic| / sum_c |y_ic|``, over the samples with
+  ``(1/3) sum_c |y_ic| > tau`` (tau = 0.01 N; near-zero forces make relative errors
+  meaningless and are left out); relative restoration at p: the fraction with ``r_i <= p``;
+* MSE: ``mean_{i,c} (y^_ic - y_ic)^2`` in N^2.
+
+Table II averages each metric over activities (a macro average); ``per_activity`` holds each.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TABLE_KEYS = ("mse", "restoration_005", "restoration_01", "rel_restoration_10",
+              "rel_restoration_20")
+
+
+def abs_error(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
+    return np.abs(np.asarray(pred, np.float64) - np.asarray(true, np.float64)).mean(axis=1)
+
+
+def rel_error(pred, true, tau: float = 0.01) -> np.ndarray:
+    pred, true = np.asarray(pred, np.float64), np.asarray(true, np.float64)
+    mag = np.abs(true).sum(axis=1)
+    keep = mag / 3.0 > tau
+    return np.abs(pred - true).sum(axis=1)[keep] / mag[keep]
+
+
+def restoration_rate(pred, true, threshold: float) -> float:
+    return float((abs_error(pred, true) <= threshold).mean()) if len(true) else 0.0
+
+
+def table_metrics(pred, true, tau: float = 0.01) -> dict[str, float]:
+    pred, true = np.asarray(pred, np.float64), np.asarray(true, np.float64)
+    e = abs_error(pred, true)
+    r = rel_error(pred, true, tau)
+    return {"mse": float(((pred - true) ** 2).mean()),
+            "restoration_005": float((e <= 0.05).mean()),
+            "restoration_01": float((e <= 0.1).mean()),
+            "rel_restoration_10": float((r <= 0.10).mean()) if r.size else 0.0,
+            "rel_restoration_20": float((r <= 0.20).mean()) if r.size else 0.0}
+
+
+def by_activity(pred, true, activities, tau: float = 0.01) -> dict:
+    """{key: macro average over activities, ..., "per_activity": {activity: {key: value}}}."""
+    activities = np.asarray(activities)
+    per = {a: table_metrics(pred[activities == a], true[activities == a], tau)
+           for a in dict.fromkeys(activities.tolist())}
+    out = {k: float(np.mean([m[k] for m in per.values()])) for k in TABLE_KEYS}
+    out["per_activity"] = per
+    return out
+
+
+def rolling_mse(pred, true, window: int = 5000) -> np.ndarray:
+    """[n - window + 1] moving average of the per-sample squared error (mean over axes)."""
+    se = ((np.asarray(pred, np.float64) - np.asarray(true, np.float64)) ** 2).mean(axis=1)
+    if se.size < window:
+        return np.array([se.mean()]) if se.size else se
+    c = np.concatenate([[0.0], np.cumsum(se)])
+    return (c[window:] - c[:-window]) / window
+
+
+def restoration_curve(pred, true, thresholds) -> np.ndarray:
+    e = np.sort(abs_error(pred, true))
+    return np.searchsorted(e, np.asarray(thresholds), side="right") / max(e.size, 1)
+
+
+def easy_hard(pred, true, threshold: float = 0.05, smooth: int = 50) -> dict:
+    """Split samples into hard (smoothed abs error above ``threshold``) and easy regions and
+    report the mean |force rate| and |force jerk| (N/step, N/step^2) of each (Sec. IV-C)."""
+    e = abs_error(pred, true)
+    k = np.ones(smooth) / smooth
+    hard = np.convolve(e, k, mode="same") > threshold
+    f = np.asarray(true, np.float64)
+    rate = np.zeros(len(f))
+    jerk = np.zeros(len(f))
+    rate[1:] = np.abs(np.diff(f, axis=0)).mean(axis=1)
+    jerk[2:] = np.abs(np.diff(f, n=2, axis=0)).mean(axis=1)
+
+    def stats(m):
+        return {"fraction": float(m.mean()), "force_rate": float(rate[m].mean()) if m.any()
+                else 0.0, "force_jerk": float(jerk[m].mean()) if m.any() else 0.0}
+
+    return {"hard": stats(hard), "easy": stats(~hard), "mask": hard}

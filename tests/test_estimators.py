@@ -1,0 +1,133 @@
+"""Estimators: shapes, parameter counts, the attention against a naive numpy version of
+Eqs. (19)-(24), the classical receivers against closed forms, weights files."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from xhap.errors import XhapError
+from xhap.estimators import LEARNED, build_module, list_models, load, load_learned, save_learned
+from xhap.estimators.classical import LinearExtrapolation, Ridge, ZeroOrderHold
+from xhap.estimators.xhap_model import XHap
+
+
+@pytest.mark.parametrize("name", LEARNED)
+@pytest.mark.parametrize("L", [8, 20])
+def test_shapes(name, L):
+    m, _ = build_module(name, L)
+    y = m(torch.randn(5, L, 3), torch.randn(5, L, 6))
+    assert y.shape == (5, 3)
+
+
+def test_parameter_counts():
+    counts = {r["name"]: r["params"] for r in list_models()}
+    assert counts["xhap"] == 177_667
+    assert abs(counts["tcn"] - 213_000) / 213_000 < 0.02
+    assert abs(counts["convlstmtran"] - 716_000) / 716_000 < 0.02
+    # normalisation statistics are buffers, not parameters
+    m, _ = build_module("xhap", 20)
+    assert sum(p.numel() for p in m.parameters()) == 177_667
+
+
+def test_xhap_param_count_by_hand():
+    D, h1 = 128, 32
+    gru = lambda i: 3 * D * i + 3 * D * D + 6 * D  # noqa: E731
+    attn = 4 * (D * D + D)
+    head = (2 * D * h1 + h1) + (h1 * 3 + 3)
+    assert XHap().num_params() == gru(3) + gru(6) + attn + head == 177_667
+
+
+def test_attention_equals_naive_numpy():
+    torch.manual_seed(0)
+    m = XHap()
+    B, L, D, h = 2, 7, 128, 8
+    dh = D // h
+    r = torch.randn(B, D)
+    s = torch.randn(B, L, D)
+    a, alpha = m.attend(r, s)
+    Wq, bq = m.w_q.weight.detach().numpy(), m.w_q.bias.detach().numpy()
+    Wk, bk = m.w_k.weight.detach().numpy(), m.w_k.bias.detach().numpy()
+    Wv, bv = m.w_v.weight.detach().numpy(), m.w_v.bias.detach().numpy()
+    Wo, bo = m.w_o.weight.detach().numpy(), m.w_o.bias.detach().numpy()
+    rn, sn = r.numpy().astype(np.float64), s.numpy().astype(np.float64)
+    for b in range(B):
+        heads = []
+        for i in range(h):
+            rows = slice(i * dh, (i + 1) * dh)
+            q = Wq[rows] @ rn[b] + bq[rows]                        # Eq. 19
+            K = sn[b] @ Wk[rows].T + bk[rows]                      # Eq. 20  [L, dh]
+            V = sn[b] @ Wv[rows].T + bv[rows]                      # Eq. 21
+            sc = K @ q / math.sqrt(dh)                             # Eq. 22
+            al = np.exp(sc - sc.max())
+            al /= al.sum()
+            assert np.allclose(alpha[b, i].detach().numpy(), al, atol=1e-5)
+            heads.append(V.T @ al)                                 # Eq. 23
+        ref = Wo @ np.concatenate(heads) + bo                      # Eq. 24
+        assert np.allclose(a[b].detach().numpy(), ref, atol=1e-4)
+
+
+def test_xhap_forward_uses_last_force_state_and_concat():
+    torch.manual_seed(1)
+    m = XHap().eval()
+    f, o = torch.randn(3, 9, 3), torch.randn(3, 9, 6)
+    s_top, _ = m.gru_top(f)
+    s_op, _ = m.gru_op(o)
+    a, _ = m.attend(s_top[:, -1], s_op)
+    z = torch.cat([s_top[:, -1], a], -1)
+    assert torch.allclose(m(f, o), m.head(z), atol=1e-6)
+
+
+def test_tcn_receptive_field_covers_window():
+    for L in (8, 20, 40, 100):
+        m, _ = build_module("tcn", L)
+        assert m.core.receptive_field >= L
+    # every input step influences the output (nothing beyond the receptive field)
+    m, _ = build_module("tcn", 20)
+    f = torch.randn(1, 20, 3, requires_grad=True)
+    m(f, torch.randn(1, 20, 6)).sum().backward()
+    assert (f.grad.abs().sum(-1) > 0).all()
+
+
+def test_classical_receivers():
+    f = np.tile(np.array([[1.0, -2.0, 0.5]]), (4, 6, 1))
+    o = np.zeros((4, 6, 6))
+    assert np.allclose(ZeroOrderHold().predict(f, o), f[:, -1])
+    ramp = np.arange(6, dtype=float)[None, :, None] * np.array([0.1, 0.2, -0.3])
+    assert np.allclose(LinearExtrapolation().predict(ramp, o[:1]), 6 * np.array([0.1, 0.2, -0.3]))
+
+
+def test_ridge_recovers_linear_map():
+    rng = np.random.default_rng(0)
+    n, L = 3000, 5
+    f = rng.normal(size=(n, L, 3))
+    o = rng.normal(size=(n, L, 6))
+    y = f[:, -1] + 0.3 * o[:, -1, 3:] - 0.1 * f[:, -2]
+    est = Ridge(L, alpha=1e-6).fit(f, o, y)
+    assert np.abs(est.predict(f, o) - y).max() < 1e-6
+
+
+def test_weights_round_trip_and_errors(tmp_path):
+    torch.manual_seed(2)
+    m, _ = build_module("tcn", 12)
+    p = save_learned(tmp_path / "tcn.safetensors", "tcn", m, 12, {"note": "test"})
+    est = load("tcn", p)
+    f, o = np.random.default_rng(0).normal(size=(2, 2, 12, 3)).astype(np.float32)[0], \
+        np.zeros((2, 12, 6), np.float32)
+    with torch.no_grad():
+        ref = m.eval()(torch.from_numpy(f), torch.from_numpy(o)).numpy()
+    assert np.allclose(est.predict(f, o), ref)
+    with pytest.raises(XhapError, match="of model 'tcn', not 'xhap'"):
+        load_learned("xhap", p)
+    man = json.loads(p.with_suffix(".json").read_text())
+    man["window"] = 300                      # more TCN layers than the weights hold
+    p.with_suffix(".json").write_text(json.dumps(man))
+    with pytest.raises(XhapError, match="do not fit|shape"):
+        load("tcn", p)
+    p.write_bytes(b"not a safetensors file")
+    with pytest.raises(XhapError, match="corrupt"):
+        load("tcn", p)
+    with pytest.raises(XhapError, match="unknown model"):
+        load("nope")

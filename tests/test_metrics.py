@@ -1,0 +1,61 @@
+"""Metrics against naive per-sample loops."""
+
+import numpy as np
+import pytest
+
+from xhap.metrics import (by_activity, easy_hard, restoration_curve, rolling_mse, table_metrics)
+
+
+@pytest.fixture
+def data():
+    rng = np.random.default_rng(0)
+    true = rng.normal(size=(500, 3)) * 0.5
+    true[:50] = 0.003                        # near-zero forces: left out of relative metrics
+    pred = true + rng.normal(size=(500, 3)) * 0.06
+    return pred, true
+
+
+def test_table_metrics_against_loops(data):
+    pred, true = data
+    m = table_metrics(pred, true, tau=0.01)
+    n = len(true)
+    abs_ok = lambda T: sum(np.mean(np.abs(pred[i] - true[i])) <= T for i in range(n)) / n  # noqa
+    assert m["restoration_005"] == pytest.approx(abs_ok(0.05))
+    assert m["restoration_01"] == pytest.approx(abs_ok(0.1))
+    rel = [np.sum(np.abs(pred[i] - true[i])) / np.sum(np.abs(true[i])) for i in range(n)
+           if np.mean(np.abs(true[i])) > 0.01]
+    assert len(rel) == 450
+    assert m["rel_restoration_10"] == pytest.approx(np.mean(np.array(rel) <= 0.1))
+    assert m["rel_restoration_20"] == pytest.approx(np.mean(np.array(rel) <= 0.2))
+    assert m["mse"] == pytest.approx(np.mean([(pred[i, c] - true[i, c]) ** 2 for i in range(n)
+                                              for c in range(3)]))
+
+
+def test_by_activity_is_macro_average(data):
+    pred, true = data
+    acts = np.array(["a"] * 100 + ["b"] * 400)
+    m = by_activity(pred, true, acts)
+    a, b = table_metrics(pred[:100], true[:100]), table_metrics(pred[100:], true[100:])
+    assert m["mse"] == pytest.approx((a["mse"] + b["mse"]) / 2)
+    assert m["per_activity"]["b"] == b
+
+
+def test_rolling_mse_and_curve(data):
+    pred, true = data
+    se = ((pred - true) ** 2).mean(1)
+    r = rolling_mse(pred, true, 50)
+    assert r.shape == (451,)
+    assert np.allclose(r, [se[i:i + 50].mean() for i in range(451)])
+    th = np.array([0.0, 0.02, 0.05, 0.1, 1.0])
+    e = np.abs(pred - true).mean(1)
+    assert np.allclose(restoration_curve(pred, true, th), [(e <= t).mean() for t in th])
+    assert restoration_curve(pred, true, [10.0])[0] == 1.0
+
+
+def test_easy_hard_regions_separate_dynamics():
+    t = np.arange(4000) / 1000
+    true = np.stack([np.where(t < 2, 0.5, np.sin(2 * np.pi * 20 * t)), 0 * t, 0 * t], 1)
+    pred = np.roll(true, 1, axis=0)          # a one-step lag: big errors where force changes fast
+    r = easy_hard(pred, true, threshold=0.01)
+    assert r["hard"]["force_rate"] > 5 * r["easy"]["force_rate"]
+    assert 0.3 < r["hard"]["fraction"] < 0.7

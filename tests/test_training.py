@@ -1,0 +1,106 @@
+"""Loss, teacher-forcing schedule, rollout, exact resume and a tiny training run."""
+
+import numpy as np
+import pytest
+import torch
+
+from xhap.config import Config
+from xhap.estimators import build_module
+from xhap.estimators import weights as W
+from xhap.training import composite_loss, teacher_forcing_prob, train
+from xhap.training.train import rollout
+from xhap.traces.schema import Trace
+from xhap.windows import Split
+
+
+def test_composite_loss_by_hand():
+    pred = torch.tensor([[[1.1, 0.0, -0.5]], [[0.0, 0.02, 0.2]]])
+    true = torch.tensor([[[1.0, 0.005, -0.4]], [[0.0, 0.01, 0.25]]])
+    d = (pred - true).numpy().ravel()
+    t = true.numpy().ravel()
+    mse = np.mean(d ** 2)
+    keep = np.abs(t) > 0.01                  # 0.005, 0.0 and 0.01 (not > tau) are left out
+    assert keep.tolist() == [True, False, True, False, False, True]
+    rel = np.mean(np.abs(d[keep]) / np.abs(t[keep]))
+    got = composite_loss(pred, true, 0.5, 0.5, 0.01)
+    assert float(got) == pytest.approx(0.5 * mse + 0.5 * rel, rel=1e-6)
+    assert float(composite_loss(pred, true, 1.0, 0.0)) == pytest.approx(mse, rel=1e-6)
+    # all-below-tau targets: the relative term is 0, not NaN
+    assert float(composite_loss(pred, torch.zeros_like(true), 0.0, 1.0)) == 0.0
+
+
+def test_teacher_forcing_schedule():
+    E = 8
+    eps = [teacher_forcing_prob(e, E) for e in range(E)]
+    assert eps[0] == 1.0 and eps[-1] == pytest.approx(1 / E)
+    assert np.allclose(np.diff(eps), -1 / E)
+
+
+def test_rollout_teacher_forced_and_free_running():
+    torch.manual_seed(0)
+    m, _ = build_module("xhap", 5)
+    B, L, H = 3, 5, 3
+    seq_f = torch.randn(B, L + H, 3)
+    xo = torch.randn(B, L + H - 1, 6)
+    xt, y = seq_f[:, :L], seq_f[:, L:]
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        p1 = rollout(m, xt, xo, y, 1.0, g)
+        for h in range(H):                   # eps = 1: every window is the true history
+            assert torch.allclose(p1[:, h], m(seq_f[:, h:h + L], xo[:, h:h + L]), atol=1e-6)
+        p0 = rollout(m, xt, xo, y, 0.0, g)
+        w = xt
+        for h in range(H):                   # eps = 0: the model's own estimates are fed back
+            ph = m(w, xo[:, h:h + L])
+            assert torch.allclose(p0[:, h], ph, atol=1e-6)
+            w = torch.cat([w[:, 1:], ph.unsqueeze(1)], 1)
+
+
+def _toy_split(n=3000):
+    t = np.arange(n) / 1000.0
+    out = []
+    for rep in range(3):
+        ph = rep * 0.7
+        pos = np.stack([np.sin(2 * np.pi * 1.3 * t + ph), np.cos(2 * np.pi * 0.7 * t), t * 0],
+                       1) * 0.02
+        vel = np.gradient(pos, axis=0) * 1000
+        force = np.stack([np.maximum(0, 40 * pos[:, 0]), 25 * pos[:, 1], 0.1 + 0 * t], 1)
+        out.append(Trace(t, pos, vel, force, {"activity": "toy", "repetition": rep}))
+    return Split(out[:2], out[2:])
+
+
+def _cfg(**kw):
+    base = {"data.window": 8, "train.windows_per_epoch": 512, "train.batch_size": 64,
+            "train.val_windows": 500, "train.horizon": 2, "train.epochs": 2}
+    base.update(kw)
+    return Config().replace(**base)
+
+
+def test_resume_equals_straight_run(tmp_path):
+    split, cfg = _toy_split(), _cfg()
+    train("xhap", split, cfg, tmp_path / "a", progress=False)
+    train("xhap", split, cfg, tmp_path / "b", progress=False, stop_after=1)   # "killed"
+    train("xhap", split, cfg, tmp_path / "b", progress=False, resume=True)
+    ta, ma = W.read(tmp_path / "a" / "last.safetensors")
+    tb, mb = W.read(tmp_path / "b" / "last.safetensors")
+    assert ma["epoch"] == mb["epoch"] == 1
+    assert all(torch.equal(ta[k], tb[k]) for k in ta)
+    assert [h["val_mse"] for h in ma["history"]] == [h["val_mse"] for h in mb["history"]]
+
+
+def test_tiny_training_lowers_validation_loss(tmp_path):
+    split = _toy_split()
+    r = train("tcn", split, _cfg(**{"train.epochs": 4, "train.windows_per_epoch": 2048}),
+              tmp_path, progress=False)
+    vals = [h["val_mse"] for h in r.history]
+    assert vals[-1] < vals[0] * 0.7
+    assert (tmp_path / "best.safetensors").exists() and (tmp_path / "best.json").exists()
+
+
+def test_resume_rejects_other_model(tmp_path):
+    from xhap.errors import XhapError
+
+    split, cfg = _toy_split(), _cfg(**{"train.epochs": 1})
+    train("xhap", split, cfg, tmp_path, progress=False)
+    with pytest.raises(XhapError, match="of model 'xhap'"):
+        train("tcn", split, cfg, tmp_path, progress=False, resume=True)
