@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 
 from xhap.config import Config
-from xhap.evaluation import VAL_STRIDE, default_split, evaluate, windows_of
 from xhap.estimators import load_learned, save_learned, save_ridge
 from xhap.estimators.base import TorchEstimator
+from xhap.evaluation import VAL_STRIDE, default_split, evaluate, windows_of
 from xhap.io import write_json
 from xhap.training import fit_ridge, train
 from xhap.training.train import fingerprint

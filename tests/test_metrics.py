@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from xhap.metrics import (by_activity, easy_hard, restoration_curve, rolling_mse, table_metrics)
+from xhap.metrics import by_activity, easy_hard, restoration_curve, rolling_mse, table_metrics
 
 
 @pytest.fixture

@@ -7,9 +7,9 @@ import torch
 from xhap.config import Config
 from xhap.estimators import build_module
 from xhap.estimators import weights as W
+from xhap.traces.schema import Trace
 from xhap.training import composite_loss, teacher_forcing_prob, train
 from xhap.training.train import rollout
-from xhap.traces.schema import Trace
 from xhap.windows import Split
 
 

@@ -52,7 +52,10 @@ def _torch_seed(seed: int, *stream) -> int:
 
 
 def rollout(module, xt, xo, y, eps: float, gen: torch.Generator):
-    """Scheduled-sampling rollout. xt [B, L, 3], xo [B, L+H-1, 6], y [B, H, 3] -> preds [B, H, 3]."""
+    """Scheduled-sampling rollout.
+
+    xt [B, L, 3], xo [B, L+H-1, 6], y [B, H, 3] -> preds [B, H, 3].
+    """
     L, H = xt.shape[1], y.shape[1]
     window = xt
     preds = []
