@@ -28,7 +28,9 @@ from xhap.training.train import fingerprint
 RECIPES = {
     "xhap": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
     "tcn": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
-    "convlstmtran": {"epochs": 14, "windows_per_epoch": 30_000, "horizon": 2, "batch_size": 128},
+    # the Transformer diverges at 3e-3 (and wobbles at 1e-3): 3e-4
+    "convlstmtran": {"epochs": 10, "windows_per_epoch": 20_000, "horizon": 2, "batch_size": 128,
+                     "lr": 3e-4},
 }
 
 

@@ -171,6 +171,78 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class ExperimentsConfig:
+    """The paper's experiments (Sec. VI); ``xhap reproduce --quick`` shrinks them."""
+
+    estimators: tuple[str, ...] = ("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge")
+    steps: int = field(default=1_000_000, metadata=_range(1000, 10**10))
+    seeds: int = field(default=3, metadata=_range(1, 1000))
+    thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3, 0.5),
+                                          metadata=_range(0.0, 100.0))
+    sweep_steps: int = field(default=200_000, metadata=_range(1000, 10**10))
+    tol_db: float = field(default=0.1, metadata=_range(1e-4, 5.0))
+    max_raw_plr: float = field(default=0.05, metadata=_range(0.0, 1.0, lo_open=True))
+    min_snr_mcs: tuple[str, ...] = ("qpsk:0.602", "16qam:0.658")
+    deployable: bool = True
+    deployable_thresholds: tuple[float, ...] = field(default=(0.1,),
+                                                     metadata=_range(0.0, 100.0))
+    coverage_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
+    mcs_list: tuple[str, ...] = ("qpsk:0.602", "16qam:0.378", "16qam:0.658")
+    mcs_snrs_db: tuple[float, ...] = (20.0, 30.0)
+    mcs_thresholds: tuple[float, ...] = field(
+        default=(0.05, 0.1, 0.2, 0.3, 0.5, 0.8),
+        metadata=_range(0.0, 100.0))
+    burst_lengths: tuple[int, ...] = field(default=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+                                           metadata=_range(1, 10_000))
+    burst_snrs_db: tuple[float, ...] = (20.0, 30.0)
+    burst_thresholds: tuple[float, ...] = field(default=(0.1, 0.2), metadata=_range(0.0, 100.0))
+    capacity_model: str = field(default="resource-elements", metadata=_choice(
+        "resource-elements"))
+    capacity_bandwidths_mhz: tuple[float, ...] = field(
+        default=(1.0, 2.0, 5.0, 10.0, 15.0, 20.0), metadata=_range(0.01, 1000.0))
+    capacity_steps: int = field(default=200_000, metadata=_range(1000, 10**9))
+    capacity_snr_baseline_db: float = 30.0
+    capacity_snr_restored_db: float = 20.0
+    capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
+    stream_samples: int = field(default=0, metadata=_range(0, 10**9))
+    workers: int = field(default=0, metadata=_range(0, 1024))
+
+    def validate(self, prefix: str) -> None:
+        from .estimators.registry import SPECS
+
+        for n in self.estimators:
+            if n not in SPECS:
+                raise ConfigError(f"{prefix}.estimators", f"unknown model {n!r}")
+        for key in ("min_snr_mcs", "mcs_list"):
+            for item in getattr(self, key):
+                parse_mcs(item, f"{prefix}.{key}")
+
+
+def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
+    """'qpsk:0.602' -> ('qpsk', 0.602), validated."""
+    try:
+        mcs, rate = item.split(":")
+        r = float(rate)
+    except ValueError:
+        raise ConfigError(key, f"expected 'MCS:RATE' such as 'qpsk:0.602', got {item!r}") from None
+    if mcs not in MCS_BITS:
+        raise ConfigError(key, f"unknown MCS {mcs!r} in {item!r}")
+    if not 0.0 < r <= 1.0:
+        raise ConfigError(key, f"code rate must be in (0, 1], got {r!r}")
+    return mcs, r
+
+
+QUICK = {
+    "experiments.steps": 100_000, "experiments.seeds": 2, "experiments.sweep_steps": 50_000,
+    "experiments.thresholds": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
+    "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
+    "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_steps": 20_000,
+    "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
+    "experiments.stream_samples": 20_000,
+}
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration. ``seed`` is the root of every random draw."""
 
@@ -180,6 +252,7 @@ class Config:
     coverage: CoverageConfig = field(default_factory=CoverageConfig)
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""

@@ -5,10 +5,10 @@ from __future__ import annotations
 import sys
 
 from ..errors import XhapError
-from . import config_cmd, coverage_cmd, data_cmd, link_cmd, model_cmd
+from . import config_cmd, coverage_cmd, data_cmd, link_cmd, model_cmd, reproduce_cmd
 from .common import Parser, fail
 
-COMMANDS = [data_cmd, model_cmd, link_cmd, coverage_cmd, config_cmd]
+COMMANDS = [reproduce_cmd, data_cmd, model_cmd, link_cmd, coverage_cmd, config_cmd]
 
 
 def build_parser() -> Parser:

@@ -18,6 +18,9 @@ class Stream:
         self.lengths = np.array([f.shape[0] for f, _ in self.segments])
         self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
         self.total = int(self.lengths.sum())
+        # all segments end to end: windows never cross a boundary (they start L into a segment)
+        self.force = np.concatenate([f for f, _ in self.segments])
+        self.operator = np.concatenate([o for _, o in self.segments])
 
     @classmethod
     def from_traces(cls, traces) -> Stream:

@@ -1,0 +1,42 @@
+"""``xhap reproduce`` (the main job) and ``xhap experiment NAME`` (one experiment)."""
+
+from __future__ import annotations
+
+from .common import add_config_arg, config_from
+
+
+def _common(p) -> None:
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument("--quick", action="store_true", help="small version (<= 2 minutes)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run the sweep points on a Dask distributed cluster")
+    p.add_argument("--weights-dir", metavar="DIR", help="weights instead of the shipped ones")
+    add_config_arg(p)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="every table and figure of the paper -> report.html")
+    _common(p)
+    p.set_defaults(func=run_reproduce)
+    p = sub.add_parser("experiment", help="run one experiment (CSV/JSON and PNG in --out)")
+    p.add_argument("name", choices=["models", "min-snr", "coverage", "mcs", "burst",
+                                    "capacity"])
+    _common(p)
+    p.set_defaults(func=run_experiment)
+
+
+def run_reproduce(args) -> int:
+    from ..reproduce import run_all
+
+    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir)
+    return 0
+
+
+def run_experiment(args) -> int:
+    from ..reproduce import run_all
+
+    only = {"models": ("model_table",), "min-snr": ("min_snr",),
+            "coverage": ("min_snr", "coverage"), "mcs": ("mcs",), "burst": ("burst",),
+            "capacity": ("capacity",)}[args.name]
+    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir, only)
+    return 0

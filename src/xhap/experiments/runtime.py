@@ -1,0 +1,141 @@
+"""What every experiment needs: the evaluation stream, the estimators, their one-step caches,
+and one executor for the independent points of a sweep.
+
+Points run in a local process pool by default, or on a Dask distributed cluster when a
+scheduler address is given. A task is a plain function of its arguments (seeds included), so a
+pool or a cluster gives the same numbers as a serial run. Each worker process rebuilds the
+runtime once from a :class:`Spec` (config, weights folder) and
+one-step predictions that the parent computed, so nothing heavy is sent with the tasks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from ..config import Config, from_dict, to_dict
+from ..estimators import load
+from ..restoration import Stream, StreamRestorer
+
+BASELINE = "baseline"
+
+
+@dataclass(frozen=True)
+class Spec:
+    config_json: str
+    weights_dir: str = ""
+
+    def config(self) -> Config:
+        import json
+
+        return from_dict(json.loads(self.config_json))
+
+
+class Runtime:
+    def __init__(self, spec: Spec, progress=None):
+        self.spec = spec
+        self.cfg = spec.config()
+        self.progress = progress or (lambda msg: None)
+        from ..evaluation import default_split
+
+        self.split = default_split(self.cfg, self.progress)
+        n = self.cfg.experiments.stream_samples
+        val = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in self.split.val]
+        self.val = val
+        self.stream = Stream.from_traces(val)
+        self.L = self.cfg.data.window
+        self._est: dict = {}
+        self._rest: dict = {}
+
+    @classmethod
+    def create(cls, cfg: Config, weights_dir: str | None = None, progress=None) -> Runtime:
+        import json
+
+        spec = Spec(json.dumps(to_dict(cfg)), weights_dir or "")
+        return cls(spec, progress)
+
+    def estimator(self, name: str):
+        if name not in self._est:
+            path = (Path(self.spec.weights_dir) / f"{name}.safetensors"
+                    if self.spec.weights_dir else None)
+            self._est[name] = load(name, path)
+        return self._est[name]
+
+    def restorer(self, name: str) -> StreamRestorer:
+        """The estimator's restorer over the evaluation stream (lazy one-step cache)."""
+        if name not in self._rest:
+            self._rest[name] = StreamRestorer(self.estimator(name), self.stream, self.L)
+        return self._rest[name]
+
+
+@lru_cache(maxsize=4)
+def worker_runtime(spec: Spec) -> Runtime:
+    """The runtime of a worker process, built once per spec."""
+    import torch
+
+    torch.set_num_threads(1)
+    return Runtime(spec)
+
+
+def call(fn, spec: Spec, args: tuple):
+    """Run ``fn(runtime, *args)`` inside a worker (top-level, so it pickles)."""
+    return fn(worker_runtime(spec), *args)
+
+
+class Executor:
+    """map(fn, list of args) over a process pool, a Dask cluster, or serially (workers=1)."""
+
+    def __init__(self, workers: int = 0, scheduler: str | None = None):
+        self.scheduler = scheduler
+        self.workers = workers or (os.cpu_count() or 1)
+        self._pool = None
+        self._client = None
+
+    def map(self, fn, spec: Spec, tasks: list[tuple]) -> list:
+        if not tasks:
+            return []
+        if self.scheduler:
+            client = self._dask()
+            futures = client.map(call, [fn] * len(tasks), [spec] * len(tasks), tasks,
+                                 pure=False)
+            return client.gather(futures)
+        if self.workers <= 1:
+            return [call(fn, spec, t) for t in tasks]
+        pool = self._process_pool()
+        return list(pool.map(call, [fn] * len(tasks), [spec] * len(tasks), tasks))
+
+    def _process_pool(self):
+        if self._pool is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawn, not fork: forking a process that has run torch's thread pools can hang
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
+        return self._pool
+
+    def _dask(self):
+        if self._client is None:
+            try:
+                from dask.distributed import Client
+            except ImportError:
+                from ..errors import XhapError
+
+                raise XhapError("--scheduler needs dask[distributed] "
+                                "(pip install 'xhap[cluster]')") from None
+            self._client = Client(self.scheduler)
+        return self._client
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+
+def link_for(cfg: Config, mcs: str, rate: float):
+    return dataclasses.replace(cfg.link, mcs=mcs, code_rate=rate)

@@ -1,0 +1,94 @@
+"""Experiments: the executor (process pool, Dask LocalCluster) gives the serial numbers; the
+quick reproduction writes every section and figure."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from xhap.config import Config
+from xhap.experiments import Executor, Runtime, burst_error, min_snr_vs_threshold
+from xhap.experiments.burst import force_bursts, max_tolerated
+from xhap.experiments.capacity import re_copies
+
+SMALL = {"experiments.estimators": ["zoh", "linear"], "experiments.steps": 20_000,
+         "experiments.sweep_steps": 20_000, "experiments.seeds": 2,
+         "experiments.thresholds": [0.05, 0.2], "search.target_plr": 1e-3,
+         "experiments.stream_samples": 5000,
+         "experiments.burst_lengths": [1, 3]}
+
+
+@pytest.fixture(scope="module")
+def rt():
+    return Runtime.create(Config().replace(**SMALL))
+
+
+def test_pool_equals_serial(rt):
+    serial = min_snr_vs_threshold(rt, Executor(1))
+    ex = Executor(2)
+    try:
+        pooled = min_snr_vs_threshold(rt, ex)
+    finally:
+        ex.close()
+    assert serial == pooled
+    q = serial["qpsk:0.602"]
+    assert {"baseline", "zoh", "linear", "deployable"} <= q.keys()
+    # restoration never needs more SNR than no restoration (common random numbers)
+    for n in ("zoh", "linear"):
+        for b, r in zip(q["baseline"], q[n]):
+            assert r["min_snr_db"] <= b["min_snr_db"] + 1e-9
+
+
+def test_dask_local_cluster_equals_serial(rt):
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    try:
+        ex = Executor(scheduler=cluster.scheduler_address)
+        try:
+            dask_res = burst_error(rt, ex)
+        finally:
+            ex.close()
+    finally:
+        cluster.close()
+    assert dask_res == burst_error(rt, Executor(1))
+
+
+def test_force_bursts_and_max_tolerated():
+    assert force_bursts(np.array([2, 10]), 3, 12).tolist() == [2, 3, 4, 10, 11]
+    rows = {"1": {"effective_plr": [0.0]}, "2": {"effective_plr": [1e-6]},
+            "3": {"effective_plr": [1e-3]}, "4": {"effective_plr": [0.0]}}
+    assert max_tolerated(rows, 0, 1e-5) == 2
+
+
+def test_resource_model():
+    from xhap.config import LinkConfig
+
+    link = LinkConfig()
+    per_copy = int(np.ceil(256 / (2 * 0.602)))          # 213 REs
+    assert re_copies(1, 20e6, link) == 3                  # capped at L_div
+    assert re_copies(40, 20e6, link) == 20_000 // (40 * per_copy)
+    assert re_copies(100, 20e6, link) == 0
+
+
+def test_quick_reproduction_report(tmp_path):
+    from xhap.reproduce import run_all
+
+    res = run_all(Config(), tmp_path, quick=True, progress=lambda m: None)
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert {"model_table", "min_snr", "coverage", "mcs", "burst", "capacity", "config",
+            "versions"} <= data.keys()
+    q = data["min_snr"]["qpsk:0.602"]
+    assert {"baseline", "xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"} <= q.keys()
+    assert {"threshold", "min_snr_db", "spread_db"} <= q["xhap"][0].keys()
+    html = (tmp_path / "report.html").read_text()
+    for title in ("Table II", "Minimum SNR", "Coverage", "MCS", "burst", "Network capacity"):
+        assert title in html
+    figs = re.findall(r'alt="([a-z_]+)"', html)
+    assert set(figs) == {"estimated_vs_truth", "mse_models", "rolling_mse",
+                         "restoration_rate_vs_threshold", "easy_hard", "force_dynamics",
+                         "snr_vs_threshold", "cell_edge", "mcs_all", "burst_error",
+                         "network_capacity"}
+    assert html.count("paper") > 20
+    assert res["seconds"] < 600
