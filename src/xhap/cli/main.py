@@ -5,10 +5,20 @@ from __future__ import annotations
 import sys
 
 from ..errors import XhapError
-from . import config_cmd, coverage_cmd, data_cmd, link_cmd, model_cmd, reproduce_cmd
+from . import (
+    config_cmd,
+    coverage_cmd,
+    data_cmd,
+    link_cmd,
+    model_cmd,
+    realtime_cmd,
+    reproduce_cmd,
+    teleop_cmd,
+)
 from .common import Parser, fail
 
-COMMANDS = [reproduce_cmd, data_cmd, model_cmd, link_cmd, coverage_cmd, config_cmd]
+COMMANDS = [reproduce_cmd, data_cmd, model_cmd, link_cmd, coverage_cmd, realtime_cmd,
+            teleop_cmd, config_cmd]
 
 
 def build_parser() -> Parser:

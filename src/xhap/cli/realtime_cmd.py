@@ -1,0 +1,55 @@
+"""``xhap export`` and ``xhap bench latency``."""
+
+from __future__ import annotations
+
+from ..errors import XhapError
+from .common import add_json_arg, emit, positive_int
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="export a learned estimator (ONNX)")
+    p.add_argument("--model", required=True)
+    p.add_argument("--format", choices=["onnx"], default="onnx")
+    p.add_argument("--out", required=True, metavar="FILE")
+    p.add_argument("--weights", metavar="FILE", help="weights instead of the shipped ones")
+    p.set_defaults(func=run_export)
+
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="bench_cmd", required=True, metavar="{latency}")
+    p = bsub.add_parser("latency", help="single-step latency, batch 1, one thread")
+    p.add_argument("--models", default="xhap,tcn,convlstmtran,zoh,linear,ridge")
+    p.add_argument("--backends", default="torch,onnx")
+    p.add_argument("--calls", type=positive_int("--calls"), default=10_000)
+    add_json_arg(p)
+    p.set_defaults(func=run_latency)
+
+
+def run_export(args) -> int:
+    from ..realtime.onnx_backend import export_onnx
+
+    if not args.out.endswith(".onnx"):
+        raise XhapError(f"--out must end in .onnx, got {args.out!r}")
+    print(export_onnx(args.model, args.out, args.weights))
+    return 0
+
+
+def run_latency(args) -> int:
+    from ..estimators import SPECS
+    from ..realtime.latency import bench_all
+
+    models = [m for m in args.models.split(",") if m]
+    for m in models:
+        if m not in SPECS:
+            raise XhapError(f"unknown model {m!r} (known: {', '.join(SPECS)})")
+    backends = [b for b in args.backends.split(",") if b]
+    for b in backends:
+        if b not in ("torch", "onnx"):
+            raise XhapError(f"unknown backend {b!r} (known: torch, onnx)")
+    res = bench_all(models, backends, args.calls)
+    if args.json:
+        emit(args, res)
+    else:
+        print(f"{'model/backend':<22} {'p50 us':>8} {'p99 us':>8} {'p99.9 us':>9}")
+        for k, v in res.items():
+            print(f"{k:<22} {v['p50_us']:>8.1f} {v['p99_us']:>8.1f} {v['p999_us']:>9.1f}")
+    return 0

@@ -1,0 +1,144 @@
+"""``xhap teleop serve | emulate | operator | demo``: teleoperation over UDP."""
+
+from __future__ import annotations
+
+from ..errors import XhapError
+from .common import add_json_arg, config_from, emit, finite, positive_int
+
+
+def _addr(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    try:
+        return host or "127.0.0.1", int(port)
+    except ValueError:
+        raise XhapError(f"expected HOST:PORT, got {text!r}") from None
+
+
+def _trace(args):
+    from ..evaluation import default_split
+    from ..traces.loaders import load_any
+
+    if getattr(args, "trace", None):
+        tr = load_any(args.trace)
+    else:
+        cfg = config_from(args)
+        tr = next(t for t in default_split(cfg).val if t.activity == "dyn_push")
+    n = int(args.seconds * 1000)
+    if n > len(tr):
+        raise XhapError(f"--seconds {args.seconds} is longer than the trace "
+                        f"({len(tr) / 1000:.1f} s)")
+    return tr.slice(0, n)
+
+
+def _loss_mask(args, n):
+    import numpy as np
+
+    from ..config import rng_for
+    from ..link.channel import draw_channel
+    from ..link.simulate import loss_mask
+    from ..realtime.teleop import gilbert_elliott
+
+    cfg = config_from(args)
+    if args.loss == "gilbert-elliott":
+        return gilbert_elliott(n, rng_for(cfg.seed, "gilbert-elliott"))
+    draws = draw_channel(cfg.link, n, cfg.seed, "teleop")
+    return np.asarray(loss_mask(draws, args.snr_db, cfg.link))
+
+
+def _common(p, trace=True):
+    if trace:
+        p.add_argument("--trace", metavar="PATH", help="default: the Dyn. Push validation trace")
+        p.add_argument("--seconds", type=finite("--seconds"), default=5.0)
+    p.add_argument("--config", metavar="FILE")
+
+
+def register(sub) -> None:
+    t = sub.add_parser("teleop", help="networked teleoperation over UDP (loopback)")
+    tsub = t.add_subparsers(dest="teleop_cmd", required=True,
+                            metavar="{serve,emulate,operator,demo}")
+    p = tsub.add_parser("serve", help="teleoperator: replay a trace at 1 kHz to --to")
+    p.add_argument("--to", required=True, metavar="HOST:PORT")
+    _common(p)
+    p.set_defaults(func=run_serve)
+    p = tsub.add_parser("emulate", help="loss emulator between --listen and --to")
+    p.add_argument("--listen", required=True, metavar="HOST:PORT")
+    p.add_argument("--to", required=True, metavar="HOST:PORT")
+    p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
+    p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
+    p.add_argument("--packets", type=positive_int("--packets"), default=10 ** 6)
+    _common(p, trace=False)
+    p.set_defaults(func=run_emulate)
+    p = tsub.add_parser("operator", help="operator: receive on --listen, restore, log")
+    p.add_argument("--listen", required=True, metavar="HOST:PORT")
+    p.add_argument("--model", default="xhap")
+    add_json_arg(p)
+    _common(p)
+    p.set_defaults(func=run_operator)
+    p = tsub.add_parser("demo", help="all three on loopback; compare with the offline engine")
+    p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
+    p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
+    p.add_argument("--model", default="xhap")
+    p.add_argument("--threshold", type=finite("--threshold"), default=0.1)
+    add_json_arg(p)
+    _common(p)
+    p.set_defaults(func=run_demo)
+
+
+def run_serve(args) -> int:
+    import threading
+    import time
+
+    from ..realtime.teleop import serve
+
+    tr = _trace(args)
+    n = serve(tr.force.astype("float32"), _addr(args.to), time.monotonic() + 0.1,
+              threading.Event())
+    print(f"sent {n} packets")
+    return 0
+
+
+def run_emulate(args) -> int:
+    import socket
+    import threading
+
+    from ..realtime.teleop import emulate
+
+    drop = _loss_mask(args, args.packets)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(_addr(args.listen))
+    stats: dict = {}
+    try:
+        emulate(s, _addr(args.to), drop, threading.Event(), stats)
+    except KeyboardInterrupt:
+        pass
+    print(stats)
+    return 0
+
+
+def run_operator(args) -> int:
+    import socket
+
+    from ..estimators import load
+    from ..realtime.teleop import operate
+
+    tr = _trace(args)
+    est = load(args.model)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(_addr(args.listen))
+    log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None)
+    out = {"ticks": len(tr), "lost": int(log.lost.sum()),
+           "datagrams": dict(log.counters.__dict__)}
+    emit(args, out, list(out.items()))
+    return 0
+
+
+def run_demo(args) -> int:
+    from ..estimators import load
+    from ..realtime.teleop import demo
+
+    tr = _trace(args)
+    est = load(args.model)
+    drop = _loss_mask(args, len(tr))
+    res = demo(tr, est, getattr(est, "window", 20), drop, args.threshold)
+    emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
+    return 0

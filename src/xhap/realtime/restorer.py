@@ -1,0 +1,64 @@
+"""Streaming restoration: one ``step`` per 1 ms tick, the offline "deployable" semantics.
+
+    r = Restorer(load("xhap"))
+    for each tick:
+        f = r.step(force_or_None, operator_state)   # force [3] if the packet arrived in time
+
+The restorer keeps its own ring buffers (the last L forces it rendered, the last L operator
+states). A missing packet before the buffer has filled renders zero; afterwards the estimator
+predicts from the buffer and the operator states t-L+1 .. t, and the estimate is both rendered
+and pushed (autoregressive over consecutive losses). Equal to
+``restore_loop(..., mode="deployable").stream`` on a whole trace (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Restorer:
+    def __init__(self, estimator, window: int | None = None):
+        self.estimator = estimator
+        self.L = int(window or getattr(estimator, "window", 20))
+        L = self.L
+        # doubled ring buffers: the window is always the contiguous slice [head, head + L)
+        self._f = np.zeros((2 * L, 3), np.float32)
+        self._o = np.zeros((2 * L, 6), np.float32)
+        self._nf = 0                 # forces pushed so far
+        self._no = 0                 # operator states pushed so far
+        self.filled = False
+        self.received = self.estimated = self.zeros = 0
+
+    def _push(self, buf: np.ndarray, count: int, row) -> None:
+        i = count % self.L
+        buf[i] = row
+        buf[i + self.L] = row
+
+    def _window(self, buf: np.ndarray, count: int) -> np.ndarray:
+        start = count % self.L          # oldest of the last L pushes
+        return buf[start:start + self.L]
+
+    def step(self, force, operator_state) -> np.ndarray:
+        """Render the force of this tick; ``force`` None means the packet is lost or late."""
+        self._push(self._o, self._no, operator_state)
+        self._no += 1
+        if force is not None:
+            out = np.array(force, np.float32)
+            self._push(self._f, self._nf, out)
+            self._nf += 1
+            if self._nf >= self.L:
+                self.filled = True
+            self.received += 1
+            return out
+        if not self.filled:
+            out = np.zeros(3, np.float32)
+            self.zeros += 1
+        else:
+            win = self._window(self._f, self._nf)[None]
+            ops = self._window(self._o, self._no)[None]
+            # a copy: an estimator may return a view of the window (the zero-order hold does)
+            out = np.array(self.estimator.predict(win, ops)[0], np.float32)
+            self.estimated += 1
+        self._push(self._f, self._nf, out)
+        self._nf += 1
+        return out

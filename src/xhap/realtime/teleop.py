@@ -1,0 +1,253 @@
+"""Networked teleoperation over UDP on loopback: teleoperator, loss emulator, operator.
+
+* :func:`serve` (teleoperator) replays a trace at 1 kHz, one 32-byte packet per ms.
+* :func:`emulate` forwards packets and drops those that a loss mask marks (from the link
+  model at a mean SNR, or a Gilbert-Elliott chain), by sequence number.
+* :func:`operate` (operator) keeps a 1 ms tick; a packet that has not arrived by its tick's
+  deadline is restored by :class:`~xhap.realtime.Restorer` (deployable semantics). The receiver
+  survives malformed, truncated, oversized, duplicate, late and reordered datagrams, and counts
+  every one of them.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import wire
+from .restorer import Restorer
+
+TICK_S = 1e-3
+
+
+@dataclass
+class Counters:
+    datagrams: int = 0
+    malformed: int = 0
+    duplicate: int = 0
+    late: int = 0          # arrived after its tick's deadline
+    stale: int = 0         # sequence beyond the session, or far ahead of the tick
+    accepted: int = 0      # valid, new, in time (used at its tick)
+    pending: int = 0       # valid, early, still waiting for its tick when the run ended
+
+    def accounted(self) -> int:
+        return (self.malformed + self.duplicate + self.late + self.stale + self.accepted
+                + self.pending)
+
+
+class Receiver:
+    """Datagram bookkeeping of the operator side, independent of sockets (fuzz-tested)."""
+
+    def __init__(self, n_ticks: int, window: int = 10_000):
+        self.n, self.window = n_ticks, window
+        self.c = Counters()
+        self.seen = np.zeros(n_ticks, dtype=bool)
+        self.early: dict[int, tuple] = {}
+
+    def handle(self, data: bytes, tick: int) -> None:
+        """Account for one datagram received while the operator is at ``tick``."""
+        self.c.datagrams += 1
+        try:
+            seq, _ts, force = wire.decode(data)
+        except wire.BadPacket:
+            self.c.malformed += 1
+            return
+        if seq >= self.n or seq > tick + self.window:
+            self.c.stale += 1
+            return
+        if self.seen[seq]:
+            self.c.duplicate += 1
+            return
+        self.seen[seq] = True
+        if seq < tick:
+            self.c.late += 1
+            return
+        self.early[seq] = force
+        self.c.pending += 1
+
+    def take(self, tick: int):
+        """The force for ``tick`` if it arrived in time, else None."""
+        f = self.early.pop(tick, None)
+        if f is not None:
+            self.c.pending -= 1
+            self.c.accepted += 1
+        return f
+
+
+def _sleep_until(t: float) -> None:
+    while True:
+        d = t - time.monotonic()
+        if d <= 0:
+            return
+        time.sleep(min(d, 2e-4) if d > 3e-4 else 0)
+
+
+def serve(force: np.ndarray, dest: tuple[str, int], t0: float, stop: threading.Event) -> int:
+    """Send force[i] at t0 + i ms to ``dest``; returns the number of packets sent."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent = 0
+    try:
+        for i in range(force.shape[0]):
+            if stop.is_set():
+                break
+            _sleep_until(t0 + i * TICK_S)
+            s.sendto(wire.encode(i, int(time.monotonic() * 1e6), force[i]), dest)
+            sent += 1
+    finally:
+        s.close()
+    return sent
+
+
+def emulate(sock: socket.socket, dest: tuple[str, int], drop: np.ndarray,
+            stop: threading.Event, stats: dict) -> None:
+    """Forward datagrams from ``sock`` to ``dest``, dropping the sequences marked in ``drop``."""
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.05)
+    stats.update(forwarded=0, dropped=0)
+    try:
+        while not stop.is_set():
+            try:
+                data, _ = sock.recvfrom(2048)
+            except TimeoutError:
+                continue
+            try:
+                seq = wire.decode(data)[0]
+            except wire.BadPacket:
+                seq = -1
+            if 0 <= seq < drop.size and drop[seq]:
+                stats["dropped"] += 1
+                continue
+            out.sendto(data, dest)
+            stats["forwarded"] += 1
+    finally:
+        out.close()
+
+
+@dataclass
+class OperatorLog:
+    lost: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    estimated: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    rendered: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    latency_us: list = field(default_factory=list)
+    counters: Counters = field(default_factory=Counters)
+
+
+def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
+            t0: float | None, slack_s: float = 2e-3) -> OperatorLog:
+    """Run the operator's 1 kHz loop over len(operator) ticks; tick i's deadline is
+    t0 + i ms + slack (the one-way budget). ``t0`` None: synchronise on the first valid
+    packet (its sequence number and arrival time fix the clock)."""
+    n = operator.shape[0]
+    rx = Receiver(n)
+    r = Restorer(estimator, window)
+    lost = np.zeros(n, bool)
+    estimated = np.zeros(n, bool)
+    rendered = np.zeros((n, 3), np.float32)
+    lat = []
+    if t0 is None:
+        sock.settimeout(30.0)
+        while t0 is None:
+            data, _ = sock.recvfrom(2048)
+            try:
+                seq = wire.decode(data)[0]
+                t0 = time.monotonic() - seq * TICK_S
+            except wire.BadPacket:
+                pass
+            rx.handle(data, 0)
+    sock.setblocking(False)
+    for tick in range(n):
+        deadline = t0 + tick * TICK_S + slack_s
+        while True:
+            try:
+                data, _ = sock.recvfrom(2048)
+                rx.handle(data, tick)
+                if tick in rx.early:
+                    break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    break
+                time.sleep(5e-5)
+        f = rx.take(tick)
+        if f is None:
+            lost[tick] = True
+            estimated[tick] = r.filled      # before the buffer fills a loss renders zero
+            t = time.perf_counter_ns()
+            rendered[tick] = r.step(None, operator[tick])
+            lat.append((time.perf_counter_ns() - t) / 1e3)
+        else:
+            rendered[tick] = r.step(f, operator[tick])
+    # drain what is still in flight so every datagram is accounted for
+    end = time.monotonic() + 0.05
+    while time.monotonic() < end:
+        try:
+            data, _ = sock.recvfrom(2048)
+            rx.handle(data, n)
+        except BlockingIOError:
+            time.sleep(1e-3)
+    return OperatorLog(lost, estimated, rendered, lat, rx.c)
+
+
+def gilbert_elliott(n: int, rng, p_gb: float = 0.002, p_bg: float = 0.3,
+                    loss_good: float = 0.0, loss_bad: float = 0.5) -> np.ndarray:
+    """[n] bool losses of a two-state Gilbert-Elliott channel."""
+    bad = False
+    out = np.zeros(n, bool)
+    u = rng.random((n, 2))
+    for i in range(n):
+        bad = (u[i, 0] >= p_bg) if bad else (u[i, 0] < p_gb)
+        out[i] = u[i, 1] < (loss_bad if bad else loss_good)
+    return out
+
+
+def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1,
+         slack_s: float = 2e-3) -> dict:
+    """Teleoperator -> emulator -> operator on loopback; returns the demo's figures."""
+    from ..restoration import restore_loop
+
+    n = drop.size
+    force = trace.force[:n].astype(np.float32)
+    op = trace.operator[:n].astype(np.float32)
+    rx_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx_sock.bind(("127.0.0.1", 0))
+    em_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    em_sock.bind(("127.0.0.1", 0))
+    stop = threading.Event()
+    stats: dict = {}
+    # warm the estimator before the clock starts (first calls allocate)
+    for _ in range(20):
+        estimator.predict(np.zeros((1, window, 3), np.float32), np.zeros((1, window, 6),
+                                                                        np.float32))
+    t0 = time.monotonic() + 0.2
+    em = threading.Thread(target=emulate, args=(em_sock, rx_sock.getsockname(), drop, stop,
+                                                stats), daemon=True)
+    sent_box: list = []
+    tx = threading.Thread(target=lambda: sent_box.append(
+        serve(force, em_sock.getsockname(), t0, stop)), daemon=True)
+    em.start()
+    tx.start()
+    try:
+        log = operate(rx_sock, op, estimator, window, t0, slack_s)
+    finally:
+        stop.set()
+        tx.join(5)
+        em.join(5)
+        rx_sock.close()
+        em_sock.close()
+    err = np.abs(log.rendered - force).mean(axis=1)
+    restored = int((log.estimated & (err <= threshold)).sum())
+    off = restore_loop(force, op, log.lost, estimator, window, threshold, "deployable")
+    c = log.counters
+    lat = np.asarray(log.latency_us) if log.latency_us else np.zeros(1)
+    return {"sent": int(sent_box[0]) if sent_box else 0, "received": int(c.accepted),
+            "lost": int(log.lost.sum()), "restored": restored,
+            "effective_plr": (int(log.lost.sum()) - restored) / n,
+            "deadline_misses": int(log.lost.sum()) - int(stats.get("dropped", 0)),
+            "dropped_by_emulator": int(stats.get("dropped", 0)),
+            "offline_effective_plr": off.effective_plr,
+            "estimator_latency_p50_us": float(np.percentile(lat, 50)),
+            "estimator_latency_p99_us": float(np.percentile(lat, 99)),
+            "datagrams": {k: int(v) for k, v in c.__dict__.items()}}

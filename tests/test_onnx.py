@@ -1,0 +1,40 @@
+"""ONNX export: outputs equal PyTorch within 1e-5 on random inputs; bad input handling."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("onnxruntime")
+
+from xhap.estimators import LEARNED, load  # noqa: E402
+from xhap.realtime.onnx_backend import OnnxEstimator, export_onnx  # noqa: E402
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_onnx_equals_torch(name, tmp_path):
+    p = export_onnx(name, tmp_path / f"{name}.onnx")
+    onnx_est = OnnxEstimator(p)
+    est = load(name)
+    rng = np.random.default_rng(0)
+    for B in (1, 7):
+        f = rng.normal(size=(B, est.window, 3)).astype(np.float32)
+        o = (rng.normal(size=(B, est.window, 6)) * 0.02).astype(np.float32)
+        with torch.no_grad():
+            ref = est.predict(f, o)
+        assert np.abs(onnx_est.predict(f, o) - ref).max() <= 1e-5
+
+
+def test_export_cli_errors(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "xhap", "export", "--model", "zoh", "--out",
+                        str(tmp_path / "z.onnx")], capture_output=True, text=True)
+    assert r.returncode == 2 and "only learned models" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "z.onnx").exists()
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"garbage")
+    from xhap.errors import XhapError
+
+    with pytest.raises(XhapError, match="not a loadable ONNX"):
+        OnnxEstimator(bad)

@@ -1,0 +1,37 @@
+"""The shipped weights load and reproduce the validation metrics in their manifests."""
+
+import json
+
+import pytest
+
+from xhap.config import Config
+from xhap.estimators import WEIGHTS_DIR, load
+from xhap.evaluation import default_split, evaluate, windows_of
+from xhap.metrics import TABLE_KEYS
+from xhap.training.train import fingerprint
+
+
+@pytest.fixture(scope="module")
+def val_and_fp():
+    cfg = Config()
+    split = default_split(cfg)
+    return split, fingerprint(split.train + split.val)
+
+
+@pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge"])
+def test_shipped_weights_reproduce_manifest(name, val_and_fp):
+    split, fp = val_and_fp
+    man = json.loads((WEIGHTS_DIR / f"{name}.json").read_text())
+    assert man["model"] == name and man["dataset"] == fp   # trained on this default dataset
+    est = load(name)
+    got = evaluate(est, windows_of(split.val, man["window"], stride=man["val_stride"]))
+    want = man["metrics"]
+    assert got["mse"] == pytest.approx(want["mse"], rel=1e-4)
+    for k in TABLE_KEYS[1:]:
+        assert got[k] == pytest.approx(want[k], abs=2e-4), k
+    for a, m in want["per_activity"].items():
+        assert got["per_activity"][a]["mse"] == pytest.approx(m["mse"], rel=1e-4)
+    if name != "ridge":
+        assert man["departures"] and man["train"]["epochs"] >= 1
+
+

@@ -1,0 +1,105 @@
+"""Wire format, the receiver under fuzzing, and the loopback demo (ends by itself)."""
+
+import socket
+import threading
+import time
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from xhap.estimators.classical import ZeroOrderHold
+from xhap.realtime import wire
+from xhap.realtime.teleop import Receiver, demo, gilbert_elliott, operate
+
+
+def test_wire_round_trip_and_size():
+    b = wire.encode(123456, 987654321, (0.5, -1.25, 3.0))
+    assert len(b) == 32 == wire.SIZE            # 256 bits
+    assert wire.decode(b) == (123456, 987654321, (0.5, -1.25, 3.0))
+    bad = bytearray(b)
+    bad[20] ^= 0xFF
+    for junk in (bytes(bad), b[:31], b + b"\x00", b"", b"\x00" * 32):
+        try:
+            wire.decode(junk)
+            raise AssertionError("accepted a bad packet")
+        except wire.BadPacket:
+            pass
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.one_of(st.binary(max_size=80),
+                          st.tuples(st.integers(0, 400), st.integers(0, 300))), max_size=400))
+def test_receiver_accounts_for_every_datagram(items):
+    rx = Receiver(300)
+    tick = 0
+    for it in items:
+        if isinstance(it, tuple):
+            seq, tick = it
+            data = wire.encode(seq, 0, (1.0, 2.0, 3.0))
+        else:
+            data = it
+        rx.handle(data, tick)
+        if it and isinstance(it, tuple) and rx.take(tick) is not None:
+            pass
+    assert rx.c.accounted() == rx.c.datagrams == len(items)
+
+
+def test_operator_survives_fuzz_over_loopback():
+    n = 1500
+    rx_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx_sock.bind(("127.0.0.1", 0))
+    rx_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    addr = rx_sock.getsockname()
+    rng = np.random.default_rng(0)
+    t0 = time.monotonic() + 0.1
+    sent = [0]
+
+    def fuzz():
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        seqs = rng.permutation(n)                   # reordered
+        for k in range(3000):
+            kind = k % 6
+            if kind == 0:
+                data = wire.encode(int(seqs[k % n]), 0, (0.1, 0.2, 0.3))
+            elif kind == 1:
+                data = wire.encode(int(seqs[(k - 1) % n]), 0, (0.1, 0.2, 0.3))   # duplicate
+            elif kind == 2:
+                data = rng.bytes(int(rng.integers(0, 64)))                       # garbage
+            elif kind == 3:
+                data = wire.encode(k, 0, (1, 1, 1))[: int(rng.integers(1, 31))]  # truncated
+            elif kind == 4:
+                data = wire.encode(k % n, 0, (1, 1, 1)) + rng.bytes(100)          # oversized
+            else:
+                data = wire.encode(10 ** 6 + k, 0, (1, 1, 1))                     # beyond run
+            s.sendto(data, addr)
+            sent[0] += 1
+            if k % 10 == 0:                 # stay below the socket buffer (~256 datagrams)
+                time.sleep(0.002)
+        s.close()
+
+    th = threading.Thread(target=fuzz, daemon=True)
+    th.start()
+    log = operate(rx_sock, np.zeros((n, 6), np.float32), ZeroOrderHold(), 20, t0)
+    th.join(5)
+    rx_sock.close()
+    c = log.counters
+    # loopback UDP may still drop under load: every datagram that arrived is accounted for
+    assert sent[0] == 3000 and c.datagrams >= 0.9 * sent[0]
+    assert c.accounted() == c.datagrams
+    assert c.malformed >= 0.45 * c.datagrams and c.duplicate > 0 and c.stale > 0
+
+
+def test_demo_online_equals_offline():
+    from xhap.estimators import load
+    from xhap.traces.dataset import _one
+
+    tr = _one(("dyn_push", 0, 3, 6.0)).slice(1000, 2500)
+    drop = gilbert_elliott(1500, np.random.default_rng(1), p_gb=0.01, p_bg=0.3)
+    est = load("tcn")
+    res = demo(tr, est, est.window, drop, 0.1, slack_s=0.02)
+    assert res["sent"] == 1500
+    assert res["lost"] >= res["dropped_by_emulator"] == int(drop.sum())
+    assert res["effective_plr"] == res["offline_effective_plr"]
+    d = res["datagrams"]
+    assert d["datagrams"] == sum(v for k, v in d.items() if k != "datagrams")
