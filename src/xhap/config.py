@@ -177,11 +177,11 @@ class ExperimentsConfig:
     estimators: tuple[str, ...] = ("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge")
     steps: int = field(default=1_000_000, metadata=_range(1000, 10**10))
     seeds: int = field(default=3, metadata=_range(1, 1000))
-    thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3, 0.5),
+    thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3),
                                           metadata=_range(0.0, 100.0))
     sweep_steps: int = field(default=200_000, metadata=_range(1000, 10**10))
     tol_db: float = field(default=0.1, metadata=_range(1e-4, 5.0))
-    max_raw_plr: float = field(default=0.05, metadata=_range(0.0, 1.0, lo_open=True))
+    max_raw_plr: float = field(default=0.02, metadata=_range(0.0, 1.0, lo_open=True))
     min_snr_mcs: tuple[str, ...] = ("qpsk:0.602", "16qam:0.658")
     deployable: bool = True
     deployable_thresholds: tuple[float, ...] = field(default=(0.1,),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import resource
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,24 +53,16 @@ def latency(est, L: int, calls: int = 2000, warmup: int = 200, seed: int = 0) ->
     """Single-step latency at batch 1 on one thread, microseconds (p50, p99, p99.9)."""
     import torch
 
+    from .realtime.latency import measure
+
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        rng = np.random.default_rng(seed)
-        f = rng.normal(size=(1, L, 3)).astype(np.float32)
-        o = rng.normal(size=(1, L, 6)).astype(np.float32)
-        for _ in range(warmup):
-            est.predict(f, o)
-        ts = np.empty(calls)
-        for i in range(calls):
-            t = time.perf_counter_ns()
-            est.predict(f, o)
-            ts[i] = (time.perf_counter_ns() - t) / 1e3
+        m = measure(est, L, calls, warmup, seed)
     finally:
         torch.set_num_threads(threads)
-    return {"latency_p50_us": float(np.percentile(ts, 50)),
-            "latency_p99_us": float(np.percentile(ts, 99)),
-            "latency_p999_us": float(np.percentile(ts, 99.9))}
+    return {"latency_p50_us": m["p50_us"], "latency_p99_us": m["p99_us"],
+            "latency_p999_us": m["p999_us"]}
 
 
 def peak_rss_mb() -> float:

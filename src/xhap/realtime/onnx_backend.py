@@ -33,10 +33,18 @@ def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -
     with atomic_path(out, suffix=".onnx") as tmp, torch.no_grad(), warnings.catch_warnings():
         # the tracer warns about sqrt(d_h) (a constant) and GRU batch sizes (h0 is zero here)
         warnings.simplefilter("ignore")
-        torch.onnx.export(module, (f, o), str(tmp), input_names=["force", "operator"],
-                          output_names=["estimate"], opset_version=OPSET, dynamo=False,
-                          dynamic_axes={"force": {0: "batch"}, "operator": {0: "batch"},
-                                        "estimate": {0: "batch"}})
+        # the Transformer's fused inference kernel has no ONNX form: trace the plain ops
+        fast = torch.backends.mha.get_fastpath_enabled()
+        torch.backends.mha.set_fastpath_enabled(False)
+        try:
+            torch.onnx.export(module, (f, o), str(tmp), input_names=["force", "operator"],
+                              output_names=["estimate"], opset_version=OPSET, dynamo=False,
+                              dynamic_axes={"force": {0: "batch"}, "operator": {0: "batch"},
+                                            "estimate": {0: "batch"}})
+        except Exception as exc:  # the exporter raises many types; report one line
+            raise XhapError(f"ONNX export of {name} failed: {exc}".splitlines()[0]) from None
+        finally:
+            torch.backends.mha.set_fastpath_enabled(fast)
     write_json(out.with_suffix(".json"), {"model": name, "window": L, "opset": OPSET,
                                           "source": est.manifest.get("dataset", "")})
     return out

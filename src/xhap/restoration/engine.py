@@ -225,11 +225,11 @@ class StreamRestorer:
         return RestorationResult(steps, lost, int(restored[0]))
 
     def loss_counter(self, threshold: float, mode: str = "paper", steps: int | None = None,
-                     max_raw_plr: float = 0.05):
+                     max_raw_plr: float = 0.02):
         """A ``loss_counter`` for :func:`xhap.link.min_snr`: losses left after restoration.
 
-        Above ``max_raw_plr`` raw losses the point counts as failing without restoring (no
-        estimator restores 99.98 % of a 5 % loss stream; it keeps the bisection fast).
+        Above ``max_raw_plr`` raw losses the point counts as failing without restoring (at
+        2 % it would take 99.95 % restored to reach 1e-5; it keeps the bisection fast).
         """
 
         def count(lost: np.ndarray, seed_index: int) -> int:
