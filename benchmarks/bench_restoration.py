@@ -28,7 +28,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="xhap")
     ap.add_argument("--steps", type=int, default=1_000_000)
-    ap.add_argument("--snr-db", type=float, default=19.5, help="19.5 dB gives PER ~ 1e-2")
+    ap.add_argument("--snr-db", type=float, default=18.8, help="18.8 dB gives PER ~ 1e-2")
     a = ap.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     cfg = Config()

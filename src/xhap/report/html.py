@@ -141,9 +141,10 @@ def coverage_section(res) -> str:
     if "baseline" in c["models"] and "xhap" in c["models"]:
         s = (f"d_max baseline {_diff(c['models']['baseline']['d_max_m'], 94.5, ' m', '{:.1f}')}"
              f"; xHAP {_diff(c['models']['xhap']['d_max_m'], 224.8, ' m', '{:.1f}')}. d_max "
-             f"follows from the minimum SNRs above through the 3GPP UMa budget; with the "
-             f"optional NLOS formula, which the paper's numbers suggest it used, the same SNRs "
-             f"give smaller standard-model gaps (docs/link-model.md).")
+             f"follows from the minimum SNRs above through the 3GPP UMa budget with the "
+             f"standard NLOS formula; the optional one (coverage.nlos_model = \"optional\"), "
+             f"which the paper's numbers suggest it used, turns the paper's 30.82 and 19.91 dB "
+             f"into 95.5 and 212.6 m (docs/link-model.md).")
     return _sec("Coverage versus cell-edge distance (fig. cell-edge)",
                 _table(["model", "SNR_req (dB)", "d_max at p_cov 0.99 (m)", "vs baseline",
                         "paper d_max (m)"], rows), _p(s))
