@@ -24,6 +24,8 @@ def _trace(args):
         cfg = config_from(args)
         tr = next(t for t in default_split(cfg).val if t.activity == "dyn_push")
     n = int(args.seconds * 1000)
+    if n < 10:
+        raise XhapError(f"--seconds must be at least 0.01, got {args.seconds}")
     if n > len(tr):
         raise XhapError(f"--seconds {args.seconds} is longer than the trace "
                         f"({len(tr) / 1000:.1f} s)")

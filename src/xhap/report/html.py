@@ -180,7 +180,9 @@ def burst_section(res) -> str:
     s = ("The longest forced burst that still meets effective PLR 1e-5. Autoregressive "
          "restoration feeds each estimate back into the window, so errors compound with the "
          f"burst length; the tolerated length depends on each estimator's multi-step accuracy on "
-         f"our traces; {WHY_DATA}.")
+         f"our traces; {WHY_DATA}. At 30 dB the channel opens only a handful of loss events in "
+         f"{b['steps']:,} steps, so those rows rest on few bursts (raise "
+         f"experiments.sweep_steps for tighter figures).")
     return _sec("Consecutive burst errors (fig. burst_error)",
                 _table(["model", "SNR (dB)", "T_thr (N)", "mode", "max burst meeting 1e-5",
                         "paper (xHAP)"], rows), _p(s))
@@ -199,6 +201,9 @@ def capacity_section(res) -> str:
     if b and x and b[-1]:
         s += f" Ours at the widest band: baseline {b[-1]}, xHAP {x[-1]} " \
              f"({100 * (x[-1] / b[-1] - 1):+.1f} %)."
+    s += (" A user is admitted only if it meets 1e-5 on its own channel: where an estimator's "
+          "minimum SNR (above) exceeds the SNR of this experiment, no user is admitted at any "
+          "bandwidth.")
     return _sec("Network capacity (fig. network_capacity)",
                 _table(["model", "SNR (dB)", *[f"{w:g} MHz" for w in c["bandwidths_mhz"]]],
                        rows), _p(s))
