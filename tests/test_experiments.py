@@ -92,3 +92,6 @@ def test_quick_reproduction_report(tmp_path):
                          "network_capacity"}
     assert html.count("paper") > 20
     assert res["seconds"] < 600
+    for name in ("model_table", "min_snr", "coverage", "mcs", "burst", "capacity"):
+        lines = (tmp_path / f"{name}.csv").read_text().splitlines()
+        assert len(lines) >= 2 and "," in lines[0]

@@ -36,7 +36,8 @@ def versions() -> dict:
 def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | None = None,
             weights_dir: str | None = None, only: tuple = EXPERIMENTS,
             progress=print) -> dict:
-    """Run the experiments in ``only``; write results.json and report.html into ``out``."""
+    """Run the experiments in ``only``; write results.json, one CSV per experiment, the figures
+    (PNG) and report.html into ``out``."""
     from .report import write_report
 
     if quick:
@@ -78,6 +79,56 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
     res["seconds"] = time.perf_counter() - t0
     step("writing results.json and report.html")
     write_json(out / "results.json", res)
+    write_csvs(res, out)
     write_report(res, out)
     step(f"done: {out / 'report.html'}")
     return res
+
+
+def write_csvs(res: dict, out: Path) -> list[Path]:
+    """One CSV per experiment beside results.json (flat tables of the headline numbers)."""
+    from .io import write_csv
+    from .metrics import TABLE_KEYS
+
+    paths = []
+    if "model_table" in res:
+        t = res["model_table"]["table"]
+        paths.append(write_csv(out / "model_table.csv", ["model", *TABLE_KEYS, "params",
+                                                         "latency_p50_us", "latency_p99_us"],
+                               [[n, *(m[k] for k in TABLE_KEYS), m["params"],
+                                 m["latency_p50_us"], m["latency_p99_us"]]
+                                for n, m in t.items()]))
+    if "min_snr" in res:
+        rows = []
+        for mcs, models in res["min_snr"].items():
+            for n, entries in models.items():
+                groups = entries.items() if n == "deployable" else [(n, entries)]
+                for name, rr in groups:
+                    mode = "deployable" if n == "deployable" else "paper"
+                    rows += [[mcs, name, mode, r["threshold"], r["min_snr_db"], r["spread_db"]]
+                             for r in rr]
+        paths.append(write_csv(out / "min_snr.csv", ["mcs", "model", "mode", "threshold",
+                                                     "min_snr_db", "spread_db"], rows))
+    if "coverage" in res:
+        paths.append(write_csv(out / "coverage.csv", ["model", "snr_req_db", "d_max_m"],
+                               [[n, r["snr_req_db"], r["d_max_m"]]
+                                for n, r in res["coverage"]["models"].items()]))
+    if "mcs" in res:
+        m = res["mcs"]
+        paths.append(write_csv(out / "mcs.csv", ["model", "mcs", "snr_db", "mode", "raw_plr",
+                                                 *[f"eff_plr_T{T:g}" for T in m["thresholds"]]],
+                               [[p["model"], p["mcs"], p["snr_db"], p["mode"], p["raw_plr"],
+                                 *p["effective_plr"]] for p in m["points"]]))
+    if "burst" in res:
+        b = res["burst"]
+        rows = [[p["model"], p["snr_db"], p["mode"], int(k), T, v["effective_plr"][j]]
+                for p in b["points"] for k, v in p["by_length"].items()
+                for j, T in enumerate(b["thresholds"])]
+        paths.append(write_csv(out / "burst.csv", ["model", "snr_db", "mode", "burst_length",
+                                                   "threshold", "effective_plr"], rows))
+    if "capacity" in res:
+        c = res["capacity"]
+        paths.append(write_csv(out / "capacity.csv", ["model", "snr_db", *[
+            f"users_{w:g}MHz" for w in c["bandwidths_mhz"]]], [[n, r["snr_db"], *r["admitted"]]
+                                                               for n, r in c["models"].items()]))
+    return paths
