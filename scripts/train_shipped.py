@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -94,7 +93,6 @@ def main() -> None:
         print(f"{name}: best epoch {r.best_epoch + 1}, mse {m['mse']:.3e}, "
               f"r@0.05 {m['restoration_005']:.3f}, r@0.1 {m['restoration_01']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
-    _ = json
 
 
 if __name__ == "__main__":

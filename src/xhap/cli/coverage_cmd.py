@@ -50,8 +50,6 @@ def run_dmax(args) -> int:
 
 
 def run_curve(args) -> int:
-    import numpy as np
-
     from ..coverage.budget import coverage_curve, d_max
     from ..io import write_csv
     from ..plotting import save_figure
@@ -79,5 +77,4 @@ def run_curve(args) -> int:
     csv_path = write_csv(out / "coverage_curve.csv", header, rows)
     png_path = save_figure(out / "coverage_curve.png", draw)
     print(f"wrote {csv_path} and {png_path}")
-    _ = np
     return 0

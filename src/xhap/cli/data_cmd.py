@@ -37,7 +37,7 @@ def register(sub) -> None:
 
 def run_generate(args) -> int:
     from ..traces import formats
-    from ..traces.dataset import generate, session_name
+    from ..traces.dataset import generate
 
     overrides = {"seed": args.seed, "data.repetitions": args.repetitions,
                  "data.val_repetitions": [], "data.duration_s": args.duration_s}
@@ -58,7 +58,6 @@ def run_generate(args) -> int:
         paths = new
     for p in paths:
         print(p)
-    _ = session_name
     return 0
 
 

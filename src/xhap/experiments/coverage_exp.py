@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..coverage.budget import coverage_curve, d_max
 from .runtime import BASELINE, Runtime
 
@@ -25,5 +23,4 @@ def cell_edge(rt: Runtime, min_snr: dict) -> dict:
     base = rows.get(BASELINE, {}).get("d_max_m")
     for r in rows.values():
         r["gain_vs_baseline"] = (r["d_max_m"] / base - 1.0) if base else float("nan")
-    _ = np
     return {"mcs": key, "threshold": T, "target": cfg.coverage.target, "models": rows}

@@ -13,7 +13,6 @@ draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 ep
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -237,5 +236,3 @@ def fit_ridge(split: Split, cfg: Config, max_windows: int = 200_000) -> Ridge:
     xt, xo, y = ws.gather(idx)
     return Ridge(cfg.data.window, cfg.train.ridge_alpha).fit(xt, xo[:, :ws.L], y[:, 0])
 
-
-_ = json
