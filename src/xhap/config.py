@@ -359,11 +359,6 @@ def _check_scalar(key: str, value: Any, typ: type, meta) -> Any:
     return value
 
 
-def validate(obj: Any, prefix: str = "") -> Any:
-    """Re-validate an already built config object (for values set from the CLI)."""
-    return from_dict(to_dict(obj), type(obj), prefix)
-
-
 def to_dict(obj: Any) -> dict[str, Any]:
     out = {}
     for f in dataclasses.fields(obj):

@@ -18,7 +18,8 @@ class ZeroOrderHold(Estimator):
     name = "zoh"
 
     def predict(self, force, operator):
-        return np.asarray(force[:, -1], dtype=np.float32)
+        # a copy, never a view of the caller's window (callers push the result back into it)
+        return np.array(force[:, -1], dtype=np.float32)
 
 
 class LinearExtrapolation(Estimator):
@@ -27,7 +28,7 @@ class LinearExtrapolation(Estimator):
     def predict(self, force, operator):
         f = np.asarray(force, dtype=np.float32)
         if f.shape[1] < 2:
-            return f[:, -1]
+            return f[:, -1].copy()
         return 2 * f[:, -1] - f[:, -2]
 
 

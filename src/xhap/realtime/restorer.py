@@ -56,7 +56,7 @@ class Restorer:
         else:
             win = self._window(self._f, self._nf)[None]
             ops = self._window(self._o, self._no)[None]
-            # a copy: an estimator may return a view of the window (the zero-order hold does)
+            # a copy: the result is pushed into the ring buffer that the window views
             out = np.array(self.estimator.predict(win, ops)[0], np.float32)
             self.estimated += 1
         self._push(self._f, self._nf, out)

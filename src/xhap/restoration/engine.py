@@ -4,32 +4,18 @@ Within a stream, a lost sample i depends on earlier losses only through the buff
 losses j with i - L <= j < i. Sorting the losses and cutting them into chains (a new chain where
 the gap to the previous loss exceeds L), the k-th loss of a chain depends only on losses of
 lower rank in the same chain. So all losses of the same rank are estimated in one batched call:
-rank 0 (an isolated loss, the buffer holds only received forces) needs no model call at all
-when the one-step prediction of every position is cached (:class:`OneStepCache`, computed once
-per estimator and trace and reused across SNRs, thresholds and seeds); higher ranks build their
-windows from the received forces and the values pushed for the earlier losses of their chain.
+rank 0 (an isolated loss, the buffer holds only received forces) reads the one-step prediction
+of its position from :class:`OneStepCache` (filled lazily, kept across SNRs, thresholds and
+seeds); higher ranks build their windows from the received forces and the values pushed for the
+earlier losses of their chain, and are memoised by chain prefix.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..windows import window_views
-from .algorithm import MODES, RestorationResult
+from .algorithm import MODES
 from .stream import Stream
-
-
-def one_step_predictions(estimator, force, operator, L: int, batch: int = 65536) -> np.ndarray:
-    """[n, 3] estimate of force[i] from the true history, for i >= L (NaN below)."""
-    n = force.shape[0]
-    out = np.full((n, 3), np.nan, dtype=np.float32)
-    if n <= L:
-        return out
-    xt, xo, _ = window_views(np.asarray(force, np.float32), np.asarray(operator, np.float32), L)
-    for a in range(0, xt.shape[0], batch):
-        out[L + a:L + a + batch] = estimator.predict(xt[a:a + batch], xo[a:a + batch])
-    return out
-
 
 MEMO_LIMIT = 300_000   # chained-loss estimates kept per restorer before the memo is cleared
 
@@ -219,10 +205,6 @@ class StreamRestorer:
                             np.concatenate(start), np.concatenate(early), self.L, thresholds,
                             mode, self.estimator, cache, memo=self.memo)
         return int(pos.size), restored
-
-    def result(self, lost_steps, steps: int, threshold: float, mode: str = "paper"):
-        lost, restored = self.count(lost_steps, [threshold], mode)
-        return RestorationResult(steps, lost, int(restored[0]))
 
     def loss_counter(self, threshold: float, mode: str = "paper", steps: int | None = None,
                      max_raw_plr: float = 0.02):

@@ -42,16 +42,3 @@ class Stream:
         for a, b in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [key.size]])):
             out[(int(q[a]), int(s[a]))] = k[a:b]
         return out
-
-    def pieces(self, steps: int):
-        """(pass, segment, n_samples) of every piece that a run of ``steps`` covers."""
-        out, left, q = [], steps, 0
-        while left > 0:
-            for s, n in enumerate(self.lengths):
-                m = int(min(n, left))
-                if m <= 0:
-                    break
-                out.append((q, s, m))
-                left -= m
-            q += 1
-        return out
