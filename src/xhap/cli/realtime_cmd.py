@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 from ..errors import XhapError
 from .common import add_json_arg, emit, positive_int
 
@@ -18,8 +21,10 @@ def register(sub) -> None:
     bsub = b.add_subparsers(dest="bench_cmd", required=True, metavar="{latency}")
     p = bsub.add_parser("latency", help="single-step latency, batch 1, one thread")
     p.add_argument("--models", default="xhap,tcn,convlstmtran,zoh,linear,ridge")
-    p.add_argument("--backends", default="torch,onnx")
+    p.add_argument("--backends", default="torch,onnx,native")
     p.add_argument("--calls", type=positive_int("--calls"), default=10_000)
+    p.add_argument("--cpu", type=int, metavar="N",
+                   help="pin this process to CPU core N first (a quieter core)")
     add_json_arg(p)
     p.set_defaults(func=run_latency)
 
@@ -35,6 +40,7 @@ def run_export(args) -> int:
 
 def run_latency(args) -> int:
     from ..estimators import SPECS
+    from ..realtime.backends import BACKENDS
     from ..realtime.latency import bench_all
 
     models = [m for m in args.models.split(",") if m]
@@ -43,13 +49,24 @@ def run_latency(args) -> int:
             raise XhapError(f"unknown model {m!r} (known: {', '.join(SPECS)})")
     backends = [b for b in args.backends.split(",") if b]
     for b in backends:
-        if b not in ("torch", "onnx"):
-            raise XhapError(f"unknown backend {b!r} (known: torch, onnx)")
-    res = bench_all(models, backends, args.calls)
+        if b not in BACKENDS:
+            raise XhapError(f"unknown backend {b!r} (known: {', '.join(BACKENDS)})")
+    if args.cpu is not None:
+        try:
+            os.sched_setaffinity(0, {args.cpu})
+        except (OSError, ValueError, AttributeError) as exc:
+            raise XhapError(f"--cpu {args.cpu}: cannot pin to that core ({exc})") from None
+    skipped: dict = {}
+    res = bench_all(models, backends, args.calls, skipped=skipped)
+    for k, why in skipped.items():
+        print(f"note: {k} left out: {why}", file=sys.stderr)
     if args.json:
         emit(args, res)
     else:
         print(f"{'model/backend':<22} {'p50 us':>8} {'p99 us':>8} {'p99.9 us':>9}")
         for k, v in res.items():
             print(f"{k:<22} {v['p50_us']:>8.1f} {v['p99_us']:>8.1f} {v['p999_us']:>9.1f}")
+            if "prepare_p50_us" in v:
+                print(f"{'  (its prepare)':<22} {v['prepare_p50_us']:>8.1f} "
+                      f"{v['prepare_p99_us']:>8.1f} {v['prepare_p999_us']:>9.1f}")
     return 0

@@ -54,6 +54,18 @@ def _common(p, trace=True):
     p.add_argument("--config", metavar="FILE")
 
 
+def _backend_arg(p):
+    p.add_argument("--backend", choices=["auto", "torch", "onnx", "native"], default="auto",
+                   help="inference backend (auto: the native kernel for xhap if it builds)")
+
+
+def _estimator(args):
+    from ..realtime.backends import open_estimator, resolve
+
+    backend = resolve(args.model, args.backend)
+    return open_estimator(args.model, backend), backend
+
+
 def register(sub) -> None:
     t = sub.add_parser("teleop", help="networked teleoperation over UDP (loopback)")
     tsub = t.add_subparsers(dest="teleop_cmd", required=True,
@@ -73,6 +85,7 @@ def register(sub) -> None:
     p = tsub.add_parser("operator", help="operator: receive on --listen, restore, log")
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
     p.add_argument("--model", default="xhap")
+    _backend_arg(p)
     add_json_arg(p)
     _common(p)
     p.set_defaults(func=run_operator)
@@ -80,6 +93,7 @@ def register(sub) -> None:
     p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
     p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
     p.add_argument("--model", default="xhap")
+    _backend_arg(p)
     p.add_argument("--threshold", type=finite("--threshold"), default=0.1)
     add_json_arg(p)
     _common(p)
@@ -120,27 +134,26 @@ def run_emulate(args) -> int:
 def run_operator(args) -> int:
     import socket
 
-    from ..estimators import load
     from ..realtime.teleop import operate
 
+    est, backend = _estimator(args)      # first: a missing backend fails before any work
     tr = _trace(args)
-    est = load(args.model)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
     log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None)
-    out = {"ticks": len(tr), "lost": int(log.lost.sum()),
+    out = {"ticks": len(tr), "backend": backend, "lost": int(log.lost.sum()),
            "datagrams": dict(log.counters.__dict__)}
     emit(args, out, list(out.items()))
     return 0
 
 
 def run_demo(args) -> int:
-    from ..estimators import load
     from ..realtime.teleop import demo
 
+    est, backend = _estimator(args)
     tr = _trace(args)
-    est = load(args.model)
     drop = _loss_mask(args, len(tr))
-    res = demo(tr, est, getattr(est, "window", 20), drop, args.threshold)
+    res = {"backend": backend, **demo(tr, est, getattr(est, "window", 20), drop,
+                                      args.threshold)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
     return 0

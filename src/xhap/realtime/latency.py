@@ -1,52 +1,110 @@
-"""Single-step latency of every model and backend at batch 1 on one thread."""
+"""Single-step latency of every model and backend at batch 1 on one thread.
+
+Each figure is the wall time of one Python-level call (``time.perf_counter_ns`` around it), after
+a warm-up, with the garbage collector off during the timed loop (what a real-time loop does; a
+collection is a pause of its own, not the estimator's). ``xhap/native-split`` times the
+deadline-critical ``finish`` of the split forward, each call right after a ``prepare`` of the
+same window, as the 1 kHz loop runs them; the ``prepare`` figures ride along in the same entry.
+"""
 
 from __future__ import annotations
 
-import tempfile
+import gc
 import time
-from pathlib import Path
+from contextlib import contextmanager
 
 import numpy as np
 
 
-def measure(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0) -> dict:
+def _stats(ns: np.ndarray, prefix: str = "") -> dict:
+    us = ns / 1e3
+    return {f"{prefix}p50_us": float(np.percentile(us, 50)),
+            f"{prefix}p99_us": float(np.percentile(us, 99)),
+            f"{prefix}p999_us": float(np.percentile(us, 99.9))}
+
+
+@contextmanager
+def _no_gc():
+    was = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _inputs(L: int, seed: int):
     rng = np.random.default_rng(seed)
     f = rng.normal(size=(1, L, 3)).astype(np.float32)
     o = rng.normal(size=(1, L, 6)).astype(np.float32) * 0.01
+    return f, o
+
+
+def measure(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0) -> dict:
+    f, o = _inputs(L, seed)
     for _ in range(warmup):
         est.predict(f, o)
     ts = np.empty(calls)
-    for i in range(calls):
-        t = time.perf_counter_ns()
-        est.predict(f, o)
-        ts[i] = time.perf_counter_ns() - t
-    ts /= 1e3
-    return {"p50_us": float(np.percentile(ts, 50)), "p99_us": float(np.percentile(ts, 99)),
-            "p999_us": float(np.percentile(ts, 99.9)), "calls": calls}
+    with _no_gc():
+        for i in range(calls):
+            t = time.perf_counter_ns()
+            est.predict(f, o)
+            ts[i] = time.perf_counter_ns() - t
+    return {**_stats(ts), "calls": calls}
+
+
+def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0) -> dict:
+    """``finish`` latency (the critical path) with a ``prepare`` before each call."""
+    f, o = _inputs(L, seed)
+    f, prefix, last = f[0], o[0, :-1], np.ascontiguousarray(o[0, -1])
+    for _ in range(warmup):
+        est.prepare(f, prefix)
+        est.finish(last)
+    tp = np.empty(calls)
+    tf = np.empty(calls)
+    with _no_gc():
+        for i in range(calls):
+            t0 = time.perf_counter_ns()
+            est.prepare(f, prefix)
+            t1 = time.perf_counter_ns()
+            est.finish(last)
+            tf[i] = time.perf_counter_ns() - t1
+            tp[i] = t1 - t0
+    return {**_stats(tf), "calls": calls, **_stats(tp, "prepare_")}
 
 
 def bench_all(models=("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"),
-              backends=("torch", "onnx"), calls: int = 10_000, progress=None) -> dict:
+              backends=("torch", "onnx", "native"), calls: int = 10_000, progress=None,
+              skipped=None) -> dict:
+    """``{"MODEL/BACKEND": {"p50_us", "p99_us", "p999_us", "calls"}}``; the classical models
+    are ``MODEL/numpy``. Backends a model lacks are left out (``skipped`` collects why)."""
     import torch
 
+    from ..errors import XhapError
     from ..estimators import LEARNED, load
-    from .onnx_backend import OnnxEstimator, export_onnx
+    from .backends import open_estimator, supports
 
     torch.set_num_threads(1)
     out = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in models:
+    for name in models:
+        if name not in LEARNED:
             est = load(name)
-            L = getattr(est, "window", 20)
-            if name not in LEARNED:
-                out[f"{name}/numpy"] = measure(est, L, calls)
+            out[f"{name}/numpy"] = measure(est, getattr(est, "window", 20), calls)
+            continue
+        for b in backends:
+            if not supports(name, b):
                 continue
-            for b in backends:
-                if progress:
-                    progress(f"{name}/{b}")
-                if b == "torch":
-                    out[f"{name}/torch"] = measure(est, L, calls)
-                elif b == "onnx":
-                    p = export_onnx(name, Path(tmp) / f"{name}.onnx")
-                    out[f"{name}/onnx"] = measure(OnnxEstimator(p), L, calls)
+            if progress:
+                progress(f"{name}/{b}")
+            try:
+                est = open_estimator(name, b)
+            except XhapError as exc:
+                if skipped is not None:
+                    skipped[f"{name}/{b}"] = str(exc)
+                continue
+            out[f"{name}/{b}"] = measure(est, est.window, calls)
+            if hasattr(est, "prepare"):
+                out[f"{name}/{b}-split"] = measure_split(est, est.window, calls)
     return out

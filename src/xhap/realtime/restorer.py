@@ -9,6 +9,13 @@ states). A missing packet before the buffer has filled renders zero; afterwards 
 predicts from the buffer and the operator states t-L+1 .. t, and the estimate is both rendered
 and pushed (autoregressive over consecutive losses). Equal to
 ``restore_loop(..., mode="deployable").stream`` on a whole trace (tested).
+
+Speculation: with an estimator that splits its forward into ``prepare(force [L, 3],
+operator [L-1, 6]) -> ticket`` and ``finish(operator_state [6])`` (the native xhap kernel), the
+loop calls ``prepare_next()`` in its slack after rendering a tick; at the next tick a loss then
+costs only ``finish``. The result is the same number either way (tested). Without a
+``prepare_next`` call, with another estimator, or when something else used the estimator in
+between (its ``ticket`` moved on), ``step`` runs the whole ``predict``.
 """
 
 from __future__ import annotations
@@ -28,6 +35,9 @@ class Restorer:
         self._no = 0                 # operator states pushed so far
         self.filled = False
         self.received = self.estimated = self.zeros = 0
+        self.can_speculate = hasattr(estimator, "prepare") and hasattr(estimator, "finish")
+        self._prepared_for = -1      # the tick (operator states pushed before it) prepared for
+        self._ticket = None          # the estimator's ticket of that prepare
 
     def _push(self, buf: np.ndarray, count: int, row) -> None:
         i = count % self.L
@@ -53,6 +63,10 @@ class Restorer:
         if not self.filled:
             out = np.zeros(3, np.float32)
             self.zeros += 1
+        elif (self._prepared_for == self._no - 1
+              and getattr(self.estimator, "ticket", None) == self._ticket):
+            out = np.array(self.estimator.finish(self._o[(self._no - 1) % self.L]), np.float32)
+            self.estimated += 1
         else:
             win = self._window(self._f, self._nf)[None]
             ops = self._window(self._o, self._no)[None]
@@ -62,3 +76,14 @@ class Restorer:
         self._push(self._f, self._nf, out)
         self._nf += 1
         return out
+
+    def prepare_next(self) -> bool:
+        """Prepare the estimate of the next tick (call it in the slack after ``step``); True if
+        something was prepared (a speculating estimator and a full buffer)."""
+        if not (self.can_speculate and self.filled and self._nf == self._no):
+            return False
+        win = self._window(self._f, self._nf)
+        prefix = self._window(self._o, self._no)[1:]      # operator states t-L+1 .. t-1
+        self._ticket = self.estimator.prepare(win, prefix)
+        self._prepared_for = self._no
+        return True

@@ -180,6 +180,8 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
             lat.append((time.perf_counter_ns() - t) / 1e3)
         else:
             rendered[tick] = r.step(f, operator[tick])
+        # the slack after rendering: prepare the next tick's estimate (speculating estimators)
+        r.prepare_next()
     # drain what is still in flight so every datagram is accounted for
     end = time.monotonic() + 0.05
     while time.monotonic() < end:

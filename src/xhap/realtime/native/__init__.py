@@ -1,0 +1,263 @@
+"""A native (C) xHAP kernel for the 1 kHz loop, behind the usual ``predict`` interface.
+
+The kernel (``xhap_kernel.c``, beside this file) is the xHAP forward pass for one window,
+written for latency at batch 1 on one core; see its header for the restructuring. It is compiled
+on first use with the system C compiler (``$CC``, else ``cc``) for this machine
+(``-O3 -march=native``), and the shared library is cached under ``$XHAP_CACHE/native`` (default
+``~/.cache/xhap/native``), keyed by the source, the flags and the compiler, so a later process
+loads it without compiling. Without a compiler, :func:`available` is False and
+:class:`NativeXHap` raises a one-line :class:`~xhap.errors.XhapError`; the ONNX backend is the
+portable fallback.
+
+    est = NativeXHap.from_estimator(load("xhap"))
+    est.predict(force [B, L, 3], operator [B, L, 6])  ->  [B, 3]   (newtons, like the others)
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import XhapError
+
+SOURCE = Path(__file__).with_name("xhap_kernel.c")
+# -fassociative-math & co. let gcc vectorise the dot products (reductions); no -ffinite-math:
+# the softmax starts from -inf
+FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fno-math-errno",
+         "-fno-trapping-math", "-fno-signed-zeros", "-fassociative-math", "-fPIC", "-shared",
+         "-std=c11"]
+L_MAX = 256
+
+_lib = None
+
+
+def _compiler() -> str | None:
+    cc = os.environ.get("CC") or "cc"
+    return shutil.which(cc)
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("XHAP_CACHE")
+    root = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME",
+                                                     Path.home() / ".cache")) / "xhap"
+    return root / "native"
+
+
+def available() -> bool:
+    """True when the kernel is built or a C compiler is there to build it."""
+    try:
+        library()
+        return True
+    except XhapError:
+        return False
+
+
+def build(flags: list[str] | None = None, force: bool = False) -> Path:
+    """Compile the kernel (atomically) into the cache unless an identical build is there."""
+    flags = list(FLAGS if flags is None else flags)
+    cc = _compiler()
+    if cc is None:
+        raise XhapError("the native backend needs a C compiler (cc or $CC); "
+                        "use the onnx backend instead")
+    try:
+        ident = subprocess.run([cc, "--version"], capture_output=True, text=True,
+                               timeout=30).stdout
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise XhapError(f"C compiler {cc} does not run: {exc}") from None
+    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
+                         + platform.machine().encode()).hexdigest()[:16]
+    out = cache_dir() / f"xhap_kernel-{key}.so"
+    if out.exists() and not force:
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".xhap_kernel.", suffix=".so", dir=out.parent)
+    os.close(fd)
+    try:
+        try:
+            res = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"],
+                                 capture_output=True, text=True, timeout=300)
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise XhapError(f"compiling the native kernel failed: {exc}") from None
+        if res.returncode != 0:
+            first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
+            raise XhapError(f"compiling the native kernel failed: {first}")
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
+
+
+def load_library(path: str | Path) -> ctypes.CDLL:
+    """The compiled kernel at ``path`` with its function signatures set."""
+    # PyDLL keeps the GIL over the call: giving it up for tens of microseconds would let
+    # another thread take it for a whole switch interval (5 ms) before we get it back
+    lib = ctypes.PyDLL(str(path))
+    P, I = ctypes.c_void_p, ctypes.c_int
+    lib.xhap_create.restype = P
+    lib.xhap_create.argtypes = [P, P]
+    lib.xhap_destroy.restype = None
+    lib.xhap_destroy.argtypes = [P]
+    lib.xhap_forward.restype = I
+    lib.xhap_forward.argtypes = [P, P, P, I, P]
+    lib.xhap_forward_batch.restype = I
+    lib.xhap_forward_batch.argtypes = [P, P, P, I, I, P]
+    lib.xhap_prepare.restype = I
+    lib.xhap_prepare.argtypes = [P, P, P, I]
+    lib.xhap_finish.restype = I
+    lib.xhap_finish.argtypes = [P, P, P]
+    lib.xhap_time.restype = I
+    lib.xhap_time.argtypes = [P, P, P, I, I, P]
+    lib.xhap_has_avx512.restype = I
+    return lib
+
+
+def library() -> ctypes.CDLL:
+    """The kernel built for this machine (built on first use, then cached)."""
+    global _lib
+    if _lib is None:
+        _lib = load_library(build())
+    return _lib
+
+
+# the order xhap_create reads them in (see xhap_kernel.c)
+PARAM_ORDER = (
+    "force_mean", "force_std", "op_mean", "op_std",
+    *(f"core.gru_{g}.{k}_l0" for g in ("top", "op")
+      for k in ("weight_ih", "weight_hh", "bias_ih", "bias_hh")),
+    *(f"core.w_{p}.{k}" for p in "qkvo" for k in ("weight", "bias")),
+    "core.head.0.weight", "core.head.0.bias", "core.head.2.weight", "core.head.2.bias",
+)
+
+
+class NativeXHap:
+    """xHAP through the C kernel: ``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``,
+    physical units, one window at a time on the calling thread."""
+
+    learned = True
+
+    def __init__(self, state: dict, cfg, window: int, name: str = "xhap", lib=None):
+        self._lib = lib or library()
+        try:
+            flat = np.concatenate([np.asarray(state[k], np.float32).ravel()
+                                   for k in PARAM_ORDER])
+        except KeyError as exc:
+            raise XhapError(f"native kernel: weights lack tensor {exc}") from None
+        self.window, self.name, self.cfg = int(window), name, cfg
+        if not 1 <= self.window <= L_MAX:
+            raise XhapError(f"native kernel: window must be 1..{L_MAX}, got {self.window}")
+        self._dt, self._dop = cfg.d_top, cfg.d_op
+        dims = np.array([cfg.d_top, cfg.d_op, cfg.d_model, cfg.n_heads, cfg.d_hidden, L_MAX],
+                        np.int32)
+        h = self._lib.xhap_create(flat.ctypes.data, dims.ctypes.data)
+        if not h:
+            raise XhapError("native kernel: unsupported dimensions or out of memory")
+        self._h = h
+        self.ticket = 0          # bumped by every call that overwrites the prepared state
+        self._out = np.empty((1, cfg.d_top), np.float32)
+        self.n_params = sum(int(np.asarray(state[k]).size) for k in PARAM_ORDER[4:])
+
+    @classmethod
+    def from_estimator(cls, est, lib=None) -> NativeXHap:
+        """From a loaded xhap :class:`~xhap.estimators.base.TorchEstimator` (``lib``: a
+        kernel from :func:`load_library`, default the one built for this machine)."""
+        core = getattr(getattr(est, "module", None), "core", None)
+        if core is None or type(core).__name__ != "XHap":
+            raise XhapError("the native kernel implements xhap only")
+        state = {k: v.detach().cpu().numpy() for k, v in est.module.state_dict().items()}
+        return cls(state, core.cfg, est.window, getattr(est, "name", "xhap"), lib)
+
+    def _check(self, a: np.ndarray, d: int, what: str) -> np.ndarray:
+        a = np.ascontiguousarray(a, np.float32)
+        if a.ndim != 3 or a.shape[2] != d or not 1 <= a.shape[1] <= L_MAX:
+            raise XhapError(f"native kernel: {what} must be [B, L<={L_MAX}, {d}], "
+                            f"got {list(a.shape)}")
+        return a
+
+    def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        if (type(force) is np.ndarray and force.dtype == np.float32 and force.shape[0] == 1
+                and force.flags.c_contiguous and operator.dtype == np.float32
+                and operator.flags.c_contiguous and force.ndim == 3 and operator.ndim == 3
+                and force.shape[2] == self._dt and operator.shape[2] == self._dop
+                and operator.shape[:2] == force.shape[:2] and 1 <= force.shape[1] <= L_MAX):
+            # the 1 kHz path: one window, no conversions
+            self.ticket += 1
+            out = np.empty((1, self._dt), np.float32)
+            self._lib.xhap_forward(self._h, force.ctypes.data, operator.ctypes.data,
+                                   force.shape[1], out.ctypes.data)
+            return out
+        f = self._check(force, self._dt, "force")
+        o = self._check(operator, self._dop, "operator")
+        if f.shape[:2] != o.shape[:2]:
+            raise XhapError(f"native kernel: force {list(f.shape)} and operator "
+                            f"{list(o.shape)} differ in batch or window")
+        out = np.empty((f.shape[0], self._dt), np.float32)
+        self.ticket += 1
+        if f.shape[0] and self._lib.xhap_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
+                                                       f.shape[0], f.shape[1], out.ctypes.data):
+            raise XhapError("native kernel: window out of range")
+        return out
+
+    # -- split forward for the 1 kHz loop: prepare in the slack, finish at the deadline --------
+
+    def prepare(self, force: np.ndarray, operator_prefix: np.ndarray) -> int:
+        """Run everything that does not need the newest operator state: ``force`` [L, 3]
+        (t-L .. t-1), ``operator_prefix`` [L-1, 6] (t-L+1 .. t-1). Returns a ticket: the
+        prepared state is this one while ``self.ticket`` still equals it (a later ``prepare``
+        or ``predict`` on this object replaces it)."""
+        f = np.ascontiguousarray(force, np.float32)
+        o = np.ascontiguousarray(operator_prefix, np.float32)
+        L = f.shape[0] if f.ndim == 2 else -1
+        if (f.ndim != 2 or f.shape[1] != self._dt or not 1 <= L <= L_MAX or o.ndim != 2
+                or o.shape != (L - 1, self._dop)):
+            raise XhapError(f"native kernel: prepare needs force [L, {self._dt}] and operator "
+                            f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
+        self._lib.xhap_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
+        self.ticket += 1
+        return self.ticket
+
+    def finish(self, operator_state: np.ndarray) -> np.ndarray:
+        """The estimate [3] from the prepared window and the newest operator state [6]; equal
+        to ``predict`` on the whole window (same arithmetic)."""
+        o = operator_state
+        if not (type(o) is np.ndarray and o.dtype == np.float32 and o.flags.c_contiguous
+                and o.shape == (self._dop,)):
+            o = np.ascontiguousarray(o, np.float32)
+            if o.shape != (self._dop,):
+                raise XhapError(f"native kernel: finish needs an operator state [{self._dop}], "
+                                f"got {list(o.shape)}")
+        out = np.empty(self._dt, np.float32)
+        if self._lib.xhap_finish(self._h, o.ctypes.data, out.ctypes.data):
+            raise XhapError("native kernel: finish called before prepare")
+        return out
+
+    def kernel_times_ns(self, force: np.ndarray, operator: np.ndarray, calls: int) -> np.ndarray:
+        """Per-call kernel time (ns) measured inside C over ``calls`` calls on one window."""
+        f = self._check(force, self._dt, "force")[:1]
+        o = self._check(operator, self._dop, "operator")[:1]
+        ns = np.empty(calls, np.float64)
+        self.ticket += 1
+        self._lib.xhap_time(self._h, f.ctypes.data, o.ctypes.data, f.shape[1], calls,
+                            ns.ctypes.data)
+        return ns
+
+    def num_params(self) -> int:
+        return self.n_params
+
+    def __del__(self):
+        h, self._h = getattr(self, "_h", None), None
+        if h:
+            self._lib.xhap_destroy(h)
+
+
+def has_avx512() -> bool:
+    """Whether the kernel built for this machine uses its AVX-512 path."""
+    return bool(library().xhap_has_avx512())

@@ -1,0 +1,179 @@
+"""The native (C) xhap kernel: equal to PyTorch, its split forward equal to its whole one, the
+speculating restorer equal to the plain one, the portable (non-AVX-512) build equal too, and
+clean one-line errors."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from xhap.errors import XhapError
+from xhap.estimators import load
+from xhap.realtime import Restorer, native
+from xhap.restoration import restore_loop
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler")
+
+
+def _inputs(B, L, seed=1):
+    rng = np.random.default_rng(seed)
+    f = (rng.normal(size=(B, L, 3)) * 0.8).astype(np.float32)
+    o = (rng.normal(size=(B, L, 6)) * 0.05).astype(np.float32)
+    return f, o
+
+
+def _random_xhap(seed=3):
+    """An xhap with random weights and a non-trivial normaliser (not the shipped one)."""
+    from xhap.windows import Normalizer
+
+    est = load("xhap")
+    torch.manual_seed(seed)
+    with torch.no_grad():
+        for p in est.module.core.parameters():
+            p.copy_(torch.randn_like(p) * 0.2)
+    rng = np.random.default_rng(seed)
+    est.module.set_normalizer(Normalizer(rng.normal(size=3), rng.uniform(0.2, 2, 3),
+                                         rng.normal(size=6) * 0.1, rng.uniform(0.01, 1, 6)))
+    return est
+
+
+@pytest.mark.parametrize("which", ["shipped", "random"])
+@pytest.mark.parametrize("B,L", [(1, 20), (7, 20), (3, 5), (2, 1), (1, 64)])
+def test_native_equals_torch(which, B, L):
+    est = load("xhap") if which == "shipped" else _random_xhap()
+    nat = native.NativeXHap.from_estimator(est)
+    f, o = _inputs(B, L)
+    ref = est.predict(f, o)
+    got = nat.predict(f, o)
+    assert got.shape == (B, 3) and got.dtype == np.float32
+    assert np.abs(got - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
+
+
+def test_split_equals_whole_and_finish_is_repeatable():
+    nat = native.NativeXHap.from_estimator(_random_xhap())
+    for L in (1, 2, 20):
+        f, o = _inputs(1, L, seed=L)
+        whole = nat.predict(f, o)[0]
+        nat.prepare(f[0], o[0, :-1])
+        a = nat.finish(o[0, -1])
+        b = nat.finish(o[0, -1])
+        assert np.array_equal(a, whole) and np.array_equal(a, b)
+        # a different newest operator state gives a different answer from the same prepare
+        assert not np.array_equal(nat.finish(o[0, -1] + 0.5), whole)
+
+
+def test_finish_before_prepare_and_bad_shapes():
+    nat = native.NativeXHap.from_estimator(load("xhap"))
+    with pytest.raises(XhapError, match="before prepare"):
+        nat.finish(np.zeros(6, np.float32))
+    f, o = _inputs(1, 20)
+    with pytest.raises(XhapError, match=r"\[B, L<=256, 3\]"):
+        nat.predict(f[:, :, :2], o)
+    with pytest.raises(XhapError, match="differ"):
+        nat.predict(f, o[:, :10])
+    with pytest.raises(XhapError, match="L<=256"):
+        nat.predict(np.zeros((1, 300, 3)), np.zeros((1, 300, 6)))
+    with pytest.raises(XhapError, match="prepare needs"):
+        nat.prepare(f[0], o[0])                  # operator must be L-1 long
+    assert nat.prepare(f[0], o[0, :-1]) == nat.ticket
+    with pytest.raises(XhapError, match="operator state"):
+        nat.finish(np.zeros(5))
+    assert nat.predict(np.zeros((0, 20, 3)), np.zeros((0, 20, 6))).shape == (0, 3)
+
+
+def test_speculating_restorer_equals_plain_and_offline():
+    from xhap.traces.dataset import _one
+
+    tr = _one(("dyn_push", 0, 13, 4.0)).slice(500, 2500)
+    f, o = tr.force.astype(np.float32), tr.operator.astype(np.float32)
+    rng = np.random.default_rng(2)
+    lost = rng.random(len(f)) < 0.1
+    lost[300:330] = True                          # a burst: autoregressive finishes
+    est = load("xhap")
+    nat = native.NativeXHap.from_estimator(est)
+    L = est.window
+    spec, plain = Restorer(nat, L), Restorer(nat, L)
+    assert spec.can_speculate
+    got_s, got_p, finishes = [], [], 0
+    calls = {"finish": 0}
+    real_finish = nat.finish
+
+    def counting_finish(x):
+        calls["finish"] += 1
+        return real_finish(x)
+
+    for i in range(len(f)):
+        nat.finish = counting_finish
+        got_s.append(spec.step(None if lost[i] else f[i], o[i]))
+        finishes += spec.prepare_next()
+        nat.finish = real_finish
+        got_p.append(plain.step(None if lost[i] else f[i], o[i]))
+    got_s, got_p = np.array(got_s), np.array(got_p)
+    assert np.array_equal(got_s, got_p)
+    # the plain restorer's predicts on the shared kernel overwrite some prepares: those ticks
+    # fall back to predict (same numbers), the others finish
+    assert 0 < calls["finish"] < spec.estimated and finishes > 0
+    # alone, every estimate after the buffer filled goes through finish, with the same numbers
+    spec = Restorer(nat, L)
+    calls["finish"] = 0
+    nat.finish = counting_finish
+    got = []
+    for i in range(len(f)):
+        got.append(spec.step(None if lost[i] else f[i], o[i]))
+        spec.prepare_next()
+    nat.finish = real_finish
+    assert np.array_equal(np.array(got), got_p)
+    assert calls["finish"] == spec.estimated > 30
+    ref = restore_loop(f, o, lost, est, L, 0.1, "deployable").stream
+    assert np.abs(got_s - ref).max() <= 1e-5
+
+
+def test_portable_build_equals_torch():
+    """The plain-C path (no AVX-512), as built on machines without it."""
+    path = native.build(["-O2", "-march=x86-64", "-fPIC", "-shared", "-std=c11"])
+    lib = native.load_library(path)
+    assert lib.xhap_has_avx512() == 0
+    est = _random_xhap(5)
+    nat = native.NativeXHap.from_estimator(est, lib)
+    f, o = _inputs(4, 20, seed=9)
+    ref = est.predict(f, o)
+    assert np.abs(nat.predict(f, o) - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
+
+
+def test_build_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("XHAP_CACHE", str(tmp_path))
+    p1 = native.build()
+    mtime = p1.stat().st_mtime_ns
+    assert native.build() == p1 and p1.stat().st_mtime_ns == mtime
+    assert [q.name for q in p1.parent.iterdir()] == [p1.name]   # no temporary left behind
+
+
+def test_no_compiler_is_one_clear_line(tmp_path):
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "XHAP_CACHE": str(tmp_path)}
+    code = ("from xhap.realtime import native; print(native.available())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "False"
+    out = subprocess.run([sys.executable, "-m", "xhap.cli.main", "teleop", "demo",
+                          "--backend", "native", "--seconds", "0.1"], env=env,
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stderr.strip().count("\n") == 0 and "C compiler" in out.stderr
+
+
+def test_bench_latency_cli_json():
+    out = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
+                          "--models", "xhap,zoh", "--backends", "native", "--calls", "200",
+                          "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert set(res) == {"xhap/native", "xhap/native-split", "zoh/numpy"}
+    for v in res.values():
+        assert 0 < v["p50_us"] <= v["p99_us"] <= v["p999_us"] and v["calls"] == 200
+    assert res["xhap/native-split"]["prepare_p50_us"] > 0
+    bad = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
+                          "--backends", "cuda"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "unknown backend" in bad.stderr
