@@ -57,6 +57,9 @@ def _common(p, trace=True):
 def _backend_arg(p):
     p.add_argument("--backend", choices=["auto", "torch", "onnx", "native"], default="auto",
                    help="inference backend (auto: the native kernel for xhap if it builds)")
+    p.add_argument("--spin", action="store_true",
+                   help="poll without sleeping from the prepare to the deadline (warm caches; "
+                        "wants a core of its own)")
 
 
 def _estimator(args):
@@ -140,7 +143,8 @@ def run_operator(args) -> int:
     tr = _trace(args)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
-    log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None)
+    log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None,
+                  spin=args.spin)
     out = {"ticks": len(tr), "backend": backend, "lost": int(log.lost.sum()),
            "datagrams": dict(log.counters.__dict__)}
     emit(args, out, list(out.items()))
@@ -154,6 +158,6 @@ def run_demo(args) -> int:
     tr = _trace(args)
     drop = _loss_mask(args, len(tr))
     res = {"backend": backend, **demo(tr, est, getattr(est, "window", 20), drop,
-                                      args.threshold)}
+                                      args.threshold, spin=args.spin)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
     return 0

@@ -137,10 +137,17 @@ class OperatorLog:
 
 
 def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
-            t0: float | None, slack_s: float = 2e-3) -> OperatorLog:
+            t0: float | None, slack_s: float = 2e-3, lead_s: float = 5e-4,
+            spin: bool = False) -> OperatorLog:
     """Run the operator's 1 kHz loop over len(operator) ticks; tick i's deadline is
     t0 + i ms + slack (the one-way budget). ``t0`` None: synchronise on the first valid
-    packet (its sequence number and arrival time fix the clock)."""
+    packet (its sequence number and arrival time fix the clock).
+
+    With a speculating estimator (``Restorer.can_speculate``), a packet still missing
+    ``lead_s`` before its deadline triggers ``prepare_next``: a loss then costs only
+    ``finish`` after the deadline. ``spin``: poll without sleeping from there to the deadline,
+    which keeps the weights in cache (after a sleep the same call takes several times longer,
+    see docs/realtime.md); it wants a core of its own, so it is off by default."""
     n = operator.shape[0]
     rx = Receiver(n)
     r = Restorer(estimator, window)
@@ -158,19 +165,28 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
             except wire.BadPacket:
                 pass
             rx.handle(data, 0)
-    sock.setblocking(False)
     for tick in range(n):
         deadline = t0 + tick * TICK_S + slack_s
-        while True:
+        prepared = not r.can_speculate
+        # block in recv until the packet, the prepare time or the deadline (no polling)
+        while tick not in rx.early:
+            now = time.monotonic()
+            if now >= deadline:
+                break
+            if not prepared and now >= deadline - lead_s:
+                r.prepare_next()            # wasted (harmlessly) if the packet still comes
+                prepared = True
+                continue
+            wake = deadline if prepared else deadline - lead_s
+            if prepared and spin:
+                sock.setblocking(False)
+            else:
+                sock.settimeout(max(wake - now, 1e-6))
             try:
                 data, _ = sock.recvfrom(2048)
-                rx.handle(data, tick)
-                if tick in rx.early:
-                    break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    break
-                time.sleep(5e-5)
+            except (BlockingIOError, TimeoutError):
+                continue
+            rx.handle(data, tick)
         f = rx.take(tick)
         if f is None:
             lost[tick] = True
@@ -180,9 +196,8 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
             lat.append((time.perf_counter_ns() - t) / 1e3)
         else:
             rendered[tick] = r.step(f, operator[tick])
-        # the slack after rendering: prepare the next tick's estimate (speculating estimators)
-        r.prepare_next()
     # drain what is still in flight so every datagram is accounted for
+    sock.setblocking(False)
     end = time.monotonic() + 0.05
     while time.monotonic() < end:
         try:
@@ -206,8 +221,17 @@ def gilbert_elliott(n: int, rng, p_gb: float = 0.002, p_bg: float = 0.3,
 
 
 def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1,
-         slack_s: float = 2e-3) -> dict:
-    """Teleoperator -> emulator -> operator on loopback; returns the demo's figures."""
+         slack_s: float = 2e-3, spin: bool = False) -> dict:
+    """Teleoperator -> emulator -> operator on loopback; returns the demo's figures.
+
+    The teleoperator and the emulator run in a child process (:mod:`xhap.realtime.peer`), the
+    operator in this one, as they would on two machines: the operator's loop and its latency
+    figures then share no interpreter lock with the sender."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
     from ..restoration import restore_loop
 
     n = drop.size
@@ -215,36 +239,41 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
     op = trace.operator[:n].astype(np.float32)
     rx_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx_sock.bind(("127.0.0.1", 0))
-    em_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    em_sock.bind(("127.0.0.1", 0))
-    stop = threading.Event()
-    stats: dict = {}
     # warm the estimator before the clock starts (first calls allocate)
     for _ in range(20):
         estimator.predict(np.zeros((1, window, 3), np.float32), np.zeros((1, window, 6),
                                                                         np.float32))
-    t0 = time.monotonic() + 0.2
-    em = threading.Thread(target=emulate, args=(em_sock, rx_sock.getsockname(), drop, stop,
-                                                stats), daemon=True)
-    sent_box: list = []
-    tx = threading.Thread(target=lambda: sent_box.append(
-        serve(force, em_sock.getsockname(), t0, stop)), daemon=True)
-    em.start()
-    tx.start()
-    try:
-        log = operate(rx_sock, op, estimator, window, t0, slack_s)
-    finally:
-        stop.set()
-        tx.join(5)
-        em.join(5)
-        rx_sock.close()
-        em_sock.close()
+    sent, stats = 0, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        npz = f"{tmp}/peer.npz"
+        np.savez(npz, force=force, drop=np.asarray(drop, bool))
+        host, port = rx_sock.getsockname()
+        proc = subprocess.Popen([sys.executable, "-m", "xhap.realtime.peer", "--npz", npz,
+                                 "--to", f"{host}:{port}"], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, text=True)
+        try:
+            if not proc.stdout.readline().startswith("ready"):
+                raise RuntimeError("the teleoperator process did not start")
+            t0 = time.monotonic() + 0.2
+            proc.stdin.write(f"t0 {t0!r}\n")
+            proc.stdin.flush()
+            log = operate(rx_sock, op, estimator, window, t0, slack_s, spin=spin)
+            line = proc.stdout.readline()
+            if line:
+                res = json.loads(line)
+                sent, stats = res["sent"], res["stats"]
+            proc.wait(10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            rx_sock.close()
     err = np.abs(log.rendered - force).mean(axis=1)
     restored = int((log.estimated & (err <= threshold)).sum())
     off = restore_loop(force, op, log.lost, estimator, window, threshold, "deployable")
     c = log.counters
     lat = np.asarray(log.latency_us) if log.latency_us else np.zeros(1)
-    return {"sent": int(sent_box[0]) if sent_box else 0, "received": int(c.accepted),
+    return {"sent": int(sent), "received": int(c.accepted),
             "lost": int(log.lost.sum()), "restored": restored,
             "effective_plr": (int(log.lost.sum()) - restored) / n,
             "deadline_misses": int(log.lost.sum()) - int(stats.get("dropped", 0)),
