@@ -89,6 +89,8 @@ def register(sub) -> None:
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
     p.add_argument("--model", default="xhap")
     _backend_arg(p)
+    p.add_argument("--threshold", type=finite("--threshold"), default=0.1,
+                   help="restoration threshold T_thr (N) against the replayed trace")
     add_json_arg(p)
     _common(p)
     p.set_defaults(func=run_operator)
@@ -137,7 +139,7 @@ def run_emulate(args) -> int:
 def run_operator(args) -> int:
     import socket
 
-    from ..realtime.teleop import operate
+    from ..realtime.teleop import operate, summary
 
     est, backend = _estimator(args)      # first: a missing backend fails before any work
     tr = _trace(args)
@@ -145,9 +147,9 @@ def run_operator(args) -> int:
     s.bind(_addr(args.listen))
     log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None,
                   spin=args.spin)
-    out = {"ticks": len(tr), "backend": backend, "lost": int(log.lost.sum()),
-           "datagrams": dict(log.counters.__dict__)}
-    emit(args, out, list(out.items()))
+    out = {"backend": backend, **summary(log, tr.force, args.threshold)}
+    emit(args, out, [(k, v) for k, v in out.items() if k != "datagrams"]
+         + list(out["datagrams"].items()))
     return 0
 
 

@@ -268,17 +268,32 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
                 proc.kill()
                 proc.wait()
             rx_sock.close()
-    err = np.abs(log.rendered - force).mean(axis=1)
-    restored = int((log.estimated & (err <= threshold)).sum())
     off = restore_loop(force, op, log.lost, estimator, window, threshold, "deployable")
-    c = log.counters
-    lat = np.asarray(log.latency_us) if log.latency_us else np.zeros(1)
-    return {"sent": int(sent), "received": int(c.accepted),
-            "lost": int(log.lost.sum()), "restored": restored,
-            "effective_plr": (int(log.lost.sum()) - restored) / n,
-            "deadline_misses": int(log.lost.sum()) - int(stats.get("dropped", 0)),
+    summ = summary(log, force, threshold)
+    return {"sent": int(sent), "received": int(log.counters.accepted),
+            "lost": summ["lost"], "restored": summ["restored"],
+            "effective_plr": summ["effective_plr"],
+            "deadline_misses": summ["lost"] - int(stats.get("dropped", 0)),
             "dropped_by_emulator": int(stats.get("dropped", 0)),
             "offline_effective_plr": off.effective_plr,
+            **{k: v for k, v in summ.items() if k.startswith("estimator_")},
+            "datagrams": summ["datagrams"]}
+
+
+def summary(log: OperatorLog, true_force: np.ndarray, threshold: float = 0.1) -> dict:
+    """The operator's figures against the true forces of the run (known here because the demo
+    replays a recorded trace): a lost tick is restored if its rendered force is within
+    ``threshold`` N (mean absolute error over the 3 axes) of the truth."""
+    n = log.lost.size
+    err = np.abs(log.rendered - np.asarray(true_force[:n], np.float32)).mean(axis=1)
+    lost = int(log.lost.sum())
+    restored = int((log.estimated & (err <= threshold)).sum())
+    lat = np.asarray(log.latency_us) if log.latency_us else np.zeros(1)
+    return {"ticks": n, "lost": lost, "estimated": int(log.estimated.sum()),
+            "restored": restored, "restoration_rate": restored / lost if lost else 1.0,
+            "effective_plr": (lost - restored) / n if n else 0.0,
+            "late_packets": int(log.counters.late),
             "estimator_latency_p50_us": float(np.percentile(lat, 50)),
             "estimator_latency_p99_us": float(np.percentile(lat, 99)),
-            "datagrams": {k: int(v) for k, v in c.__dict__.items()}}
+            "estimator_latency_p999_us": float(np.percentile(lat, 99.9)),
+            "datagrams": {k: int(v) for k, v in log.counters.__dict__.items()}}
