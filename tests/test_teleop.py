@@ -103,3 +103,19 @@ def test_demo_online_equals_offline():
     assert res["effective_plr"] == res["offline_effective_plr"]
     d = res["datagrams"]
     assert d["datagrams"] == sum(v for k, v in d.items() if k != "datagrams")
+
+
+def test_summary_by_hand():
+    from xhap.realtime.teleop import Counters, OperatorLog, summary
+
+    truth = np.zeros((5, 3), np.float32)
+    rendered = truth.copy()
+    rendered[1] = 0.05              # restored (error 0.05 <= 0.1)
+    rendered[2] = 0.3               # estimated but off by 0.3: not restored
+    lost = np.array([False, True, True, True, False])
+    estimated = np.array([False, True, True, False, False])   # tick 3 rendered zero (not filled)
+    c = Counters(datagrams=3, accepted=2, late=1)
+    s = summary(OperatorLog(lost, estimated, rendered, [10.0, 30.0], c), truth, 0.1)
+    assert (s["lost"], s["estimated"], s["restored"]) == (3, 2, 1)
+    assert s["effective_plr"] == 2 / 5 and s["restoration_rate"] == 1 / 3
+    assert s["late_packets"] == 1 and s["estimator_latency_p50_us"] == 20.0
