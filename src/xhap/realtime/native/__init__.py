@@ -140,7 +140,8 @@ PARAM_ORDER = (
 
 class NativeXHap:
     """xHAP through the C kernel: ``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``,
-    physical units, one window at a time on the calling thread."""
+    physical units, one window at a time on the calling thread. The kernel keeps its scratch
+    and the prepared state inside the object: use one object per thread."""
 
     learned = True
 
@@ -255,7 +256,10 @@ class NativeXHap:
     def __del__(self):
         h, self._h = getattr(self, "_h", None), None
         if h:
-            self._lib.xhap_destroy(h)
+            try:
+                self._lib.xhap_destroy(h)
+            except Exception:  # interpreter shutdown: the library may be gone already
+                pass
 
 
 def has_avx512() -> bool:
