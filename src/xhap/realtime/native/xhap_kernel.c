@@ -11,7 +11,7 @@
  *   - the single-query attention is folded per head: with u_i = W_K,i^T q_i the scores are
  *     S_op u_i (the bias term b_K,i . q_i is the same for every key and cancels in the softmax),
  *     and since the weights sum to one, a_i = W_V,i (sum_l alpha_il s_l) + b_V,i.
- * Parameter order (one float32 array; see native.py): force_mean, force_std, op_mean, op_std,
+ * Parameter order (one float32 array; see __init__.py beside this file): force_mean, force_std, op_mean, op_std,
  * gru_top {w_ih, w_hh, b_ih, b_hh}, gru_op {...}, w_q {W, b}, w_k, w_v, w_o, head.0 {W, b},
  * head.2 {W, b}; matrices row-major [out][in] as torch stores them.
  */
