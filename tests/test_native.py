@@ -177,3 +177,10 @@ def test_bench_latency_cli_json():
     bad = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
                           "--backends", "cuda"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown backend" in bad.stderr
+
+
+def test_refused_flags_fall_back_to_portable(tmp_path, monkeypatch):
+    monkeypatch.setenv("XHAP_CACHE", str(tmp_path))
+    monkeypatch.setattr(native, "native_flags", lambda: ["-mno-such-flag", *native.PORTABLE_FLAGS])
+    path = native.build()
+    assert native.load_library(path).xhap_has_avx512() == 0

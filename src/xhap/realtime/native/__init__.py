@@ -3,9 +3,10 @@
 The kernel (``xhap_kernel.c``, beside this file) is the xHAP forward pass for one window,
 written for latency at batch 1 on one core; see its header for the restructuring. It is compiled
 on first use with the system C compiler (``$CC``, else ``cc``) for this machine
-(``-O3 -march=native``), and the shared library is cached under ``$XHAP_CACHE/native`` (default
-``~/.cache/xhap/native``), keyed by the source, the flags and the compiler, so a later process
-loads it without compiling. Without a compiler, :func:`available` is False and
+(``-O3 -march=native``, or portable flags if the compiler refuses those), and the shared
+library is cached under ``$XHAP_CACHE/native`` (default ``~/.cache/xhap/native``), keyed by
+the source, the flags, the compiler and the CPU, so a later process loads it without
+compiling. Without a compiler, :func:`available` is False and
 :class:`NativeXHap` raises a one-line :class:`~xhap.errors.XhapError`; the ONNX backend is the
 portable fallback.
 
@@ -31,9 +32,29 @@ from ...errors import XhapError
 SOURCE = Path(__file__).with_name("xhap_kernel.c")
 # -fassociative-math & co. let gcc vectorise the dot products (reductions); no -ffinite-math:
 # the softmax starts from -inf
-FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fno-math-errno",
-         "-fno-trapping-math", "-fno-signed-zeros", "-fassociative-math", "-fPIC", "-shared",
-         "-std=c11"]
+PORTABLE_FLAGS = ["-O3", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
+                  "-fassociative-math", "-fPIC", "-shared", "-std=c11"]
+
+
+def native_flags() -> list[str]:
+    """The portable flags plus tuning for this CPU (AVX-512 where it has it)."""
+    tune = ["-march=native"]
+    if platform.machine().lower() in ("x86_64", "amd64"):
+        tune.append("-mprefer-vector-width=512")
+    return [*PORTABLE_FLAGS[:1], *tune, *PORTABLE_FLAGS[1:]]
+
+
+def _cpu_id() -> str:
+    """What a -march=native build depends on: a cache shared by two machines (an NFS home)
+    must not hand one's AVX-512 build to the other."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            lines = [ln for ln in fh if ln.startswith(("model name", "flags", "Features"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return platform.processor()
+
+
 L_MAX = 256
 
 _lib = None
@@ -61,8 +82,20 @@ def available() -> bool:
 
 
 def build(flags: list[str] | None = None, force: bool = False) -> Path:
-    """Compile the kernel (atomically) into the cache unless an identical build is there."""
-    flags = list(FLAGS if flags is None else flags)
+    """Compile the kernel (atomically) into the cache unless an identical build is there.
+    Default flags: :func:`native_flags`, falling back to the portable ones if the compiler
+    refuses them."""
+    if flags is None:
+        try:
+            return _build(native_flags(), force)
+        except XhapError as exc:
+            if "C compiler" in str(exc):
+                raise
+            return _build(PORTABLE_FLAGS, force)
+    return _build(list(flags), force)
+
+
+def _build(flags: list[str], force: bool) -> Path:
     cc = _compiler()
     if cc is None:
         raise XhapError("the native backend needs a C compiler (cc or $CC); "
@@ -73,7 +106,7 @@ def build(flags: list[str] | None = None, force: bool = False) -> Path:
     except (OSError, subprocess.SubprocessError) as exc:
         raise XhapError(f"C compiler {cc} does not run: {exc}") from None
     key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
-                         + platform.machine().encode()).hexdigest()[:16]
+                         + platform.machine().encode() + _cpu_id().encode()).hexdigest()[:16]
     out = cache_dir() / f"xhap_kernel-{key}.so"
     if out.exists() and not force:
         return out
