@@ -6,8 +6,7 @@
 ``torch``: the PyTorch module (every model). ``onnx``: exported to a temporary ONNX file and
 run by ONNX Runtime on one thread (learned models). ``native``: the C kernel
 (:mod:`xhap.realtime.native`, xhap only). ``auto``: native for xhap where it builds, else
-torch. The classical estimators (zoh, linear, ridge) are
-numpy and ignore the backend.
+torch. The classical estimators (zoh, linear, ridge) are numpy and ignore the backend.
 """
 
 from __future__ import annotations
