@@ -15,6 +15,15 @@ from pathlib import Path
 from typing import Any
 
 
+def cache_home() -> Path:
+    """The user's xhap cache: ``$XHAP_CACHE``, else ``$XDG_CACHE_HOME/xhap``, else
+    ``~/.cache/xhap`` (the default dataset and the compiled native kernel live here)."""
+    env = os.environ.get("XHAP_CACHE")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "xhap"
+
+
 @contextmanager
 def atomic_path(target: str | os.PathLike, suffix: str = ""):
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.

@@ -55,7 +55,9 @@ def _common(p, trace=True):
 
 
 def _backend_arg(p):
-    p.add_argument("--backend", choices=["auto", "torch", "onnx", "native"], default="auto",
+    from ..realtime.backends import BACKENDS  # light: names only
+
+    p.add_argument("--backend", choices=["auto", *BACKENDS], default="auto",
                    help="inference backend (auto: the native kernel for xhap if it builds)")
     p.add_argument("--spin", action="store_true",
                    help="poll without sleeping from the prepare to the deadline (warm caches; "

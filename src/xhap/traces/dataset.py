@@ -15,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..config import Config, DataConfig, rng_for
+from ..io import cache_home
 from .formats import load_npz, save_npz
 from .params import SimParams, sample_params
 from .schema import Trace
@@ -23,12 +24,7 @@ SIMULATOR_VERSION = 1
 
 
 def cache_root(data: DataConfig) -> Path:
-    if data.cache_dir:
-        return Path(data.cache_dir)
-    env = os.environ.get("XHAP_CACHE")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "xhap"
+    return Path(data.cache_dir) if data.cache_dir else cache_home()
 
 
 def dataset_key(seed: int, data: DataConfig) -> str:

@@ -22,12 +22,12 @@ import os
 import platform
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import XhapError
+from ...io import atomic_path, cache_home
 
 SOURCE = Path(__file__).with_name("xhap_kernel.c")
 # -fassociative-math & co. let gcc vectorise the dot products (reductions); no -ffinite-math:
@@ -66,10 +66,7 @@ def _compiler() -> str | None:
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("XHAP_CACHE")
-    root = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME",
-                                                     Path.home() / ".cache")) / "xhap"
-    return root / "native"
+    return cache_home() / "native"
 
 
 def available() -> bool:
@@ -81,21 +78,14 @@ def available() -> bool:
         return False
 
 
+class CompileError(XhapError):
+    """The compiler ran and refused the source or the flags."""
+
+
 def build(flags: list[str] | None = None, force: bool = False) -> Path:
     """Compile the kernel (atomically) into the cache unless an identical build is there.
     Default flags: :func:`native_flags`, falling back to the portable ones if the compiler
     refuses them."""
-    if flags is None:
-        try:
-            return _build(native_flags(), force)
-        except XhapError as exc:
-            if "C compiler" in str(exc):
-                raise
-            return _build(PORTABLE_FLAGS, force)
-    return _build(list(flags), force)
-
-
-def _build(flags: list[str], force: bool) -> Path:
     cc = _compiler()
     if cc is None:
         raise XhapError("the native backend needs a C compiler (cc or $CC); "
@@ -105,27 +95,29 @@ def _build(flags: list[str], force: bool) -> Path:
                                timeout=30).stdout
     except (OSError, subprocess.SubprocessError) as exc:
         raise XhapError(f"C compiler {cc} does not run: {exc}") from None
+    if flags is not None:
+        return _build(cc, ident, list(flags), force)
+    try:
+        return _build(cc, ident, native_flags(), force)
+    except CompileError:
+        return _build(cc, ident, PORTABLE_FLAGS, force)
+
+
+def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
     key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
                          + platform.machine().encode() + _cpu_id().encode()).hexdigest()[:16]
     out = cache_dir() / f"xhap_kernel-{key}.so"
     if out.exists() and not force:
         return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".xhap_kernel.", suffix=".so", dir=out.parent)
-    os.close(fd)
-    try:
+    with atomic_path(out, suffix=".so") as tmp:
         try:
-            res = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"],
+            res = subprocess.run([cc, *flags, "-o", str(tmp), str(SOURCE), "-lm"],
                                  capture_output=True, text=True, timeout=300)
         except (OSError, subprocess.SubprocessError) as exc:
-            raise XhapError(f"compiling the native kernel failed: {exc}") from None
+            raise CompileError(f"compiling the native kernel failed: {exc}") from None
         if res.returncode != 0:
             first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
-            raise XhapError(f"compiling the native kernel failed: {first}")
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+            raise CompileError(f"compiling the native kernel failed: {first}")
     return out
 
 
