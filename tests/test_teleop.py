@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from xhap.estimators.classical import ZeroOrderHold
 from xhap.realtime import wire
-from xhap.realtime.teleop import Receiver, demo, gilbert_elliott, operate
+from xhap.link.gilbert_elliott import gilbert_elliott
+from xhap.realtime.teleop import Receiver, demo, operate
 
 
 def test_wire_round_trip_and_size():

@@ -10,27 +10,22 @@ Every random draw in the project flows from ``Config.seed`` through :func:`seed_
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import tomllib
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import configschema
+from .activities import ACTIVITIES
+from .configschema import bounds as _range
+from .configschema import choice as _choice
+from .configschema import merge as _merge
+from .configschema import to_dict, to_toml, undot
 from .errors import ConfigError, XhapError
 
 MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
-
-
-def _choice(*options: str):
-    return {"choices": options}
-
-
-def _range(lo=None, hi=None, lo_open=False, hi_open=False):
-    return {"range": (lo, hi, lo_open, hi_open)}
 
 
 @dataclass(frozen=True)
@@ -113,28 +108,26 @@ class CoverageConfig:
             raise ConfigError(f"{prefix}.d_max_m", "must be greater than d_min_m")
 
 
-ACTIVITY_NAMES = ("dyn_push", "dyn_tap", "rb_inter", "rb_push_hold", "rb_tap")
-
-
 @dataclass(frozen=True)
 class DataConfig:
     """Haptic traces, splits and windows (paper Sec. V-A)."""
 
-    activities: tuple[str, ...] = field(default=ACTIVITY_NAMES)
+    activities: tuple[str, ...] = field(default=ACTIVITIES)
     repetitions: int = field(default=3, metadata=_range(1, 100))
     duration_s: float = field(default=120.0, metadata=_range(1.0, 3600.0))
     trim_head: int = field(default=10_000, metadata=_range(0, 10**8))
     trim_tail: int = field(default=10_000, metadata=_range(0, 10**8))
     val_repetitions: tuple[int, ...] = field(default=(2,))
+    # L for training new models and for the receivers that take any window; a trained model
+    # always runs with the window of its weights manifest
     window: int = field(default=20, metadata=_range(2, 10_000))
-    horizon: int = field(default=1, metadata=_range(1, 1000))
     cache_dir: str = ""
 
     def validate(self, prefix: str) -> None:
         for a in self.activities:
-            if a not in ACTIVITY_NAMES:
+            if a not in ACTIVITIES:
                 raise ConfigError(f"{prefix}.activities", f"unknown activity {a!r} "
-                                  f"(known: {', '.join(ACTIVITY_NAMES)})")
+                                  f"(known: {', '.join(ACTIVITIES)})")
         if not self.activities:
             raise ConfigError(f"{prefix}.activities", "must not be empty")
         for r in self.val_repetitions:
@@ -143,10 +136,6 @@ class DataConfig:
                                   f"repetition {r} outside 0..{self.repetitions - 1}")
         if len(set(self.val_repetitions)) >= self.repetitions:
             raise ConfigError(f"{prefix}.val_repetitions", "leaves no repetition for training")
-
-    @property
-    def train_repetitions(self) -> tuple[int, ...]:
-        return tuple(r for r in range(self.repetitions) if r not in self.val_repetitions)
 
 
 @dataclass(frozen=True)
@@ -174,7 +163,8 @@ class TrainConfig:
 class ExperimentsConfig:
     """The paper's experiments (Sec. VI); ``xhap reproduce --quick`` shrinks them."""
 
-    estimators: tuple[str, ...] = ("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge")
+    # estimator names (xhap models); empty: every registered estimator, in registry order
+    estimators: tuple[str, ...] = ()
     steps: int = field(default=1_000_000, metadata=_range(1000, 10**10))
     seeds: int = field(default=3, metadata=_range(1, 1000))
     thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3),
@@ -187,6 +177,8 @@ class ExperimentsConfig:
     deployable_thresholds: tuple[float, ...] = field(default=(0.1,),
                                                      metadata=_range(0.0, 100.0))
     coverage_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
+    # the T_thr (N) that the report's headline tables and sentences quote (paper: 0.1 N)
+    headline_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     mcs_list: tuple[str, ...] = ("qpsk:0.602", "16qam:0.378", "16qam:0.658")
     mcs_snrs_db: tuple[float, ...] = (20.0, 30.0)
     mcs_thresholds: tuple[float, ...] = field(
@@ -205,14 +197,11 @@ class ExperimentsConfig:
     capacity_snr_restored_db: float = 20.0
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
+    latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
     workers: int = field(default=0, metadata=_range(0, 1024))
 
     def validate(self, prefix: str) -> None:
-        from .estimators.registry import SPECS
-
-        for n in self.estimators:
-            if n not in SPECS:
-                raise ConfigError(f"{prefix}.estimators", f"unknown model {n!r}")
+        # estimator names are checked where they are resolved (xhap.estimators.resolve)
         for key in ("min_snr_mcs", "mcs_list"):
             for item in getattr(self, key):
                 parse_mcs(item, f"{prefix}.{key}")
@@ -238,7 +227,7 @@ QUICK = {
     "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
     "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_steps": 20_000,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
-    "experiments.stream_samples": 20_000,
+    "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
 }
 
 
@@ -256,13 +245,10 @@ class Config:
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""
-        return from_dict(_merge(to_dict(self), _undot(changes)))
+        return from_dict(_merge(to_dict(self), undot(changes)))
 
     def to_toml(self) -> str:
         return to_toml(self)
-
-
-# --------------------------------------------------------------------------- generic loader
 
 
 def seed_sequence(seed: int, *stream: int | str) -> np.random.SeedSequence:
@@ -284,6 +270,11 @@ def rng_for(seed: int, *stream: int | str) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(seed_sequence(seed, *stream)))
 
 
+def from_dict(raw: dict[str, Any], cls: type = Config, prefix: str = "") -> Any:
+    """Build and validate ``cls`` (default :class:`Config`) from a nested dict."""
+    return configschema.from_dict(raw, cls, prefix)
+
+
 def load(path: str | Path | None) -> Config:
     """Load and validate a TOML config file; ``None`` gives the defaults."""
     if path is None:
@@ -300,141 +291,3 @@ def load(path: str | Path | None) -> Config:
     return from_dict(raw)
 
 
-def from_dict(raw: dict[str, Any], cls: type = Config, prefix: str = "") -> Any:
-    if not isinstance(raw, dict):
-        raise ConfigError(prefix or "<root>", "must be a table")
-    hints = typing.get_type_hints(cls)
-    names = {f.name: f for f in dataclasses.fields(cls)}
-    for key in raw:
-        if key not in names:
-            raise ConfigError(_join(prefix, key), f"unknown key (known: {', '.join(names)})")
-    values = {}
-    for name, f in names.items():
-        key = _join(prefix, name)
-        typ = hints[name]
-        if name not in raw:
-            continue
-        value = raw[name]
-        if dataclasses.is_dataclass(typ):
-            values[name] = from_dict(value, typ, key)
-            continue
-        values[name] = _check_scalar(key, value, typ, f.metadata)
-    obj = cls(**values)
-    if hasattr(obj, "validate"):
-        obj.validate(prefix or "<root>")
-    return obj
-
-
-def _check_scalar(key: str, value: Any, typ: type, meta) -> Any:
-    if typ is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(key, f"expected a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(key, f"must be finite, got {value!r}")
-    elif typ is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(key, f"expected an integer, got {value!r}")
-    elif typ is str:
-        if not isinstance(value, str):
-            raise ConfigError(key, f"expected a string, got {value!r}")
-    elif typ is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(key, f"expected true or false, got {value!r}")
-    elif typing.get_origin(typ) is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(key, f"expected a list, got {value!r}")
-        inner = typing.get_args(typ)[0]
-        value = tuple(_check_scalar(f"{key}[{i}]", v, inner, {}) for i, v in enumerate(value))
-    if "choices" in meta and value not in meta["choices"]:
-        raise ConfigError(key, f"must be one of {', '.join(meta['choices'])}, got {value!r}")
-    if "range" in meta:
-        lo, hi, lo_open, hi_open = meta["range"]
-        items = value if isinstance(value, tuple) else (value,)
-        for v in items:
-            if lo is not None and (v < lo or (lo_open and v == lo)):
-                raise ConfigError(key, f"must be {'>' if lo_open else '>='} {lo}, got {v!r}")
-            if hi is not None and (v > hi or (hi_open and v == hi)):
-                raise ConfigError(key, f"must be {'<' if hi_open else '<='} {hi}, got {v!r}")
-    return value
-
-
-def to_dict(obj: Any) -> dict[str, Any]:
-    out = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        out[f.name] = to_dict(v) if dataclasses.is_dataclass(v) else (
-            list(v) if isinstance(v, tuple) else v)
-    return out
-
-
-def to_toml(obj: Any) -> str:
-    lines: list[str] = []
-    tables: list[tuple[str, Any]] = []
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if dataclasses.is_dataclass(v):
-            tables.append((f.name, v))
-        else:
-            lines.append(f"{f.name} = {_toml_value(v)}")
-    for name, sub in tables:
-        _toml_table(lines, name, sub)
-    return "\n".join(lines) + "\n"
-
-
-def _toml_table(lines: list[str], name: str, obj: Any) -> None:
-    lines.append("")
-    lines.append(f"[{name}]")
-    doc = (type(obj).__doc__ or "").strip().splitlines()
-    if doc:
-        lines.append(f"# {doc[0]}")
-    subs = []
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if dataclasses.is_dataclass(v):
-            subs.append((f"{name}.{f.name}", v))
-            continue
-        meta = f.metadata
-        note = ""
-        if "choices" in meta:
-            note = "  # one of: " + ", ".join(meta["choices"])
-        lines.append(f"{f.name} = {_toml_value(v)}{note}")
-    for sub_name, sub in subs:
-        _toml_table(lines, sub_name, sub)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
-def _join(prefix: str, key: str) -> str:
-    return f"{prefix}.{key}" if prefix else key
-
-
-def _undot(changes: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in changes.items():
-        parts = key.split(".")
-        node = out
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return out
-
-
-def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in changes.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out

@@ -1,13 +1,18 @@
-"""Evaluate estimators on the validation windows of the default dataset (paper Table II)."""
+"""Evaluate estimators on the validation windows of a split (paper Table II accuracy).
+
+Each estimator is fed windows of its own length (its weights' window, or ``default_window`` for
+the receivers that take any); all of them are scored on the same targets, so a table that mixes
+windows still compares like with like.
+"""
 
 from __future__ import annotations
 
-import resource
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import Config
+from .estimators.spec import window_of
 from .metrics import by_activity
 from .windows import Split, WindowSet, prepare
 
@@ -21,11 +26,23 @@ class Windows:
     target: np.ndarray     # [N, 3]
     activity: np.ndarray   # [N] str
 
+    @property
+    def L(self) -> int:
+        return int(self.force.shape[1])
+
+    def last(self, L: int) -> Windows:
+        """The same targets with only the last ``L`` steps of each window (L <= self.L)."""
+        if L > self.L:
+            raise ValueError(f"windows of {self.L} cannot feed an estimator of window {L}")
+        return Windows(self.force[:, -L:], self.operator[:, -L:], self.target, self.activity)
+
 
 def default_split(cfg: Config, progress=None) -> Split:
+    """The built-in simulated dataset, trimmed and split by repetition."""
     from .traces.dataset import default_dataset
 
-    return prepare(default_dataset(cfg, progress), cfg)
+    d = cfg.data
+    return prepare(default_dataset(cfg, progress), d.trim_head, d.trim_tail, d.val_repetitions)
 
 
 def windows_of(traces, L: int, stride: int = 1) -> Windows:
@@ -34,54 +51,22 @@ def windows_of(traces, L: int, stride: int = 1) -> Windows:
     return Windows(xt, xo, y[:, 0], ws.activity[ws.session])
 
 
-def predict(est, w: Windows) -> np.ndarray:
-    L = w.force.shape[1]
-    window = getattr(est, "window", L)
-    if window != L:
-        raise ValueError(f"estimator {est.name} expects windows of {window}, got {L}")
-    return est.predict(w.force, w.operator)
+def windows_for(ests, traces, default_window: int, stride: int = 1) -> Windows:
+    """Windows long enough for every estimator in ``ests`` (the longest window among them)."""
+    L = max(window_of(e, default_window) for e in ests)
+    return windows_of(traces, L, stride)
 
 
-def evaluate(est, w: Windows, tau: float = 0.01) -> dict:
-    pred = predict(est, w)
+def predict(est, w: Windows, default_window: int | None = None) -> np.ndarray:
+    """``est``'s one-step predictions on ``w``, each fed the window length it was built for."""
+    L = window_of(est, default_window or w.L)
+    v = w.last(L)
+    return est.predict(v.force, v.operator)
+
+
+def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = None) -> dict:
+    pred = predict(est, w, default_window)
     out = by_activity(pred, w.target, w.activity, tau)
     out["params"] = est.num_params()
+    out["window"] = window_of(est, default_window or w.L)
     return out
-
-
-def latency(est, L: int, calls: int = 2000, warmup: int = 200, seed: int = 0) -> dict:
-    """Single-step latency at batch 1 on one thread, microseconds (p50, p99, p99.9)."""
-    import torch
-
-    from .realtime.latency import measure
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        m = measure(est, L, calls, warmup, seed)
-    finally:
-        torch.set_num_threads(threads)
-    return {"latency_p50_us": m["p50_us"], "latency_p99_us": m["p99_us"],
-            "latency_p999_us": m["p999_us"]}
-
-
-def peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def gpu_memory_mb(est, L: int) -> float | None:
-    """Peak GPU memory of one batch-1 inference, when a GPU is present."""
-    try:
-        import torch
-    except ImportError:
-        return None
-    if not torch.cuda.is_available() or not hasattr(est, "module"):
-        return None
-    m = est.module.to("cuda")
-    torch.cuda.reset_peak_memory_stats()
-    with torch.inference_mode():
-        m(torch.zeros(1, L, 3, device="cuda"), torch.zeros(1, L, 6, device="cuda"))
-    torch.cuda.synchronize()
-    peak = torch.cuda.max_memory_allocated() / 2 ** 20
-    est.module.to("cpu")
-    return float(peak)

@@ -1,4 +1,4 @@
-"""Windows for one-step (and H-step) force estimation, splits and normalisation.
+"""Windows for one-step (and H-step) force estimation, and splits by repetition.
 
 For a target sample t and history length L (paper Sec. IV-A)::
 
@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .config import Config
 from .errors import XhapError
 from .traces.schema import Trace
 
@@ -43,46 +42,22 @@ def window_views(force: np.ndarray, operator: np.ndarray, L: int, H: int = 1):
 
 
 @dataclass
-class Normalizer:
-    """Per-channel standardisation; statistics come from the training split only."""
-
-    force_mean: np.ndarray
-    force_std: np.ndarray
-    op_mean: np.ndarray
-    op_std: np.ndarray
-
-    @classmethod
-    def fit(cls, traces: list[Trace]) -> Normalizer:
-        f = np.concatenate([t.force for t in traces])
-        o = np.concatenate([t.operator for t in traces])
-        return cls(f.mean(0), np.maximum(f.std(0), 1e-6), o.mean(0), np.maximum(o.std(0), 1e-9))
-
-    def to_dict(self) -> dict:
-        return {k: getattr(self, k).tolist() for k in ("force_mean", "force_std", "op_mean",
-                                                        "op_std")}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> Normalizer:
-        return cls(*(np.asarray(d[k], dtype=np.float64) for k in ("force_mean", "force_std",
-                                                                  "op_mean", "op_std")))
-
-
-@dataclass
 class Split:
     train: list[Trace]
     val: list[Trace]
 
 
-def prepare(traces: list[Trace], cfg: Config) -> Split:
-    """Trim activation/shutdown transients, then split by repetition (never inside a session)."""
-    d = cfg.data
-    val_reps = set(d.val_repetitions)
+def prepare(traces: list[Trace], trim_head: int, trim_tail: int,
+            val_repetitions) -> Split:
+    """Trim activation/shutdown transients, then split by repetition (never inside a session):
+    sessions whose ``meta["repetition"]`` is in ``val_repetitions`` validate, the rest train."""
+    val_reps = set(val_repetitions)
     train, val = [], []
     for tr in traces:
-        if d.trim_head + d.trim_tail >= len(tr):
-            raise XhapError(f"data.trim_head + data.trim_tail ({d.trim_head} + {d.trim_tail}) "
+        if trim_head + trim_tail >= len(tr):
+            raise XhapError(f"data.trim_head + data.trim_tail ({trim_head} + {trim_tail}) "
                             f"removes the whole {len(tr)}-sample session {tr.activity}")
-        tt = tr.trimmed(d.trim_head, d.trim_tail)
+        tt = tr.trimmed(trim_head, trim_tail)
         (val if int(tr.meta.get("repetition", 0)) in val_reps else train).append(tt)
     return Split(train, val)
 

@@ -13,8 +13,8 @@ def register(sub) -> None:
     add_json_arg(p)
     p.set_defaults(func=run_models)
 
-    p = sub.add_parser("train", help="train an estimator on the default dataset")
-    p.add_argument("--model", required=True)
+    p = sub.add_parser("train", help="train (or fit) an estimator on the default dataset")
+    p.add_argument("--model", required=True, help="a learned or fitted model (xhap models)")
     p.add_argument("--epochs", type=positive_int("--epochs"))
     p.add_argument("--out", default="runs", metavar="DIR",
                    help="checkpoints go to DIR/MODEL (default: runs)")
@@ -24,8 +24,7 @@ def register(sub) -> None:
     p.set_defaults(func=run_train)
 
     p = sub.add_parser("evaluate", help="Table II metrics on the validation split")
-    p.add_argument("--models", default="xhap,tcn,convlstmtran,zoh,linear,ridge",
-                   help="comma-separated names (default: all)")
+    p.add_argument("--models", help="comma-separated names (default: every registered one)")
     p.add_argument("--weights-dir", metavar="DIR",
                    help="read NAME.safetensors from DIR instead of the shipped weights")
     p.add_argument("--stride", type=positive_int("--stride"), default=10,
@@ -42,28 +41,28 @@ def run_models(args) -> int:
 
     rows = list_models()
     if args.json:
-        emit(args, [{"name": r["name"], "params": r["params"], "kind": r["kind"]} for r in rows])
+        emit(args, [{k: r[k] for k in ("name", "params", "kind", "backends")} for r in rows])
     else:
         for r in rows:
-            print(f"{r['name']:<14} {r['params']:>9,}  {r['kind']:<8} {r['description']}")
+            print(f"{r['name']:<14} {r['params']:>9,}  {r['kind']:<8} "
+                  f"{','.join(r['backends']):<18} {r['description']}")
     return 0
 
 
 def run_train(args) -> int:
-    from ..estimators import SPECS, save_ridge
+    from ..estimators import get
     from ..evaluation import default_split
-    from ..training import fit_ridge, train
+    from ..training import fit, train
 
-    if args.model not in SPECS:
-        raise XhapError(f"unknown model {args.model!r} (known: {', '.join(SPECS)})")
+    spec = get(args.model)
     cfg = config_from(args)
-    if SPECS[args.model].kind == "fixed":
+    if spec.kind == "fixed":
         raise XhapError(f"model {args.model!r} has nothing to train")
     split = default_split(cfg, print)
     out = Path(args.out) / args.model
-    if args.model == "ridge":
-        est = fit_ridge(split, cfg)
-        print(save_ridge(out / "ridge.safetensors", est, {"seed": cfg.seed}))
+    if spec.kind == "fitted":
+        est = fit(args.model, split, cfg)
+        print(spec.save(est, out / f"{args.model}.safetensors", {"seed": cfg.seed}))
         return 0
     r = train(args.model, split, cfg, out, epochs=args.epochs, resume=args.resume,
               tensorboard=args.tensorboard)
@@ -73,47 +72,41 @@ def run_train(args) -> int:
 
 
 def run_evaluate(args) -> int:
-    from ..estimators import SPECS, load
-    from ..evaluation import default_split, evaluate, latency, windows_of
+    from ..estimators import load, resolve
+    from ..evaluation import default_split, evaluate, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
+    from ..realtime.cost import latency
 
-    names = [n.strip() for n in args.models.split(",") if n.strip()]
-    for n in names:
-        if n not in SPECS:
-            raise XhapError(f"unknown model {n!r} (known: {', '.join(SPECS)})")
-    ests = {}
-    for n in names:
-        path = Path(args.weights_dir) / f"{n}.safetensors" if args.weights_dir else None
-        ests[n] = load(n, path)
+    names = resolve(args.models.split(",") if args.models is not None else None, "--models")
+    if args.models is not None and not names:
+        raise XhapError("--models names no model")
+    ests = {n: load(n, Path(args.weights_dir) / f"{n}.safetensors" if args.weights_dir
+                    else None) for n in names}
     cfg = config_from(args)
     split = default_split(cfg)
-    L = cfg.data.window
-    for n, e in ests.items():
-        w = getattr(e, "window", L)
-        if w != L:
-            raise XhapError(f"model {n!r} was trained with window {w}, data.window is {L}")
-    val = windows_of(split.val, L, stride=args.stride)
+    L = cfg.data.window            # for the receivers that take any window
+    val = windows_for(ests.values(), split.val, L, stride=args.stride)
     out = {}
     for n, e in ests.items():
-        m = evaluate(e, val)
+        m = evaluate(e, val, default_window=L)
         m.update({k: v for k, v in latency(e, L, calls=args.latency_calls).items()
                   if k != "latency_p999_us"})
         out[n] = m
     if args.out:
         d = Path(args.out)
         write_json(d / "evaluate.json", out)
-        write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "latency_p50_us"],
-                  [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["latency_p50_us"]]
-                   for n, m in out.items()])
+        write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "window", "latency_p50_us"],
+                  [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
+                    m["latency_p50_us"]] for n, m in out.items()])
     if args.json:
         emit(args, out)
     else:
         print(f"{'model':<13} {'MSE (N^2)':>10} {'@0.05N':>7} {'@0.1N':>7} {'rel10%':>7} "
-              f"{'rel20%':>7} {'params':>9} {'p50 us':>8} {'p99 us':>8}")
+              f"{'rel20%':>7} {'params':>9} {'L':>4} {'p50 us':>8} {'p99 us':>8}")
         for n, m in out.items():
             print(f"{n:<13} {m['mse']:>10.3e} {m['restoration_005']:>7.1%} "
                   f"{m['restoration_01']:>7.1%} {m['rel_restoration_10']:>7.1%} "
-                  f"{m['rel_restoration_20']:>7.1%} {m['params']:>9,} "
+                  f"{m['rel_restoration_20']:>7.1%} {m['params']:>9,} {m['window']:>4} "
                   f"{m['latency_p50_us']:>8.0f} {m['latency_p99_us']:>8.0f}")
     return 0

@@ -20,7 +20,7 @@ def register(sub) -> None:
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="bench_cmd", required=True, metavar="{latency}")
     p = bsub.add_parser("latency", help="single-step latency, batch 1, one thread")
-    p.add_argument("--models", default="xhap,tcn,convlstmtran,zoh,linear,ridge")
+    p.add_argument("--models", help="comma-separated names (default: every registered one)")
     p.add_argument("--backends", default="torch,onnx,native")
     p.add_argument("--calls", type=positive_int("--calls"), default=10_000)
     p.add_argument("--cpu", type=int, metavar="N",
@@ -39,14 +39,11 @@ def run_export(args) -> int:
 
 
 def run_latency(args) -> int:
-    from ..estimators import SPECS
+    from ..estimators import resolve
     from ..realtime.backends import BACKENDS
     from ..realtime.latency import bench_all
 
-    models = [m for m in args.models.split(",") if m]
-    for m in models:
-        if m not in SPECS:
-            raise XhapError(f"unknown model {m!r} (known: {', '.join(SPECS)})")
+    models = resolve(args.models.split(",") if args.models is not None else None, "--models")
     backends = [b for b in args.backends.split(",") if b]
     for b in backends:
         if b not in BACKENDS:

@@ -19,8 +19,7 @@ def register(sub) -> None:
     _common(p)
     p.set_defaults(func=run_reproduce)
     p = sub.add_parser("experiment", help="run one experiment (CSV/JSON and PNG in --out)")
-    p.add_argument("name", choices=["models", "min-snr", "coverage", "mcs", "burst",
-                                    "capacity"])
+    p.add_argument("name", help="the experiment (models, min-snr, ...; a wrong name lists them)")
     _common(p)
     p.set_defaults(func=run_experiment)
 
@@ -33,10 +32,13 @@ def run_reproduce(args) -> int:
 
 
 def run_experiment(args) -> int:
+    from ..errors import XhapError
+    from ..experiments import EXPERIMENTS
     from ..reproduce import run_all
 
-    only = {"models": ("model_table",), "min-snr": ("min_snr",),
-            "coverage": ("min_snr", "coverage"), "mcs": ("mcs",), "burst": ("burst",),
-            "capacity": ("capacity",)}[args.name]
-    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir, only)
+    known = [e.name for e in EXPERIMENTS]
+    if args.name not in known:
+        raise XhapError(f"unknown experiment {args.name!r} (known: {', '.join(known)})")
+    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir,
+            {args.name})
     return 0

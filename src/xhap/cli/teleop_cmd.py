@@ -37,8 +37,8 @@ def _loss_mask(args, n):
 
     from ..config import rng_for
     from ..link.channel import draw_channel
+    from ..link.gilbert_elliott import gilbert_elliott
     from ..link.simulate import loss_mask
-    from ..realtime.teleop import gilbert_elliott
 
     cfg = config_from(args)
     if args.loss == "gilbert-elliott":
@@ -58,17 +58,25 @@ def _backend_arg(p):
     from ..realtime.backends import BACKENDS  # light: names only
 
     p.add_argument("--backend", choices=["auto", *BACKENDS], default="auto",
-                   help="inference backend (auto: the native kernel for xhap if it builds)")
+                   help="inference backend (auto: the model's first that works here, e.g. the "
+                        "native kernel for xhap if it builds)")
     p.add_argument("--spin", action="store_true",
                    help="poll without sleeping from the prepare to the deadline (warm caches; "
                         "wants a core of its own)")
 
 
-def _estimator(args):
-    from ..realtime.backends import open_estimator, resolve
+def _window(est) -> int:
+    from ..config import DataConfig
+    from ..estimators import window_of
 
-    backend = resolve(args.model, args.backend)
-    return open_estimator(args.model, backend), backend
+    return window_of(est, DataConfig().window)
+
+
+def _estimator(args):
+    from ..realtime.backends import open_estimator
+
+    est = open_estimator(args.model, args.backend)
+    return est, est.backend
 
 
 def register(sub) -> None:
@@ -147,7 +155,7 @@ def run_operator(args) -> int:
     tr = _trace(args)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
-    log = operate(s, tr.operator.astype("float32"), est, getattr(est, "window", 20), None,
+    log = operate(s, tr.operator.astype("float32"), est, _window(est), None,
                   spin=args.spin)
     out = {"backend": backend, **summary(log, tr.force, args.threshold)}
     emit(args, out, [(k, v) for k, v in out.items() if k != "datagrams"]
@@ -161,7 +169,7 @@ def run_demo(args) -> int:
     est, backend = _estimator(args)
     tr = _trace(args)
     drop = _loss_mask(args, len(tr))
-    res = {"backend": backend, **demo(tr, est, getattr(est, "window", 20), drop,
+    res = {"backend": backend, **demo(tr, est, _window(est), drop,
                                       args.threshold, spin=args.spin)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
     return 0

@@ -1,14 +1,19 @@
 """Estimators: xHAP, TCN, ConvLSTMTran and the classical receivers, behind one interface.
 
-    from xhap.estimators import load, list_models
+    from xhap.estimators import load, get, names
     est = load("xhap")                       # shipped weights
     y = est.predict(force_window, operator_window)   # [B, L, 3], [B, L, 6] -> [B, 3] (N)
+    get("tcn").build(window=20)              # a fresh, untrained one
+
+Every estimator satisfies :class:`Estimator`; :mod:`.registry` knows each by name (a
+:class:`Spec`: build, load, save, parameter count, backends).
 """
 
-from .base import Estimator, Normalized, TorchEstimator
-from .loading import load, load_learned, save_learned, save_ridge
-from .registry import CLASSICAL, LEARNED, SPECS, WEIGHTS_DIR, build_module, list_models
+from .base import Normalized, TorchEstimator
+from .normalize import Normalizer
+from .registry import REGISTRY, get, list_models, load, names, register, resolve, unregister
+from .spec import WEIGHTS_DIR, Estimator, FittedSpec, FixedSpec, LearnedSpec, Spec, window_of
 
-__all__ = ["Estimator", "Normalized", "TorchEstimator", "load", "load_learned", "save_learned",
-           "save_ridge", "list_models", "build_module", "SPECS", "LEARNED", "CLASSICAL",
-           "WEIGHTS_DIR"]
+__all__ = ["Estimator", "Normalized", "Normalizer", "TorchEstimator", "Spec", "FixedSpec",
+           "FittedSpec", "LearnedSpec", "REGISTRY", "register", "unregister", "get", "names",
+           "resolve", "load", "list_models", "window_of", "WEIGHTS_DIR"]

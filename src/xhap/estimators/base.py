@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..windows import Normalizer
+from .normalize import Normalizer
 
 
 class Normalized(nn.Module):
@@ -42,30 +42,14 @@ class Normalized(nn.Module):
         return self.core.num_params()
 
 
-def count_params(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())
+class TorchEstimator:
+    """Numpy front end of a :class:`Normalized` module (inference mode, batched); satisfies
+    :class:`~xhap.estimators.spec.Estimator`."""
 
-
-class Estimator:
-    """A callable on numpy arrays: ``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``."""
-
-    name = "estimator"
-    learned = False
-
-    def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
-
-    def num_params(self) -> int:
-        return 0
-
-
-class TorchEstimator(Estimator):
-    """Numpy front end of a :class:`Normalized` module (inference mode, batched)."""
-
-    learned = True
-
-    def __init__(self, name: str, module: Normalized, window: int, batch: int = 8192):
+    def __init__(self, name: str, module: Normalized, window: int, batch: int = 8192,
+                 manifest: dict | None = None):
         self.name, self.module, self.window, self.batch = name, module.eval(), window, batch
+        self.manifest = manifest or {}
 
     @torch.inference_mode()
     def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:

@@ -11,19 +11,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Estimator
+from .spec import FittedSpec, FixedSpec
 
 
-class ZeroOrderHold(Estimator):
+class ZeroOrderHold:
     name = "zoh"
+    window = None          # any window
+    manifest: dict = {}
+
+    def num_params(self) -> int:
+        return 0
 
     def predict(self, force, operator):
         # a copy, never a view of the caller's window (callers push the result back into it)
         return np.array(force[:, -1], dtype=np.float32)
 
 
-class LinearExtrapolation(Estimator):
+class LinearExtrapolation:
     name = "linear"
+    window = None
+    manifest: dict = {}
+
+    def num_params(self) -> int:
+        return 0
 
     def predict(self, force, operator):
         f = np.asarray(force, dtype=np.float32)
@@ -32,7 +42,7 @@ class LinearExtrapolation(Estimator):
         return 2 * f[:, -1] - f[:, -2]
 
 
-class Ridge(Estimator):
+class Ridge:
     """y - f[t-1] = standardised features @ W + b; ``alpha`` is the L2 penalty."""
 
     name = "ridge"
@@ -40,6 +50,24 @@ class Ridge(Estimator):
     def __init__(self, window: int, alpha: float = 1.0):
         self.window, self.alpha = window, alpha
         self.mean = self.std = self.W = self.b = None
+        self.manifest: dict = {}
+
+    # -- what the registry's FittedSpec needs ------------------------------------------------
+    @classmethod
+    def create(cls, window: int, train_cfg=None) -> Ridge:
+        return cls(window, train_cfg.ridge_alpha if train_cfg is not None else 1.0)
+
+    @classmethod
+    def from_manifest(cls, manifest: dict) -> Ridge:
+        return cls(int(manifest["window"]), float(manifest.get("alpha", 1.0)))
+
+    def hyper(self) -> dict:
+        return {"alpha": self.alpha}
+
+    @staticmethod
+    def count(window: int) -> int:
+        """W over the L*3 + 3 + L*6 features for 3 outputs, and b."""
+        return (window * 9 + 3) * 3 + 3
 
     @staticmethod
     def _features(force, operator):
@@ -75,3 +103,10 @@ class Ridge(Estimator):
         self.mean, self.std, self.W, self.b = (np.asarray(st[k], np.float64)
                                                for k in ("mean", "std", "W", "b"))
         return self
+
+
+ZOH = FixedSpec("zoh", "fixed", "zero-order hold (IEEE 1918.1.1 receiver)", ("numpy",),
+                factory=ZeroOrderHold)
+LINEAR = FixedSpec("linear", "fixed", "linear extrapolation of the last two forces", ("numpy",),
+                   factory=LinearExtrapolation)
+RIDGE = FittedSpec("ridge", "fitted", "ridge regression on the window", ("numpy",), cls=Ridge)

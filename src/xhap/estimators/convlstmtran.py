@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from .spec import LearnedSpec
+
 
 @dataclass(frozen=True)
 class ConvLSTMTranConfig:
@@ -53,3 +55,8 @@ class ConvLSTMTran(nn.Module):
 
     def num_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+SPEC = LearnedSpec("convlstmtran", "learned", "conv -> LSTM -> Transformer (Kokkinis 2025)",
+                   ("torch", "onnx"), core=ConvLSTMTran,
+                   config_for=lambda window: ConvLSTMTranConfig(max_len=max(64, window)))

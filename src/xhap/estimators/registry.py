@@ -1,90 +1,75 @@
-"""Estimators by name: build, list, and load shipped or trained weights."""
+"""Every estimator by name. Adding one is a new file with its :class:`Spec` plus one line here.
+
+    from xhap.estimators.registry import get, names
+    est = get("xhap").load()            # shipped weights
+    get("ridge").num_params(20)
+"""
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Iterable
 
 from ..errors import XhapError
+from . import classical, convlstmtran, tcn, xhap_model
+from .spec import KINDS, WEIGHTS_DIR, Spec
+
+REGISTRY: dict[str, Spec] = {}
 
 
-@dataclass(frozen=True)
-class Spec:
-    name: str
-    kind: str                      # "learned" | "fitted" | "fixed"
-    description: str
-    make: Callable | None = None   # window -> (core nn.Module, config dataclass)
+def register(spec: Spec) -> Spec:
+    if spec.kind not in KINDS:
+        raise ValueError(f"{spec.name}: kind must be one of {KINDS}")
+    if spec.name in REGISTRY:
+        raise ValueError(f"estimator {spec.name!r} is registered twice")
+    REGISTRY[spec.name] = spec
+    return spec
 
 
-def _xhap(window: int):
-    from .xhap_model import XHap, XHapConfig
-
-    c = XHapConfig()
-    return XHap(c), c
+def unregister(name: str) -> None:
+    """Remove an estimator (for tests that register a toy one)."""
+    REGISTRY.pop(name, None)
 
 
-def _tcn(window: int):
-    from .tcn import TCN, TCNConfig, layers_for
-
-    c = TCNConfig(layers=layers_for(window))
-    return TCN(c), c
-
-
-def _clt(window: int):
-    from .convlstmtran import ConvLSTMTran, ConvLSTMTranConfig
-
-    c = ConvLSTMTranConfig(max_len=max(64, window))
-    return ConvLSTMTran(c), c
+register(xhap_model.SPEC)
+register(tcn.SPEC)
+register(convlstmtran.SPEC)
+register(classical.ZOH)
+register(classical.LINEAR)
+register(classical.RIDGE)
 
 
-SPECS = {
-    "xhap": Spec("xhap", "learned", "two GRU encoders + 8-head cross-attention (the paper's)",
-                 _xhap),
-    "tcn": Spec("tcn", "learned", "dilated causal TCN with operator conditioning "
-                "(Borovykh 2018)", _tcn),
-    "convlstmtran": Spec("convlstmtran", "learned", "conv -> LSTM -> Transformer "
-                         "(Kokkinis 2025)", _clt),
-    "zoh": Spec("zoh", "fixed", "zero-order hold (IEEE 1918.1.1 receiver)"),
-    "linear": Spec("linear", "fixed", "linear extrapolation of the last two forces"),
-    "ridge": Spec("ridge", "fitted", "ridge regression on the window"),
-}
-LEARNED = tuple(n for n, s in SPECS.items() if s.kind == "learned")
-CLASSICAL = tuple(n for n, s in SPECS.items() if s.kind != "learned")
-WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+def get(name: str) -> Spec:
+    """The spec of ``name``; the one place that says "unknown model"."""
+    if name not in REGISTRY:
+        raise XhapError(f"unknown model {name!r} (known: {', '.join(REGISTRY)})")
+    return REGISTRY[name]
 
 
-def spec(name: str) -> Spec:
-    if name not in SPECS:
-        raise XhapError(f"unknown model {name!r} (known: {', '.join(SPECS)})")
-    return SPECS[name]
+def names(kind: str | None = None) -> tuple[str, ...]:
+    return tuple(n for n, s in REGISTRY.items() if kind is None or s.kind == kind)
 
 
-def build_module(name: str, window: int):
-    """A fresh :class:`Normalized` module for a learned estimator, and its config dataclass."""
-    from .base import Normalized
+def resolve(requested: Iterable[str] | None, what: str = "models") -> tuple[str, ...]:
+    """Validated names in the order given; empty or None means every registered estimator."""
+    req = [n.strip() for n in (requested or ()) if n and n.strip()]
+    if not req:
+        return names()
+    for n in req:
+        if n not in REGISTRY:
+            raise XhapError(f"{what}: unknown model {n!r} (known: {', '.join(REGISTRY)})")
+    return tuple(dict.fromkeys(req))
 
-    s = spec(name)
-    if s.make is None:
-        raise XhapError(f"model {name!r} has no trainable network")
-    core, c = s.make(window)
-    return Normalized(core), c
+
+def load(name: str, path=None):
+    """An estimator ready to predict: weights from ``path`` or the shipped ones."""
+    return get(name).load(path)
 
 
 def list_models(window: int = 20) -> list[dict]:
-    out = []
-    for name, s in SPECS.items():
-        if s.kind == "learned":
-            params = build_module(name, window)[0].num_params()
-        elif name == "ridge":
-            params = (window * 9 + 3) * 3 + 3     # W over L*3 + 3 + L*6 features, and b
-        else:
-            params = 0
-        out.append({"name": name, "params": params, "kind": s.kind,
-                    "description": s.description})
-    return out
+    return [{"name": n, "params": s.num_params(window), "kind": s.kind,
+             "backends": list(s.backends), "description": s.description}
+            for n, s in REGISTRY.items()]
 
 
-def config_dict(c) -> dict:
-    return dataclasses.asdict(c)
+__all__ = ["REGISTRY", "register", "unregister", "get", "names", "resolve", "load",
+           "list_models", "WEIGHTS_DIR"]

@@ -17,6 +17,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from .spec import LearnedSpec
+
 
 @dataclass(frozen=True)
 class TCNConfig:
@@ -64,3 +66,8 @@ class TCN(nn.Module):
 
 def layers_for(window: int) -> int:
     return max(5, math.ceil(math.log2(max(window, 2))))
+
+
+SPEC = LearnedSpec("tcn", "learned", "dilated causal TCN with operator conditioning "
+                   "(Borovykh 2018)", ("torch", "onnx"), core=TCN,
+                   config_for=lambda window: TCNConfig(layers=layers_for(window)))

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from .spec import LearnedSpec
+
 
 @dataclass(frozen=True)
 class XHapConfig:
@@ -70,3 +72,7 @@ class XHap(nn.Module):
 
     def num_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+SPEC = LearnedSpec("xhap", "learned", "two GRU encoders + 8-head cross-attention (the paper's)",
+                   ("native", "torch", "onnx"), core=XHap, config_for=lambda window: XHapConfig())

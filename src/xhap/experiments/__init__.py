@@ -1,17 +1,20 @@
-"""The paper's experiments (Sec. VI), each a function over a :class:`Runtime`.
+"""The paper's experiments (Sec. VI). Each module exports ``run(runtime, executor, done) ->
+Result`` and its :class:`Experiment`; :data:`EXPERIMENTS` is the list ``xhap reproduce`` runs.
 
-    from xhap.experiments import Runtime, min_snr_vs_threshold
-    rt = Runtime.create(cfg)                  # default dataset, shipped weights, executor
-    res = min_snr_vs_threshold(rt)
+    from xhap.experiments import Runtime, min_snr
+    rt = Runtime.create(cfg)                  # default dataset, shipped weights
+    res = min_snr.run(rt)                     # a MinSnrResult
+    res.to_json(), res.table(), res.figures(out), res.section(ctx)
 """
 
-from .burst import burst_error
-from .capacity import network_capacity
-from .coverage_exp import cell_edge
-from .mcs import plr_vs_threshold
-from .min_snr import min_snr_vs_threshold
-from .model_table import model_table
-from .runtime import Executor, Runtime
+from . import burst, capacity, coverage, mcs, min_snr, model_table
+from .base import BASELINE, Experiment, ReportContext, Result, Table, plan
+from .runtime import Executor, Runtime, RuntimeSpec
 
-__all__ = ["Runtime", "Executor", "min_snr_vs_threshold", "cell_edge", "plr_vs_threshold",
-           "burst_error", "network_capacity", "model_table"]
+EXPERIMENTS: tuple[Experiment, ...] = (model_table.EXPERIMENT, min_snr.EXPERIMENT,
+                                       coverage.EXPERIMENT, mcs.EXPERIMENT, burst.EXPERIMENT,
+                                       capacity.EXPERIMENT)
+
+__all__ = ["EXPERIMENTS", "Experiment", "Result", "ReportContext", "Table", "BASELINE", "plan",
+           "Runtime", "RuntimeSpec", "Executor", "model_table", "min_snr", "coverage", "mcs",
+           "burst", "capacity"]

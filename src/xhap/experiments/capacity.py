@@ -12,12 +12,20 @@ Resource models are looked up in ``RESOURCE_MODELS``; add one there to swap it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
 from ..link.channel import draw_channel
 from ..link.simulate import lost_indices
-from .runtime import BASELINE, Executor, Runtime
+from ..plotting import save_figure
+from ..report import compare, paper
+from ..report.figures import color
+from ..report.html import para, section, table
+from .base import BASELINE, Experiment, ReportContext, Table
+from .runtime import Executor, Runtime
 
 
 def re_copies(n_users: int, bandwidth_hz: float, link) -> int:
@@ -48,7 +56,8 @@ def point(rt: Runtime, name: str, snr_db: float, copies: int, users: tuple) -> l
     return out
 
 
-def network_capacity(rt: Runtime, executor: Executor | None = None, chunk: int = 16) -> dict:
+def run(rt: Runtime, executor: Executor | None = None, done=None,
+        chunk: int = 16) -> CapacityResult:
     cfg, E = rt.cfg, rt.cfg.experiments
     ex = executor or Executor(1)
     copies_of = RESOURCE_MODELS[E.capacity_model]
@@ -56,7 +65,7 @@ def network_capacity(rt: Runtime, executor: Executor | None = None, chunk: int =
     per_copy = math.ceil(link.packet_bits / link.spectral_efficiency)
     bws = [b * 1e6 for b in E.capacity_bandwidths_mhz]
     runs = [(BASELINE, E.capacity_snr_baseline_db)] + [(n, E.capacity_snr_restored_db)
-                                                       for n in E.estimators]
+                                                       for n in rt.names]
     tasks, keys = [], []
     for name, snr in runs:
         for c in range(1, link.l_div + 1):
@@ -82,7 +91,91 @@ def network_capacity(rt: Runtime, executor: Executor | None = None, chunk: int =
                 if plrs.size == n and (plrs <= target).all():
                     best = n
             admitted.append(best)
-        models[name] = {"snr_db": snr, "admitted": admitted}
-    return {"bandwidths_mhz": list(E.capacity_bandwidths_mhz), "threshold": E.capacity_threshold,
-            "resource_model": E.capacity_model, "res_per_copy": per_copy,
-            "steps_per_user": E.capacity_steps, "target_plr": target, "models": models}
+        models[name] = Row(float(snr), tuple(admitted))
+    return CapacityResult(tuple(E.capacity_bandwidths_mhz), E.capacity_threshold,
+                          E.capacity_model, per_copy, E.capacity_steps, target, link.packet_bits,
+                          models)
+
+
+@dataclass(frozen=True)
+class Row:
+    snr_db: float
+    admitted: tuple[int, ...]          # per bandwidth
+
+
+@dataclass(frozen=True)
+class CapacityResult:
+    key: ClassVar[str] = "capacity"
+    title: ClassVar[str] = "Network capacity (fig. network_capacity)"
+    bandwidths_mhz: tuple[float, ...] = ()
+    threshold: float = 0.1
+    resource_model: str = ""
+    res_per_copy: int = 0
+    steps_per_user: int = 0
+    target_plr: float = 1e-5
+    packet_bits: int = 256
+    models: dict = field(default_factory=dict)     # name -> Row
+
+    def to_json(self) -> dict:
+        return {"bandwidths_mhz": list(self.bandwidths_mhz), "threshold": self.threshold,
+                "resource_model": self.resource_model, "res_per_copy": self.res_per_copy,
+                "steps_per_user": self.steps_per_user, "target_plr": self.target_plr,
+                "models": {n: {"snr_db": r.snr_db, "admitted": list(r.admitted)}
+                           for n, r in self.models.items()}}
+
+    def table(self) -> Table:
+        return Table("capacity", ("model", "snr_db",
+                                  *[f"users_{w:g}MHz" for w in self.bandwidths_mhz]),
+                     tuple((n, r.snr_db, *r.admitted) for n, r in self.models.items()))
+
+    def figures(self, out: Path) -> list[Path]:
+        def draw(ax):
+            for name, r in self.models.items():
+                ax.plot(self.bandwidths_mhz, r.admitted, marker="o", color=color(name),
+                        ls="--" if name == BASELINE else "-", label=f"{name} @ {r.snr_db:g} dB")
+            ax.set_xlabel("bandwidth (MHz)")
+            ax.set_ylabel("admitted haptic users")
+            ax.set_title(f"T_thr = {self.threshold} N, effective PLR <= {self.target_plr:g}")
+            ax.legend(fontsize=7)
+            ax.grid(alpha=0.3)
+
+        return [save_figure(out / "network_capacity.png", draw, size=(7, 4.5))]
+
+    def section(self, ctx: ReportContext) -> str:
+        rows = [[n, f"{r.snr_db:g}", *r.admitted] for n, r in self.models.items()]
+        return section(self.title, table(["model", "SNR (dB)",
+                                          *[f"{w:g} MHz" for w in self.bandwidths_mhz]], rows),
+                       para(self.summary()))
+
+    def summary(self) -> str:
+        s = (f"Resource model '{self.resource_model}': each {self.packet_bits}-bit packet takes "
+             f"{self.res_per_copy} resource elements per diversity copy, the band B x 1 ms; "
+             f"{self.steps_per_user:,} steps per user. Paper: "
+             f"{paper.CAPACITY['baseline_30db_users']} users at 30 dB without restoration, "
+             f"+{100 * paper.CAPACITY['xhap_gain']:.1f} % with xHAP at 20 dB, under a resource "
+             f"model it does not state.")
+        base = self.models.get(BASELINE)
+        if base is not None and base.admitted:
+            w = self.bandwidths_mhz[-1]
+            s += f" Ours at {w:g} MHz: baseline {base.admitted[-1]}"
+            for n, r in self.models.items():
+                if n == BASELINE:
+                    continue
+                rel = (f" ({100 * (r.admitted[-1] / base.admitted[-1] - 1):+.1f} %)"
+                       if base.admitted[-1] else "")
+                s += f", {n} {r.admitted[-1]}{rel}"
+            s += "."
+            most = compare.leaders({n: r.admitted[-1] for n, r in self.models.items()},
+                                   lower_is_better=False)
+            s += (f" Most users at {w:g} MHz: <b>{compare.names_phrase(most)}</b>"
+                  f"{' (a tie)' if len(most) > 1 else ''}.")
+        none = [n for n, r in self.models.items() if not any(r.admitted)]
+        if none:
+            s += (f" {compare.names_phrase(none)} admit{'s' if len(none) == 1 else ''} no user "
+                  f"at any bandwidth: a user is admitted only "
+                  f"if it meets {self.target_plr:g} on its own channel at this experiment's "
+                  f"SNR (compare their minimum SNR above).")
+        return s
+
+
+EXPERIMENT = Experiment("capacity", "capacity", "network capacity", run)

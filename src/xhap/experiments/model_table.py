@@ -2,66 +2,193 @@
 (Estimated_vs_truth, MSE_models, rolling_mse, restoration_rate_vs_threshold, easy_hard,
 force_dynamics).
 
-Accuracy is measured on every ``VAL_STRIDE``-th validation window (as ``xhap evaluate`` and the
-shipped manifests do); the rolling MSE then uses 5000 / stride windows, i.e. 5000 samples; the
-excerpt figures use 4 contiguous seconds of the dynamic pushing trace.
+Accuracy is measured on every ``stride``-th validation window (as ``xhap evaluate`` and the
+shipped manifests do), each estimator fed its own window length on the same targets. The
+rolling MSE averages ``ROLLING_SAMPLES`` samples and is kept every ``ROLLING_KEEP``-th value;
+the result records the time step between kept values. The excerpt figures use 4 contiguous
+seconds of the most active part of the dynamic pushing trace.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
 import numpy as np
 
-from ..evaluation import VAL_STRIDE, gpu_memory_mb, latency, peak_rss_mb, windows_of
-from ..metrics import by_activity, easy_hard, restoration_curve, rolling_mse
+from ..activities import ACTIVITY_LABELS
+from ..evaluation import VAL_STRIDE, predict, windows_for
+from ..metrics import TABLE_KEYS, by_activity, easy_hard, restoration_curve, rolling_mse
+from ..realtime.cost import gpu_memory_mb, latency, peak_rss_mb
+from ..report import compare, paper
+from ..report.html import WHY_DATA, para, section, table
+from .base import Experiment, ReportContext, Table
 from .runtime import Runtime
 
 CURVE_T = np.round(np.linspace(0.0, 0.3, 31), 4)
+ROLLING_SAMPLES = 5000
+ROLLING_KEEP = 5
+FIGURE_ACTIVITIES = ("dyn_push", "rb_push_hold")
+EXCERPT_ACTIVITY = "dyn_push"
+EXCERPT_SAMPLES = 4000
 
 
-def model_table(rt: Runtime, latency_calls: int = 2000, stride: int = VAL_STRIDE) -> dict:
-    E = rt.cfg.experiments
-    w = windows_of(rt.val, rt.L, stride=stride)
-    y, acts = w.target, w.activity
-    table, figs = {}, {"curve_thresholds": CURVE_T.tolist(), "stride": stride, "models": {}}
-    names = list(E.estimators)
+def _figure_data(pred, y, acts, stride: int) -> dict:
+    f = {}
     present = set(acts.tolist())
-    for name in names:
-        est = rt.estimator(name)
-        pred = est.predict(w.force, w.operator)
+    for a in FIGURE_ACTIVITIES:
+        if a in present:
+            k = acts == a
+            f[a] = {"rolling_mse": rolling_mse(pred[k], y[k], max(1, ROLLING_SAMPLES // stride)
+                                               ).tolist()[::ROLLING_KEEP],
+                    "restoration_curve": restoration_curve(pred[k], y[k], CURVE_T).tolist()}
+    if EXCERPT_ACTIVITY in present:
+        k = acts == EXCERPT_ACTIVITY
+        eh = easy_hard(pred[k], y[k], 0.05, smooth=5)
+        f["easy_hard"] = {"easy": eh["easy"], "hard": eh["hard"]}
+        f["mse_dyn_push"] = float(((pred[k] - y[k]) ** 2).mean())
+    return f
+
+
+def _excerpt(rt: Runtime) -> dict | None:
+    """4 s of the most active part of the dynamic pushing trace: truth and every estimate."""
+    act_list = [tr.activity for tr in rt.val]
+    if EXCERPT_ACTIVITY not in act_list:
+        return None
+    s = act_list.index(EXCERPT_ACTIVITY)
+    force = rt.stream.segments[s][0]
+    mag = np.linalg.norm(force, axis=1)
+    L = max(rt.window(n) for n in rt.names)
+    win = min(EXCERPT_SAMPLES, len(mag) - L - 1)
+    act = np.convolve(np.abs(np.diff(mag, prepend=mag[0]))[L:], np.ones(win), "valid")
+    a0 = int(np.argmax(act)) + L
+    pos = np.arange(a0, a0 + win)
+    preds = {n: rt.restorer(n).cache.segment(s, pos) for n in rt.names}
+    ex = {"activity": EXCERPT_ACTIVITY, "start": a0, "truth": mag[pos].tolist(),
+          "models": {n: np.linalg.norm(p, axis=1).tolist() for n, p in preds.items()}}
+    if "xhap" in preds:
+        e = np.abs(preds["xhap"] - force[pos]).mean(axis=1)
+        ex["xhap_hard"] = (np.convolve(e, np.ones(50) / 50, "same") > 0.05).tolist()
+    return ex
+
+
+def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
+        stride: int = VAL_STRIDE) -> ModelTableResult:
+    calls = latency_calls or rt.cfg.experiments.latency_calls
+    ests = {n: rt.estimator(n) for n in rt.names}
+    w = windows_for(ests.values(), rt.val, rt.L, stride=stride)
+    y, acts = w.target, w.activity
+    rows, figs = {}, {}
+    for name, est in ests.items():
+        pred = predict(est, w, rt.L)
         m = by_activity(pred, y, acts)
         m["params"] = est.num_params()
-        m.update(latency(est, rt.L, calls=latency_calls))
+        m["window"] = rt.window(name)
+        m.update(latency(est, rt.L, calls=calls))
         m["gpu_mb"] = gpu_memory_mb(est, rt.L)
-        table[name] = m
-        f = {}
-        for a in ("dyn_push", "rb_push_hold"):
-            if a in present:
-                k = acts == a
-                f[a] = {"rolling_mse": rolling_mse(pred[k], y[k], max(1, 5000 // stride)
-                                                   ).tolist()[::5],
-                        "restoration_curve": restoration_curve(pred[k], y[k], CURVE_T).tolist()}
-        if "dyn_push" in present:
-            k = acts == "dyn_push"
-            eh = easy_hard(pred[k], y[k], 0.05, smooth=5)
-            f["easy_hard"] = {"easy": eh["easy"], "hard": eh["hard"]}
-            f["mse_dyn_push"] = float(((pred[k] - y[k]) ** 2).mean())
-        figs["models"][name] = f
-    act_list = [tr.activity for tr in rt.val]
-    if "dyn_push" in act_list:                   # 4 s of the most active part of Dyn. Push
-        s = act_list.index("dyn_push")
-        force = rt.stream.segments[s][0]
-        mag = np.linalg.norm(force, axis=1)
-        win = min(4000, len(mag) - rt.L - 1)
-        act = np.convolve(np.abs(np.diff(mag, prepend=mag[0]))[rt.L:], np.ones(win), "valid")
-        a0 = int(np.argmax(act)) + rt.L
-        pos = np.arange(a0, a0 + win)
-        preds = {n: rt.restorer(n).cache.segment(s, pos) for n in names}
-        figs["excerpt"] = {"activity": "dyn_push", "start": a0, "truth": mag[pos].tolist(),
-                           "models": {n: np.linalg.norm(p, axis=1).tolist()
-                                      for n, p in preds.items()}}
-        if "xhap" in preds:
-            e = np.abs(preds["xhap"] - force[pos]).mean(axis=1)
-            figs["excerpt"]["xhap_hard"] = (np.convolve(e, np.ones(50) / 50, "same")
-                                            > 0.05).tolist()
-    return {"table": table, "figures": figs, "peak_rss_mb": peak_rss_mb(),
-            "windows": int(y.shape[0])}
+        rows[name] = m
+        figs[name] = _figure_data(pred, y, acts, stride)
+    rate = rt.val[0].rate_hz if rt.val else 1000.0
+    return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
+                            stride * ROLLING_KEEP / rate, _excerpt(rt), peak_rss_mb(),
+                            int(y.shape[0]))
+
+
+@dataclass(frozen=True)
+class ModelTableResult:
+    key: ClassVar[str] = "model_table"
+    title: ClassVar[str] = "Table II: estimation accuracy and model cost"
+    table_rows: dict = field(default_factory=dict)      # model -> metrics (by_activity + cost)
+    figure_data: dict = field(default_factory=dict)     # model -> per-figure series
+    curve_thresholds: tuple[float, ...] = ()
+    stride: int = VAL_STRIDE
+    rolling_step_s: float = 0.05                         # time between kept rolling-MSE values
+    excerpt: dict | None = None
+    peak_rss_mb: float = 0.0
+    windows: int = 0
+
+    def to_json(self) -> dict:
+        figs = {"curve_thresholds": list(self.curve_thresholds), "stride": self.stride,
+                "rolling_step_s": self.rolling_step_s, "models": self.figure_data}
+        if self.excerpt:
+            figs["excerpt"] = self.excerpt
+        return {"table": self.table_rows, "figures": figs, "peak_rss_mb": self.peak_rss_mb,
+                "windows": self.windows}
+
+    def table(self) -> Table:
+        return Table("model_table", ("model", *TABLE_KEYS, "params", "window",
+                                     "latency_p50_us", "latency_p99_us"),
+                     tuple((n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
+                            m["latency_p50_us"], m["latency_p99_us"])
+                           for n, m in self.table_rows.items()))
+
+    def figures(self, out: Path) -> list[Path]:
+        from .model_figures import draw_all
+
+        return draw_all(self, out)
+
+    def section(self, ctx: ReportContext) -> str:
+        t = self.table_rows
+        parts = []
+        for key in TABLE_KEYS:
+            rows = []
+            for a in [*ACTIVITY_LABELS, "average"]:
+                row = [ACTIVITY_LABELS.get(a, "Average")]
+                for n in t:
+                    v = t[n][key] if a == "average" else t[n]["per_activity"].get(a, {}).get(key)
+                    if v is None:
+                        row.append("-")
+                        continue
+                    cell = f"{v:.3e}" if key == "mse" else f"{100 * v:.1f}"
+                    pv = paper.TABLE2.get(key, {}).get(n, {}).get(a) if key != "mse" else None
+                    if pv is not None:
+                        cell += f" <span class=p>(paper {pv:.1f})</span>"
+                    row.append(cell)
+                rows.append(row)
+            unit = "N^2" if key == "mse" else "%"
+            parts.append(f"<h3>{key} ({unit})</h3>" + table(["activity", *t], rows))
+        pk = paper.TABLE2
+        cost = [[n, f"{t[n]['params']:,}",
+                 f"{pk['params_k'][n]}K" if n in pk["params_k"] else "-", t[n]["window"],
+                 f"{t[n]['latency_p50_us']:.0f} / {t[n]['latency_p99_us']:.0f}",
+                 f"{pk['inference_ms_gpu'].get(n, '-')}",
+                 "-" if t[n].get("gpu_mb") is None else f"{t[n]['gpu_mb']:.1f}"] for n in t]
+        parts.append("<h3>Model cost</h3>" + table(
+            ["model", "params", "paper params", "window L",
+             "CPU latency p50/p99 (us, batch 1, 1 thread)", "paper inference (ms, GPU)",
+             "GPU MB"], cost))
+        parts.append(para(f"Peak RSS of the whole reproduction process: {self.peak_rss_mb:.0f} "
+                          f"MB (paper, per model: {pk['ram_mb']['xhap']} MB for xHAP)."))
+        parts.append(para(self.summary(ctx)))
+        return section(self.title, *parts)
+
+    def summary(self, ctx: ReportContext | None = None) -> str:
+        """Which estimator is most accurate, and how each learned one compares with the best
+        classical receiver: direction and factor computed from the MSEs."""
+        from ..estimators import REGISTRY
+
+        t = self.table_rows
+        if not t:
+            return ""
+        mse = {n: m["mse"] for n, m in t.items()}
+        best = compare.best(mse)
+        s = f"Lowest MSE: <b>{best}</b> ({mse[best]:.3e} N^2)."
+        classical = {n: v for n, v in mse.items()
+                     if n in REGISTRY and REGISTRY[n].kind != "learned"}
+        learned = [n for n in mse if n in REGISTRY and REGISTRY[n].kind == "learned"]
+        if classical:
+            floor = compare.best(classical)
+            s += f" Best classical receiver: <b>{floor}</b> ({mse[floor]:.3e} N^2)."
+            for n in learned:
+                s += f" {n}: {compare.factor(mse[n], mse[floor], 'MSE')} {floor}."
+        if "xhap" in t:
+            pv = paper.TABLE2["restoration_01"]["xhap"]["average"]
+            s += (f" xHAP average restoration at 0.1 N: "
+                  f"{compare.versus(100 * t['xhap']['restoration_01'], pv, ' %', '{:.1f}')}; "
+                  f"{WHY_DATA}.")
+        return s
+
+
+EXPERIMENT = Experiment("models", "model_table", "Table II: estimation accuracy and model cost",
+                        run)

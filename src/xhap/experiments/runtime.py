@@ -4,8 +4,12 @@ and one executor for the independent points of a sweep.
 Points run in a local process pool by default, or on a Dask distributed cluster when a
 scheduler address is given. A task is a plain function of its arguments (seeds included), so a
 pool or a cluster gives the same numbers as a serial run. Each worker process rebuilds the
-runtime once from a :class:`Spec` (config, weights folder) and
-one-step predictions that the parent computed, so nothing heavy is sent with the tasks.
+runtime once from a :class:`RuntimeSpec` (the config as JSON, the weights folder): it loads
+the dataset from the cache and the estimators from their weights, and fills its own one-step
+caches lazily, so nothing heavy is sent with the tasks.
+
+Each estimator restores with its own window (the one its weights were trained with; the
+receivers that take any window use ``data.window``).
 """
 
 from __future__ import annotations
@@ -17,14 +21,14 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..config import Config, from_dict, to_dict
-from ..estimators import load
+from ..estimators import load, resolve, window_of
 from ..restoration import Stream, StreamRestorer
 
 BASELINE = "baseline"
 
 
 @dataclass(frozen=True)
-class Spec:
+class RuntimeSpec:
     config_json: str
     weights_dir: str = ""
 
@@ -35,7 +39,7 @@ class Spec:
 
 
 class Runtime:
-    def __init__(self, spec: Spec, progress=None):
+    def __init__(self, spec: RuntimeSpec, progress=None):
         self.spec = spec
         self.cfg = spec.config()
         self.progress = progress or (lambda msg: None)
@@ -46,7 +50,8 @@ class Runtime:
         val = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in self.split.val]
         self.val = val
         self.stream = Stream.from_traces(val)
-        self.L = self.cfg.data.window
+        self.L = self.cfg.data.window          # for the receivers that take any window
+        self.names = resolve(self.cfg.experiments.estimators, "experiments.estimators")
         self._est: dict = {}
         self._rest: dict = {}
 
@@ -54,7 +59,7 @@ class Runtime:
     def create(cls, cfg: Config, weights_dir: str | None = None, progress=None) -> Runtime:
         import json
 
-        spec = Spec(json.dumps(to_dict(cfg)), weights_dir or "")
+        spec = RuntimeSpec(json.dumps(to_dict(cfg)), weights_dir or "")
         return cls(spec, progress)
 
     def estimator(self, name: str):
@@ -64,15 +69,20 @@ class Runtime:
             self._est[name] = load(name, path)
         return self._est[name]
 
+    def window(self, name: str) -> int:
+        """The window ``name`` runs with: its weights', or ``data.window``."""
+        return window_of(self.estimator(name), self.L)
+
     def restorer(self, name: str) -> StreamRestorer:
         """The estimator's restorer over the evaluation stream (lazy one-step cache)."""
         if name not in self._rest:
-            self._rest[name] = StreamRestorer(self.estimator(name), self.stream, self.L)
+            self._rest[name] = StreamRestorer(self.estimator(name), self.stream,
+                                              self.window(name))
         return self._rest[name]
 
 
 @lru_cache(maxsize=4)
-def worker_runtime(spec: Spec) -> Runtime:
+def worker_runtime(spec: RuntimeSpec) -> Runtime:
     """The runtime of a worker process, built once per spec."""
     import torch
 
@@ -80,7 +90,7 @@ def worker_runtime(spec: Spec) -> Runtime:
     return Runtime(spec)
 
 
-def call(fn, spec: Spec, args: tuple):
+def call(fn, spec: RuntimeSpec, args: tuple):
     """Run ``fn(runtime, *args)`` inside a worker (top-level, so it pickles)."""
     return fn(worker_runtime(spec), *args)
 
@@ -94,7 +104,7 @@ class Executor:
         self._pool = None
         self._client = None
 
-    def map(self, fn, spec: Spec, tasks: list[tuple]) -> list:
+    def map(self, fn, spec: RuntimeSpec, tasks: list[tuple]) -> list:
         if not tasks:
             return []
         if self.scheduler:

@@ -1,4 +1,4 @@
-"""Bit and packet error rates, goodput, and the analytic mean PLR (paper Eqs. 4-10).
+"""Bit and packet error rates and the analytic mean PLR (paper Eqs. 4-10).
 
 All functions are vectorised over numpy arrays.
 """
@@ -57,11 +57,6 @@ def per_from_snr_db(snr_db, link: LinkConfig):
     eff = s + fec_gain_db(link.code_rate, s, link.fec)
     gb = snr_to_gamma_b(eff, link.mcs, link.snr_definition)
     return per(ber(gb, link.mcs), link.packet_bits)
-
-
-def goodput(per_value, link: LinkConfig, bandwidth_hz: float):
-    """R_eff = b(M) R B (1 - PER) in bit/s (Eq. 10), with the symbol rate equal to B."""
-    return link.spectral_efficiency * bandwidth_hz * (1.0 - np.asarray(per_value))
 
 
 def analytic_plr(mu_db: float, link: LinkConfig, n_shadow: int = 96, n_fade: int = 4000):

@@ -1,12 +1,13 @@
 """One place that opens an estimator on a named inference backend.
 
-    est = open_estimator("xhap", "native")      # or "torch", "onnx"
+    est = open_estimator("xhap", "native")      # or "torch", "onnx", "auto"
     est.predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]
 
-``torch``: the PyTorch module (every model). ``onnx``: exported to a temporary ONNX file and
-run by ONNX Runtime on one thread (learned models). ``native``: the C kernel
-(:mod:`xhap.realtime.native`, xhap only). ``auto``: native for xhap where it builds, else
-torch. The classical estimators (zoh, linear, ridge) are numpy and ignore the backend.
+Which backends a model has is its registry :class:`~xhap.estimators.spec.Spec`'s
+``backends`` (preferred first). ``torch``: the PyTorch module. ``onnx``: exported to a
+temporary ONNX file and run by ONNX Runtime on one thread. ``native``: the C kernel
+(:mod:`xhap.realtime.native`). ``numpy``: the classical receivers. ``auto``: the first of the
+model's backends that works on this machine (native needs a C compiler).
 """
 
 from __future__ import annotations
@@ -16,48 +17,68 @@ from pathlib import Path
 
 from ..errors import XhapError
 
-BACKENDS = ("torch", "onnx", "native")
+BACKENDS = ("torch", "onnx", "native", "numpy")
+
+
+def _available(backend: str) -> bool:
+    if backend == "native":
+        from .native import available
+
+        return available()
+    if backend == "onnx":
+        try:
+            import onnxruntime  # noqa: F401
+        except ImportError:
+            return False
+    return True
 
 
 def supports(model: str, backend: str) -> bool:
-    from ..estimators import LEARNED
+    from ..estimators import get
 
-    if backend == "torch":
-        return True
-    if model not in LEARNED:
-        return False
-    return backend == "onnx" or (backend == "native" and model == "xhap")
+    return backend in get(model).backends
 
 
 def resolve(model: str, backend: str) -> str:
-    """``auto``: the native kernel for xhap where a C compiler is there, else torch."""
-    if backend != "auto":
-        return backend
-    if model == "xhap":
-        from .native import available
+    """The backend that ``backend`` means for ``model`` (``auto``: first available)."""
+    from ..estimators import get
 
-        if available():
-            return "native"
-    return "torch"
-
-
-def open_estimator(model: str, backend: str = "torch", weights=None):
-    from ..estimators import LEARNED, load
-
-    backend = resolve(model, backend)
+    spec = get(model)
+    if backend == "auto":
+        return next((b for b in spec.backends if b != "onnx" and _available(b)),
+                    spec.backends[-1])
     if backend not in BACKENDS:
-        raise XhapError(f"unknown backend {backend!r} (known: {', '.join(BACKENDS)})")
-    est = load(model, weights)
-    if backend == "torch" or model not in LEARNED:
-        return est
-    if not supports(model, backend):
-        raise XhapError(f"backend {backend!r} does not implement {model!r}")
-    if backend == "native":
-        from .native import NativeXHap
+        raise XhapError(f"unknown backend {backend!r} (known: auto, {', '.join(BACKENDS)})")
+    if backend not in spec.backends:
+        raise XhapError(f"model {model!r} runs on {', '.join(spec.backends)}, not {backend!r}")
+    return backend
 
-        return NativeXHap.from_estimator(est)
+
+def _open_native(est, model: str, weights):
+    from .native import NativeXHap
+
+    return NativeXHap.from_estimator(est)
+
+
+def _open_onnx(est, model: str, weights):
     from .onnx_backend import OnnxEstimator, export_onnx
 
     with tempfile.TemporaryDirectory() as tmp:
         # the session holds the model in memory; the file can go
         return OnnxEstimator(export_onnx(model, Path(tmp) / f"{model}.onnx", weights))
+
+
+OPENERS = {"native": _open_native, "onnx": _open_onnx}
+
+
+def open_estimator(model: str, backend: str = "auto", weights=None):
+    """``model``'s estimator (weights from ``weights`` or the shipped ones) on ``backend``;
+    the returned object's ``backend`` attribute says which one runs it."""
+    from ..estimators import load
+
+    b = resolve(model, backend)
+    est = load(model, weights)
+    if b in OPENERS:
+        est = OPENERS[b](est, model, weights)
+    est.backend = b
+    return est

@@ -75,27 +75,24 @@ def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: in
     return {**_stats(tf), "calls": calls, **_stats(tp, "prepare_")}
 
 
-def bench_all(models=("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"),
-              backends=("torch", "onnx", "native"), calls: int = 10_000, progress=None,
-              skipped=None) -> dict:
-    """``{"MODEL/BACKEND": {"p50_us", "p99_us", "p999_us", "calls"}}``; the classical models
-    are ``MODEL/numpy``. Backends a model lacks are left out (``skipped`` collects why)."""
+def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10_000,
+              progress=None, skipped=None) -> dict:
+    """``{"MODEL/BACKEND": {"p50_us", "p99_us", "p999_us", "calls"}}`` for every model
+    (default: all registered) on each of ``backends`` it has; models that run only on numpy
+    (the classical receivers) are ``MODEL/numpy``. Backends that fail to open are left out
+    (``skipped`` collects why)."""
     import torch
 
     from ..errors import XhapError
-    from ..estimators import LEARNED, load
-    from .backends import open_estimator, supports
+    from ..estimators import get, resolve
+    from .backends import open_estimator
 
     torch.set_num_threads(1)
     out = {}
-    for name in models:
-        if name not in LEARNED:
-            est = load(name)
-            out[f"{name}/numpy"] = measure(est, getattr(est, "window", 20), calls)
-            continue
-        for b in backends:
-            if not supports(name, b):
-                continue
+    for name in resolve(models):
+        have = get(name).backends
+        chosen = [b for b in backends if b in have] if have != ("numpy",) else ["numpy"]
+        for b in chosen:
             if progress:
                 progress(f"{name}/{b}")
             try:
@@ -104,7 +101,8 @@ def bench_all(models=("xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"),
                 if skipped is not None:
                     skipped[f"{name}/{b}"] = str(exc)
                 continue
-            out[f"{name}/{b}"] = measure(est, est.window, calls)
+            L = est.window or 20
+            out[f"{name}/{b}"] = measure(est, L, calls)
             if hasattr(est, "prepare"):
-                out[f"{name}/{b}-split"] = measure_split(est, est.window, calls)
+                out[f"{name}/{b}-split"] = measure_split(est, L, calls)
     return out

@@ -18,12 +18,13 @@ def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -
     """Write ``out`` (.onnx) and ``out``.json (manifest) for learned model ``name``."""
     import torch
 
-    from ..estimators import LEARNED, load
+    from ..estimators import get, names
 
-    if name not in LEARNED:
-        raise XhapError(f"only learned models export to ONNX ({', '.join(LEARNED)}), "
-                        f"not {name!r}")
-    est = load(name, weights)
+    spec = get(name)
+    if "onnx" not in spec.backends:
+        onnx_models = [n for n in names() if "onnx" in get(n).backends]
+        raise XhapError(f"only {', '.join(onnx_models)} export to ONNX, not {name!r}")
+    est = spec.load(weights)
     module, L = est.module.eval(), est.window
     out = Path(out)
     f = torch.zeros(1, L, 3)
@@ -46,6 +47,7 @@ def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -
         finally:
             torch.backends.mha.set_fastpath_enabled(fast)
     write_json(out.with_suffix(".json"), {"model": name, "window": L, "opset": OPSET,
+                                          "params": est.num_params(),
                                           "source": est.manifest.get("dataset", "")})
     return out
 
@@ -53,8 +55,6 @@ def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -
 class OnnxEstimator:
     """``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]`` through ONNX Runtime, one
     thread by default (a 1 kHz loop owns one core)."""
-
-    learned = True
 
     def __init__(self, path: str | Path, threads: int = 1):
         try:
@@ -84,6 +84,12 @@ class OnnxEstimator:
         self.window = int(man.get("window") or shape[1])
         self.name = f"{man.get('model', path.stem)}"
         self.manifest = man
+        self._params = man.get("params")
+        if not isinstance(self._params, int):
+            # no manifest: the weights are the graph's initializers (the normaliser included)
+            import onnx
+
+            self._params = sum(int(np.prod(t.dims)) for t in onnx.load(str(path)).graph.initializer)
 
     def predict(self, force, operator) -> np.ndarray:
         return self.session.run(None, {"force": np.ascontiguousarray(force, np.float32),
@@ -91,4 +97,4 @@ class OnnxEstimator:
                                        })[0]
 
     def num_params(self) -> int:
-        return 0
+        return int(self._params)

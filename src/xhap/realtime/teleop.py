@@ -208,18 +208,6 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
     return OperatorLog(lost, estimated, rendered, lat, rx.c)
 
 
-def gilbert_elliott(n: int, rng, p_gb: float = 0.002, p_bg: float = 0.3,
-                    loss_good: float = 0.0, loss_bad: float = 0.5) -> np.ndarray:
-    """[n] bool losses of a two-state Gilbert-Elliott channel."""
-    bad = False
-    out = np.zeros(n, bool)
-    u = rng.random((n, 2))
-    for i in range(n):
-        bad = (u[i, 0] >= p_bg) if bad else (u[i, 0] < p_gb)
-        out[i] = u[i, 1] < (loss_bad if bad else loss_good)
-    return out
-
-
 def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1,
          slack_s: float = 2e-3, spin: bool = False) -> dict:
     """Teleoperator -> emulator -> operator on loopback; returns the demo's figures.

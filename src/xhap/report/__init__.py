@@ -1,4 +1,5 @@
-"""The reproduction report: figures, tables and the paper's numbers beside ours."""
+"""The reproduction report: the page, the HTML pieces the sections share, comparative phrases
+computed from the numbers, and the paper's numbers (:mod:`.paper`)."""
 
 from .html import write_report
 

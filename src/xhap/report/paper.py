@@ -1,4 +1,5 @@
-"""The numbers the paper reports, for the report to print beside ours."""
+"""The numbers the paper reports, for the report to print beside ours: the one place they are
+typed in. Everything the report derives from them (gains, ratios) is computed."""
 
 TABLE2 = {  # Table II, per activity then average (percent); params in thousands
     "params_k": {"xhap": 178, "tcn": 213, "convlstmtran": 716},
@@ -36,12 +37,25 @@ TABLE2 = {  # Table II, per activity then average (percent); params in thousands
     "mse_dyn_push": {"xhap": 2.12e-4},
 }
 
+MIN_SNR_MCS = "qpsk:0.602"          # the MCS of the paper's minimum-SNR numbers (fig. 5a)
+MIN_SNR_T = 0.1                     # ... at T_thr = 0.1 N
 MIN_SNR_QPSK_T01 = {"baseline": 30.82, "xhap": 19.91, "tcn": 26.9, "convlstmtran": 28.74}
 XHAP_16QAM_EXTRA_DB = 6.0            # xHAP needs ~6 dB more with 16QAM R = 0.658 at T = 0.1
 COVERAGE_DMAX = {"baseline": 94.5, "xhap": 224.8}   # m at p_cov = 0.99; +138 %
 COVERAGE_GAIN = 1.38
-MCS_20DB_THRESHOLD = {"xhap": 0.1, "tcn": 0.5, "convlstmtran": None}  # T meeting 1e-5, QPSK
-MCS_30DB_16QAM658_THRESHOLD = {"xhap": 0.1, "tcn": 0.2, "convlstmtran": 0.6}
+# smallest T_thr meeting 1e-5 (fig. MCS_all): (SNR dB, MCS) -> model -> T (None: never)
+MCS_THRESHOLD = {(20.0, "qpsk:0.602"): {"xhap": 0.1, "tcn": 0.5, "convlstmtran": None},
+                 (30.0, "16qam:0.658"): {"xhap": 0.1, "tcn": 0.2, "convlstmtran": 0.6}}
 BURST_MAX = {  # longest burst meeting 1e-5 with xHAP: (SNR dB, T_thr) -> length
     (20, 0.1): 1, (20, 0.2): 4, (30, 0.1): 2, (30, 0.2): 5}
 CAPACITY = {"baseline_30db_users": 89, "xhap_gain": 0.596}
+
+
+def min_snr(mcs: str, model: str, threshold: float) -> float | None:
+    """The paper's minimum SNR for ``model`` (or "baseline") at ``mcs`` and ``threshold``, where
+    it states one; the baseline does not depend on the threshold."""
+    if mcs != MIN_SNR_MCS:
+        return None
+    if model != "baseline" and abs(threshold - MIN_SNR_T) > 1e-9:
+        return None
+    return MIN_SNR_QPSK_T01.get(model)

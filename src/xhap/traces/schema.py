@@ -7,15 +7,7 @@ from typing import Any
 
 import numpy as np
 
-# The five activities of paper Sec. V-A (Table II), in the paper's order.
-ACTIVITIES = ("dyn_push", "dyn_tap", "rb_inter", "rb_push_hold", "rb_tap")
-ACTIVITY_LABELS = {
-    "dyn_push": "Dyn. Push",
-    "dyn_tap": "Dyn. Tap",
-    "rb_inter": "RB Inter.",
-    "rb_push_hold": "RB P&H",
-    "rb_tap": "RB Tap",
-}
+from ..activities import ACTIVITIES, ACTIVITY_LABELS  # noqa: F401  (re-exported)
 
 # contact flags stored by the simulator (real recordings have none)
 FREE, SURFACE, OBJECT = 0, 1, 2

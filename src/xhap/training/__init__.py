@@ -1,6 +1,6 @@
 """Training: the paper's composite loss, scheduled teacher forcing, checkpoints and resume."""
 
 from .loss import composite_loss, teacher_forcing_prob
-from .train import TrainResult, fit_ridge, train
+from .train import TrainResult, fit, fit_ridge, train
 
-__all__ = ["composite_loss", "teacher_forcing_prob", "train", "TrainResult", "fit_ridge"]
+__all__ = ["composite_loss", "teacher_forcing_prob", "train", "TrainResult", "fit", "fit_ridge"]

@@ -22,10 +22,9 @@ import torch
 
 from ..config import Config, rng_for, seed_sequence, to_dict
 from ..errors import XhapError
-from ..estimators import build_module
+from ..estimators import Normalizer, get
 from ..estimators import weights as W
-from ..estimators.classical import Ridge
-from ..windows import Normalizer, Split, WindowSet
+from ..windows import Split, WindowSet
 from .loss import composite_loss, teacher_forcing_prob
 
 
@@ -130,7 +129,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     val_idx = np.sort(vrng.choice(len(val_ws), n_val, replace=False))
 
     torch.manual_seed(_torch_seed(cfg.seed, "init", name))
-    module, arch = build_module(name, L)
+    module, arch = get(name).module(L)
     module.set_normalizer(norm)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
@@ -197,10 +196,11 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
             nb += 1
             if bar is not None and nb % 20 == 0:
                 bar.set_postfix(loss=f"{run_loss / nb:.4f}")
+        lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
         val = evaluate_mse(module, val_ws, val_idx)
         rec = {"epoch": epoch, "train_loss": run_loss / max(nb, 1), "val_mse": val,
-               "teacher_forcing": eps, "lr": opt.param_groups[0]["lr"],
+               "teacher_forcing": eps, "lr": lr,
                "seconds": time.perf_counter() - t_start}
         history.append(rec)
         if progress:
@@ -228,11 +228,18 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     return TrainResult(out, best_epoch, best, history, time.perf_counter() - t_start)
 
 
-def fit_ridge(split: Split, cfg: Config, max_windows: int = 200_000) -> Ridge:
-    """Closed-form ridge fit on (a seeded subsample of) the training windows."""
+def fit(name: str, split: Split, cfg: Config, max_windows: int = 200_000):
+    """Fit a closed-form ("fitted") estimator on (a seeded subsample of) the training windows
+    of length ``data.window``."""
+    spec = get(name)
+    if spec.kind != "fitted":
+        raise XhapError(f"model {name!r} is {spec.kind}, not fitted in closed form")
     ws = WindowSet(split.train, cfg.data.window, 1)
-    rng = rng_for(cfg.seed, "ridge")
+    rng = rng_for(cfg.seed, name)
     idx = np.sort(rng.choice(len(ws), min(max_windows, len(ws)), replace=False))
     xt, xo, y = ws.gather(idx)
-    return Ridge(cfg.data.window, cfg.train.ridge_alpha).fit(xt, xo[:, :ws.L], y[:, 0])
+    return spec.build(cfg.data.window, cfg.train).fit(xt, xo[:, :ws.L], y[:, 0])
 
+
+def fit_ridge(split: Split, cfg: Config, max_windows: int = 200_000):
+    return fit("ridge", split, cfg, max_windows)

@@ -168,9 +168,8 @@ class NativeXHap:
     physical units, one window at a time on the calling thread. The kernel keeps its scratch
     and the prepared state inside the object: use one object per thread."""
 
-    learned = True
-
-    def __init__(self, state: dict, cfg, window: int, name: str = "xhap", lib=None):
+    def __init__(self, state: dict, cfg, window: int, name: str = "xhap", lib=None,
+                 manifest: dict | None = None):
         self._lib = lib or library()
         try:
             flat = np.concatenate([np.asarray(state[k], np.float32).ravel()
@@ -188,7 +187,7 @@ class NativeXHap:
             raise XhapError("native kernel: unsupported dimensions or out of memory")
         self._h = h
         self.ticket = 0          # bumped by every call that overwrites the prepared state
-        self._out = np.empty((1, cfg.d_top), np.float32)
+        self.manifest = manifest or {}
         self.n_params = sum(int(np.asarray(state[k]).size) for k in PARAM_ORDER[4:])
 
     @classmethod
@@ -199,7 +198,8 @@ class NativeXHap:
         if core is None or type(core).__name__ != "XHap":
             raise XhapError("the native kernel implements xhap only")
         state = {k: v.detach().cpu().numpy() for k, v in est.module.state_dict().items()}
-        return cls(state, core.cfg, est.window, getattr(est, "name", "xhap"), lib)
+        return cls(state, core.cfg, est.window, getattr(est, "name", "xhap"), lib,
+                   getattr(est, "manifest", {}))
 
     def _check(self, a: np.ndarray, d: int, what: str) -> np.ndarray:
         a = np.ascontiguousarray(a, np.float32)

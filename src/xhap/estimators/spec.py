@@ -1,0 +1,172 @@
+"""What every estimator is (:class:`Estimator`) and what the registry knows of it (:class:`Spec`).
+
+An estimator maps ``(force [B, L, 3], operator [B, L, 6]) -> force at t [B, 3]`` in newtons and
+SI units. Its ``window`` is the L it was trained or fitted with (from its weights manifest), or
+``None`` when it works with any L (the fixed receivers). Three kinds of :class:`Spec` build and
+load them:
+
+* :class:`FixedSpec`: no parameters (zero-order hold, linear extrapolation);
+* :class:`FittedSpec`: fitted in closed form on the training windows (ridge); the estimator
+  class provides ``create(window, train_cfg)``, ``fit(force, operator, y)``, ``state()``,
+  ``load_state(tensors)``, ``hyper()`` and ``count(window)``;
+* :class:`LearnedSpec`: a ``torch.nn.Module`` core trained by :mod:`xhap.training`, wrapped in
+  :class:`~xhap.estimators.base.Normalized` and served by
+  :class:`~xhap.estimators.base.TorchEstimator`.
+
+Weights are ``NAME.safetensors`` with a ``NAME.json`` manifest (model, window, ...) beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import XhapError
+from . import weights as W
+
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+KINDS = ("learned", "fitted", "fixed")
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """The one interface: learned, fitted, fixed, and every inference backend."""
+
+    name: str
+    window: int | None        # L of the weights; None: any window
+    manifest: dict            # the weights manifest ({} for fixed receivers)
+
+    def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        """force [B, L, 3] (t-L .. t-1), operator [B, L, 6] (t-L+1 .. t) -> [B, 3] (N)."""
+        ...
+
+    def num_params(self) -> int:
+        ...
+
+
+def window_of(est: Estimator, default: int) -> int:
+    """The window ``est`` must be fed: its own, or ``default`` when it takes any."""
+    return int(est.window) if est.window else int(default)
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    kind: str
+    description: str
+    backends: tuple[str, ...]          # inference backends, preferred first
+
+    @property
+    def default_path(self) -> Path:
+        return WEIGHTS_DIR / f"{self.name}.safetensors"
+
+    @property
+    def has_weights(self) -> bool:
+        return self.kind != "fixed"
+
+    def build(self, window: int, train_cfg=None) -> Estimator:
+        """A fresh estimator (untrained, unfitted, or simply the fixed receiver)."""
+        raise NotImplementedError
+
+    def load(self, path: str | Path | None = None) -> Estimator:
+        """The estimator from weights at ``path`` (default: the shipped ones)."""
+        raise NotImplementedError
+
+    def save(self, est: Estimator, path: str | Path, manifest: dict) -> Path:
+        raise XhapError(f"model {self.name!r} has no weights to save")
+
+    def num_params(self, window: int) -> int:
+        return 0
+
+    def _read(self, path) -> tuple[dict, dict, Path]:
+        p = Path(path) if path else self.default_path
+        tensors, manifest = W.read(p)
+        if manifest.get("model") != self.name:
+            raise XhapError(f"{p}: checkpoint is of model {manifest.get('model')!r}, "
+                            f"not {self.name!r}")
+        window = manifest.get("window")
+        if isinstance(window, bool) or not isinstance(window, int) or window <= 0:
+            raise XhapError(f"{p}: manifest has no valid window length")
+        return tensors, manifest, p
+
+
+@dataclass(frozen=True)
+class FixedSpec(Spec):
+    factory: Callable[[], Estimator] = None
+
+    def build(self, window: int = 0, train_cfg=None) -> Estimator:
+        return self.factory()
+
+    def load(self, path=None) -> Estimator:
+        return self.factory()
+
+
+@dataclass(frozen=True)
+class FittedSpec(Spec):
+    cls: Any = None
+
+    def build(self, window: int, train_cfg=None) -> Estimator:
+        return self.cls.create(window, train_cfg)
+
+    def load(self, path=None) -> Estimator:
+        tensors, manifest, p = self._read(path)
+        est = self.cls.from_manifest(manifest)
+        try:
+            est.load_state({k: v.numpy() for k, v in tensors.items()})
+        except KeyError as exc:
+            raise XhapError(f"{p}: {self.name} weights lack tensor {exc}") from None
+        est.manifest = manifest
+        return est
+
+    def save(self, est, path, manifest: dict) -> Path:
+        return W.save(path, est.state(), {**manifest, "model": self.name, "window": est.window,
+                                          **est.hyper()})
+
+    def num_params(self, window: int) -> int:
+        return self.cls.count(window)
+
+
+@dataclass(frozen=True)
+class LearnedSpec(Spec):
+    core: Any = None                               # nn.Module class, built from its config
+    config_for: Callable[[int], Any] = None        # window -> architecture config dataclass
+
+    def module(self, window: int):
+        """A fresh :class:`Normalized` module for ``window`` and its architecture config."""
+        from .base import Normalized
+
+        c = self.config_for(window)
+        return Normalized(self.core(c)), c
+
+    def build(self, window: int, train_cfg=None) -> Estimator:
+        from .base import TorchEstimator
+
+        return TorchEstimator(self.name, self.module(window)[0], window)
+
+    def load(self, path=None) -> Estimator:
+        from .base import TorchEstimator
+
+        tensors, manifest, p = self._read(path)
+        module, _ = self.module(int(manifest["window"]))
+        W.load_state(module, tensors, p)
+        est = TorchEstimator(self.name, module.eval(), int(manifest["window"]))
+        est.manifest = manifest
+        return est
+
+    def save(self, est, path, manifest: dict) -> Path:
+        """``est``: a :class:`TorchEstimator` (or its :class:`Normalized` module, with
+        ``manifest["window"]``)."""
+        module = getattr(est, "module", est)
+        window = int(getattr(est, "window", None) or manifest["window"])
+        c = self.config_for(window)
+        return W.save(path, module.state_dict(), {**manifest, "model": self.name,
+                                                  "window": window,
+                                                  "config": dataclasses.asdict(c)})
+
+    def num_params(self, window: int) -> int:
+        return self.module(window)[0].num_params()
