@@ -28,7 +28,7 @@ def main() -> None:
         from xhap.traces.formats import load_npz
 
         traces = [load_npz(p) for p in paths]
-    sp = prepare(traces, cfg)
+    sp = prepare(traces, cfg.data.trim_head, cfg.data.trim_tail, cfg.data.val_repetitions)
     t = time.perf_counter()
     ws = WindowSet(sp.train, L=d.window, H=8)
     build = time.perf_counter() - t

@@ -12,8 +12,9 @@ import numpy as np
 import torch
 
 from xhap.config import Config
-from xhap.estimators import LEARNED, build_module, load
-from xhap.evaluation import default_split, latency
+from xhap.estimators import get, load, names
+from xhap.evaluation import default_split
+from xhap.realtime.cost import latency
 from xhap.training import composite_loss
 from xhap.training.train import rollout
 from xhap.windows import WindowSet
@@ -31,8 +32,8 @@ def main() -> None:
     ws = WindowSet(split.train, L, a.horizon)
     rng = np.random.default_rng(0)
     print(f"torch threads: {torch.get_num_threads()}, batch {a.batch_size}, H = {a.horizon}")
-    for name in LEARNED:
-        m, _ = build_module(name, L)
+    for name in names("learned"):
+        m, _ = get(name).module(L)
         opt = torch.optim.Adam(m.parameters(), 1e-3)
         g = torch.Generator().manual_seed(0)
         times = []

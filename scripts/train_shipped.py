@@ -17,11 +17,10 @@ import time
 from pathlib import Path
 
 from xhap.config import Config
-from xhap.estimators import load_learned, save_learned, save_ridge
-from xhap.estimators.base import TorchEstimator
+from xhap.estimators import get
 from xhap.evaluation import VAL_STRIDE, default_split, evaluate, windows_of
 from xhap.io import write_json
-from xhap.training import fit_ridge, train
+from xhap.training import fit, train
 from xhap.training.train import fingerprint
 
 RECIPES = {
@@ -71,21 +70,22 @@ def main() -> None:
     out = Path(a.out)
     for name in a.models.split(","):
         t0 = time.perf_counter()
-        if name == "ridge":
-            est = fit_ridge(split, cfg)
+        spec = get(name)
+        if spec.kind == "fitted":
+            est = fit(name, split, cfg)
             m = evaluate(est, val)
-            save_ridge(out / "ridge.safetensors", est, {
+            spec.save(est, out / f"{name}.safetensors", {
                 "dataset": fp, "seed": cfg.seed, "metrics": m, "val_stride": VAL_STRIDE,
                 "fit_windows": 200_000})
-            print(f"ridge: mse {m['mse']:.3e} r@0.05 {m['restoration_005']:.3f}", flush=True)
+            print(f"{name}: mse {m['mse']:.3e} r@0.05 {m['restoration_005']:.3f}", flush=True)
             continue
         recipe = RECIPES[name]
         c = cfg.replace(**{f"train.{k}": v for k, v in recipe.items()})
         r = train(name, split, c, Path(a.runs) / name, progress=False)
-        module, man = load_learned(name, Path(a.runs) / name / "best.safetensors")
-        est = TorchEstimator(name, module, L)
+        est = spec.load(Path(a.runs) / name / "best.safetensors")
+        man = est.manifest
         m = evaluate(est, val)
-        save_learned(out / f"{name}.safetensors", name, module, L, {
+        spec.save(est, out / f"{name}.safetensors", {
             "dataset": fp, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
             "val_stride": VAL_STRIDE, "train": dataclasses.asdict(c.train),
             "history": r.history, "train_seconds": r.seconds, "departures":

@@ -9,15 +9,15 @@ import pytest
 import torch
 
 from xhap.errors import XhapError
-from xhap.estimators import LEARNED, build_module, list_models, load, load_learned, save_learned
+from xhap.estimators import get, list_models, load, names
 from xhap.estimators.classical import LinearExtrapolation, Ridge, ZeroOrderHold
 from xhap.estimators.xhap_model import XHap
 
 
-@pytest.mark.parametrize("name", LEARNED)
+@pytest.mark.parametrize("name", names("learned"))
 @pytest.mark.parametrize("L", [8, 20])
 def test_shapes(name, L):
-    m, _ = build_module(name, L)
+    m, _ = get(name).module(L)
     y = m(torch.randn(5, L, 3), torch.randn(5, L, 6))
     assert y.shape == (5, 3)
 
@@ -28,7 +28,7 @@ def test_parameter_counts():
     assert abs(counts["tcn"] - 213_000) / 213_000 < 0.02
     assert abs(counts["convlstmtran"] - 716_000) / 716_000 < 0.02
     # normalisation statistics are buffers, not parameters
-    m, _ = build_module("xhap", 20)
+    m, _ = get("xhap").module(20)
     assert sum(p.numel() for p in m.parameters()) == 177_667
 
 
@@ -82,10 +82,10 @@ def test_xhap_forward_uses_last_force_state_and_concat():
 
 def test_tcn_receptive_field_covers_window():
     for L in (8, 20, 40, 100):
-        m, _ = build_module("tcn", L)
+        m, _ = get("tcn").module(L)
         assert m.core.receptive_field >= L
     # every input step influences the output (nothing beyond the receptive field)
-    m, _ = build_module("tcn", 20)
+    m, _ = get("tcn").module(20)
     f = torch.randn(1, 20, 3, requires_grad=True)
     m(f, torch.randn(1, 20, 6)).sum().backward()
     assert (f.grad.abs().sum(-1) > 0).all()
@@ -111,8 +111,8 @@ def test_ridge_recovers_linear_map():
 
 def test_weights_round_trip_and_errors(tmp_path):
     torch.manual_seed(2)
-    m, _ = build_module("tcn", 12)
-    p = save_learned(tmp_path / "tcn.safetensors", "tcn", m, 12, {"note": "test"})
+    m, _ = get("tcn").module(12)
+    p = get("tcn").save(m, tmp_path / "tcn.safetensors", {"window": 12, "note": "test"})
     est = load("tcn", p)
     f, o = np.random.default_rng(0).normal(size=(2, 2, 12, 3)).astype(np.float32)[0], \
         np.zeros((2, 12, 6), np.float32)
@@ -120,7 +120,7 @@ def test_weights_round_trip_and_errors(tmp_path):
         ref = m.eval()(torch.from_numpy(f), torch.from_numpy(o)).numpy()
     assert np.allclose(est.predict(f, o), ref)
     with pytest.raises(XhapError, match="of model 'tcn', not 'xhap'"):
-        load_learned("xhap", p)
+        get("xhap").load(p)
     man = json.loads(p.with_suffix(".json").read_text())
     man["window"] = 300                      # more TCN layers than the weights hold
     p.with_suffix(".json").write_text(json.dumps(man))

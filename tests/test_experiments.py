@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from xhap.config import Config
-from xhap.experiments import Executor, Runtime, burst_error, min_snr_vs_threshold
+from xhap.experiments import Executor, Runtime, burst, min_snr
 from xhap.experiments.burst import force_bursts, max_tolerated
 from xhap.experiments.capacity import re_copies
 
@@ -25,18 +25,19 @@ def rt():
 
 
 def test_pool_equals_serial(rt):
-    serial = min_snr_vs_threshold(rt, Executor(1))
+    serial = min_snr.run(rt, Executor(1))
     ex = Executor(2)
     try:
-        pooled = min_snr_vs_threshold(rt, ex)
+        pooled = min_snr.run(rt, ex)
     finally:
         ex.close()
     assert serial == pooled
-    q = serial["qpsk:0.602"]
-    assert {"baseline", "zoh", "linear", "deployable"} <= q.keys()
+    q = serial.to_json()["qpsk:0.602"]
+    assert {"baseline", "zoh", "linear"} == q["paper"].keys()
+    assert {"zoh", "linear"} == q["deployable"].keys()
     # restoration never needs more SNR than no restoration (common random numbers)
     for n in ("zoh", "linear"):
-        for b, r in zip(q["baseline"], q[n]):
+        for b, r in zip(q["paper"]["baseline"], q["paper"][n]):
             assert r["min_snr_db"] <= b["min_snr_db"] + 1e-9
 
 
@@ -47,12 +48,12 @@ def test_dask_local_cluster_equals_serial(rt):
     try:
         ex = Executor(scheduler=cluster.scheduler_address)
         try:
-            dask_res = burst_error(rt, ex)
+            dask_res = burst.run(rt, ex)
         finally:
             ex.close()
     finally:
         cluster.close()
-    assert dask_res == burst_error(rt, Executor(1))
+    assert dask_res == burst.run(rt, Executor(1))
 
 
 def test_force_bursts_and_max_tolerated():
@@ -79,7 +80,7 @@ def test_quick_reproduction_report(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert {"model_table", "min_snr", "coverage", "mcs", "burst", "capacity", "config",
             "versions"} <= data.keys()
-    q = data["min_snr"]["qpsk:0.602"]
+    q = data["min_snr"]["qpsk:0.602"]["paper"]
     assert {"baseline", "xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"} <= q.keys()
     assert {"threshold", "min_snr_db", "spread_db"} <= q["xhap"][0].keys()
     html = (tmp_path / "report.html").read_text()

@@ -28,7 +28,7 @@ def _inputs(B, L, seed=1):
 
 def _random_xhap(seed=3):
     """An xhap with random weights and a non-trivial normaliser (not the shipped one)."""
-    from xhap.windows import Normalizer
+    from xhap.estimators import Normalizer
 
     est = load("xhap")
     torch.manual_seed(seed)

@@ -9,11 +9,11 @@ import torch
 
 pytest.importorskip("onnxruntime")
 
-from xhap.estimators import LEARNED, load  # noqa: E402
+from xhap.estimators import load, names  # noqa: E402
 from xhap.realtime.onnx_backend import OnnxEstimator, export_onnx  # noqa: E402
 
 
-@pytest.mark.parametrize("name", LEARNED)
+@pytest.mark.parametrize("name", names("learned"))
 def test_onnx_equals_torch(name, tmp_path):
     p = export_onnx(name, tmp_path / f"{name}.onnx")
     onnx_est = OnnxEstimator(p)
@@ -30,7 +30,7 @@ def test_onnx_equals_torch(name, tmp_path):
 def test_export_cli_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "xhap", "export", "--model", "zoh", "--out",
                         str(tmp_path / "z.onnx")], capture_output=True, text=True)
-    assert r.returncode == 2 and "only learned models" in r.stderr
+    assert r.returncode == 2 and "only xhap, tcn, convlstmtran export to ONNX" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "z.onnx").exists()
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(b"garbage")

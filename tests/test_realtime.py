@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from xhap.estimators import load
+from xhap.estimators import load, window_of
 from xhap.realtime import Restorer
 from xhap.restoration import restore_loop
 
@@ -18,7 +18,7 @@ def test_streaming_equals_offline_deployable():
     lost[500:512] = True                       # a burst
     for name in ("zoh", "tcn"):
         est = load(name)
-        L = getattr(est, "window", 20)
+        L = window_of(est, 20)
         ref = restore_loop(f, o, lost, est, L, 0.1, "deployable").stream
         r = Restorer(est, L)
         got = np.array([r.step(None if lost[i] else f[i], o[i]) for i in range(len(f))])

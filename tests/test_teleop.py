@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from xhap.estimators.classical import ZeroOrderHold
-from xhap.realtime import wire
 from xhap.link.gilbert_elliott import gilbert_elliott
+from xhap.realtime import wire
 from xhap.realtime.teleop import Receiver, demo, operate
 
 

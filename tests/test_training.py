@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from xhap.config import Config
-from xhap.estimators import build_module
+from xhap.estimators import get
 from xhap.estimators import weights as W
 from xhap.traces.schema import Trace
 from xhap.training import composite_loss, teacher_forcing_prob, train
@@ -38,7 +38,7 @@ def test_teacher_forcing_schedule():
 
 def test_rollout_teacher_forced_and_free_running():
     torch.manual_seed(0)
-    m, _ = build_module("xhap", 5)
+    m, _ = get("xhap").module(5)
     B, L, H = 3, 5, 3
     seq_f = torch.randn(B, L + H, 3)
     xo = torch.randn(B, L + H - 1, 6)

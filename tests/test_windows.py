@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from xhap.config import Config
+from xhap.estimators import Normalizer
 from xhap.features import force_jerk, force_rate, per_activity
 from xhap.traces.schema import Trace
-from xhap.windows import Normalizer, WindowSet, prepare, window_views
+from xhap.windows import WindowSet, prepare, window_views
 
 
 def _toy(n=50, rep=0, activity="rb_tap", seed=0):
@@ -46,7 +47,7 @@ def test_windowset_gather_matches_views():
 def test_split_by_repetition_is_disjoint_and_trims():
     cfg = Config().replace(**{"data.trim_head": 5, "data.trim_tail": 3})
     trs = [_toy(50, rep=r, activity=a) for a in ("rb_tap", "dyn_push") for r in range(3)]
-    sp = prepare(trs, cfg)
+    sp = prepare(trs, cfg.data.trim_head, cfg.data.trim_tail, cfg.data.val_repetitions)
     assert {t.meta["repetition"] for t in sp.val} == {2}
     assert {t.meta["repetition"] for t in sp.train} == {0, 1}
     assert all(len(t) == 42 for t in sp.train + sp.val)

@@ -31,8 +31,11 @@ def rel_error(pred, true, tau: float = 0.01) -> np.ndarray:
     return np.abs(pred - true).sum(axis=1)[keep] / mag[keep]
 
 
-def restoration_rate(pred, true, threshold: float) -> float:
-    return float((abs_error(pred, true) <= threshold).mean()) if len(true) else 0.0
+def restored_share(restored: int, lost: int) -> float:
+    """The share of lost packets that were restored; 1.0 when nothing was lost (no loss went
+    unrestored, and the effective PLR equals the raw PLR of 0). The one convention of the
+    package (Algorithm 2 results and the UDP demo's summary both use it)."""
+    return restored / lost if lost > 0 else 1.0
 
 
 def table_metrics(pred, true, tau: float = 0.01) -> dict[str, float]:

@@ -1,4 +1,4 @@
-"""``xhap link plr`` and ``xhap link min-snr``."""
+"""``xhap link plr``, ``xhap link min-snr`` and ``xhap link calibrate``."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def _cfg(args, **extra):
 
 def register(sub) -> None:
     link = sub.add_parser("link", help="wireless link model (paper Sec. III)")
-    lsub = link.add_subparsers(dest="link_cmd", required=True, metavar="{plr,min-snr}")
+    lsub = link.add_subparsers(dest="link_cmd", required=True, metavar="{plr,min-snr,calibrate}")
 
     p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR")
     p.add_argument("--snr-db", type=finite("--snr-db"), required=True, help="mean SNR (dB)")
@@ -41,6 +41,14 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int)
     _link_options(p)
     p.set_defaults(func=run_min_snr)
+
+    p = lsub.add_parser("calibrate", help="the FEC gain G0 for which the analytic "
+                        "no-restoration minimum SNR equals a target (the 6.93 dB default)")
+    p.add_argument("--target-db", type=finite("--target-db"), default=30.82,
+                   help="minimum SNR to land on (default: the paper's 30.82 dB)")
+    p.add_argument("--target-plr", type=finite("--target-plr"))
+    _link_options(p)
+    p.set_defaults(func=run_calibrate)
 
 
 def run_plr(args) -> int:
@@ -70,4 +78,18 @@ def run_min_snr(args) -> int:
             ("target_plr", out["target_plr"]), ("steps", out["steps"]),
             ("mcs", out["mcs"]), ("code_rate", out["code_rate"])]
     emit(args, out, rows)
+    return 0
+
+
+def run_calibrate(args) -> int:
+    cfg = _cfg(args, **{"search.target_plr": args.target_plr})
+    from ..link.calibrate import analytic_min_snr, calibrate_fec_gain
+
+    g0 = calibrate_fec_gain(cfg.link, args.target_db, cfg.search.target_plr)
+    out = {"gain_db": g0, "target_min_snr_db": args.target_db,
+           "target_plr": cfg.search.target_plr, "mcs": cfg.link.mcs,
+           "code_rate": cfg.link.code_rate,
+           "default_gain_db": cfg.link.fec.gain_db,
+           "analytic_min_snr_db_at_default": analytic_min_snr(cfg.link, cfg.search.target_plr)}
+    emit(args, out, list(out.items()))
     return 0

@@ -9,6 +9,7 @@ from scipy.special import ndtr
 
 from ..config import CoverageConfig
 from ..errors import XhapError
+from ..numerics import bisect_edge
 from .uma import los_probability, pathloss_los, pathloss_nlos
 
 BOLTZMANN_DBM_HZ = -174.0  # kT at 290 K in dBm/Hz
@@ -65,13 +66,7 @@ def d_max(snr_req_db: float, cov: CoverageConfig, target: float | None = None,
                         f"(SNR_req {snr_req_db:g} dB)")
     if ok(hi):
         return hi
-    while hi - lo > tol_m:
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    return bisect_edge(lambda d: not ok(d), lo, hi, tol_m)[0]
 
 
 def coverage_curve(snr_req_db: float, cov: CoverageConfig, n: int = 400):

@@ -12,8 +12,17 @@ Every estimator satisfies :class:`Estimator`; :mod:`.registry` knows each by nam
 from .base import Normalized, TorchEstimator
 from .normalize import Normalizer
 from .registry import REGISTRY, get, list_models, load, names, register, resolve, unregister
-from .spec import WEIGHTS_DIR, Estimator, FittedSpec, FixedSpec, LearnedSpec, Spec, window_of
+from .spec import (
+                   WEIGHTS_DIR,
+                   Estimator,
+                   FittedSpec,
+                   FixedSpec,
+                   LearnedSpec,
+                   Spec,
+                   require_window,
+                   window_of,
+)
 
 __all__ = ["Estimator", "Normalized", "Normalizer", "TorchEstimator", "Spec", "FixedSpec",
            "FittedSpec", "LearnedSpec", "REGISTRY", "register", "unregister", "get", "names",
-           "resolve", "load", "list_models", "window_of", "WEIGHTS_DIR"]
+           "resolve", "load", "list_models", "window_of", "require_window", "WEIGHTS_DIR"]

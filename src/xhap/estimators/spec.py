@@ -51,7 +51,18 @@ class Estimator(Protocol):
 
 def window_of(est: Estimator, default: int) -> int:
     """The window ``est`` must be fed: its own, or ``default`` when it takes any."""
-    return int(est.window) if est.window else int(default)
+    own = getattr(est, "window", None)
+    return int(own) if own else int(default)
+
+
+def require_window(est: Estimator, L: int) -> int:
+    """``L`` if ``est`` can run with windows of ``L``; one clear error if its weights were
+    trained with another (never a silent mix)."""
+    own = getattr(est, "window", None)
+    if own and int(own) != int(L):
+        raise XhapError(f"model {getattr(est, 'name', '?')!r} was trained with window {own}, "
+                        f"asked to run with {L}")
+    return int(L)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import math
 from scipy.optimize import brentq
 
 from ..config import LinkConfig
+from ..errors import XhapError
 from .ber import analytic_plr
 
 
@@ -29,4 +30,8 @@ def calibrate_fec_gain(link: LinkConfig, target_min_snr_db: float = 30.82,
         trial = dataclasses.replace(link, fec=dataclasses.replace(link.fec, gain_db=g0))
         return analytic_min_snr(trial, target_plr) - target_min_snr_db
 
-    return brentq(f, 0.0, 40.0, xtol=1e-4)
+    try:
+        return brentq(f, 0.0, 40.0, xtol=1e-4)
+    except ValueError:
+        raise XhapError(f"no FEC gain in 0..40 dB puts the analytic minimum SNR at "
+                        f"{target_min_snr_db:g} dB") from None

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import LinkConfig, SearchConfig
 from ..errors import XhapError
+from ..numerics import bisect_edge
 from .channel import draw_channel
 from .simulate import lost_indices
 
@@ -43,13 +44,7 @@ def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index
                         f"{hi:g} dB mean SNR (raise search.hi_db)")
     if ok(lo):
         return lo
-    while hi - lo > search.tol_db:
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return bisect_edge(ok, lo, hi, search.tol_db)[1]
 
 
 @dataclass

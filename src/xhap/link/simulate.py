@@ -8,6 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..config import LinkConfig
+from ..numerics import bisect_edge
 from .ber import per_from_snr_db
 from .channel import ChannelDraws, draw_channel
 
@@ -22,13 +23,8 @@ def per_cutoff_db(link: LinkConfig) -> float:
     lo, hi = -100.0, 200.0
     if per_from_snr_db(hi, link) >= NEGLIGIBLE_PER:
         return float("inf")
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        if per_from_snr_db(mid, link) < NEGLIGIBLE_PER:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return bisect_edge(lambda mu: per_from_snr_db(mu, link) < NEGLIGIBLE_PER, lo, hi,
+                       max_iter=80)[1]
 
 
 def lost_indices(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:

@@ -25,8 +25,12 @@ import numpy as np
 
 class Restorer:
     def __init__(self, estimator, window: int | None = None):
+        """``window``: for estimators that take any window (default 20); a trained one runs
+        with its own, and a different ``window`` is refused."""
+        from ..estimators.spec import require_window, window_of
+
         self.estimator = estimator
-        self.L = int(window or getattr(estimator, "window", 20))
+        self.L = require_window(estimator, window) if window else window_of(estimator, 20)
         L = self.L
         # doubled ring buffers: the window is always the contiguous slice [head, head + L)
         self._f = np.zeros((2 * L, 3), np.float32)

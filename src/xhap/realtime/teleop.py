@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..metrics import restored_share
 from . import wire
 from .restorer import Restorer
 
@@ -278,7 +279,7 @@ def summary(log: OperatorLog, true_force: np.ndarray, threshold: float = 0.1) ->
     restored = int((log.estimated & (err <= threshold)).sum())
     lat = np.asarray(log.latency_us) if log.latency_us else np.zeros(1)
     return {"ticks": n, "lost": lost, "estimated": int(log.estimated.sum()),
-            "restored": restored, "restoration_rate": restored / lost if lost else 1.0,
+            "restored": restored, "restoration_rate": restored_share(restored, lost),
             "effective_plr": (lost - restored) / n if n else 0.0,
             "late_packets": int(log.counters.late),
             "estimator_latency_p50_us": float(np.percentile(lat, 50)),

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..metrics import restored_share
+
 MODES = ("paper", "deployable")
 
 
@@ -23,7 +25,7 @@ class RestorationResult:
 
     @property
     def restoration_rate(self) -> float:
-        return self.restored / self.lost if self.lost > 0 else 0.0
+        return restored_share(self.restored, self.lost)
 
     def to_dict(self) -> dict:
         return {"total": self.total, "lost": self.lost, "restored": self.restored,

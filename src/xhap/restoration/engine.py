@@ -176,7 +176,9 @@ class StreamRestorer:
     """Restoration over a long run of steps on a :class:`Stream`, with a shared cache."""
 
     def __init__(self, estimator, stream: Stream, L: int, use_cache: bool = True):
-        self.estimator, self.stream, self.L = estimator, stream, L
+        from ..estimators.spec import require_window
+
+        self.estimator, self.stream, self.L = estimator, stream, require_window(estimator, L)
         self.cache = OneStepCache(estimator, stream, L) if use_cache else None
         self.memo: dict | None = {} if use_cache else None
 

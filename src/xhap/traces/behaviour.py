@@ -19,6 +19,12 @@ import numpy as np
 from .params import SimParams
 
 
+def min_jerk(s: float) -> float:
+    """The minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5 of progress s in [0, 1] (Flash and
+    Hogan 1985): zero velocity and acceleration at both ends."""
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
 @dataclass
 class Sense:
     t: float = 0.0
@@ -50,7 +56,7 @@ class Human:
         self.grip = grip
         for k in range(1, n + 1):
             s = k / n
-            b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+            b = min_jerk(s)
             self.pos = [p0[i] + (target[i] - p0[i]) * b for i in range(3)]
             yield
 
@@ -89,7 +95,7 @@ class Human:
             pos[axis] = depth_ref - sign * depth
             if slide is not None:
                 s = (k + 1) / n
-                b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+                b = min_jerk(s)
                 for i in range(3):
                     if i != axis:
                         pos[i] = base[i] + (slide[i] - base[i]) * b
@@ -110,7 +116,7 @@ class Human:
         self.grip = p.grip_gain
         for k in range(1, n + 1):
             s = k / n
-            b = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+            b = min_jerk(s)
             self.pos[axis] = start[axis] + (target[axis] - start[axis]) * b
             felt = sign * (self.s.fx, self.s.fy, self.s.fz)[axis]
             if hit is None and felt >= f_peak:

@@ -105,6 +105,35 @@ def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
     opt.load_state_dict({"state": state, "param_groups": sc["param_groups"]})
 
 
+def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
+           gen: torch.Generator, desc: str | None) -> tuple[float, int]:
+    """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step.
+    Returns (summed batch loss, batches); ``desc`` shows a progress bar."""
+    module.train()
+    batches = range(0, order.size, tc.batch_size)
+    bar = None
+    if desc:
+        from tqdm import tqdm
+
+        bar = tqdm(batches, desc=desc, leave=False, unit="batch")
+        batches = bar
+    run_loss, nb = 0.0, 0
+    for i in batches:
+        xt, xo, y = (torch.from_numpy(a) for a in ws.gather(order[i:i + tc.batch_size]))
+        preds = rollout(module, xt, xo, y, eps, gen)
+        loss = composite_loss(preds, y, tc.lambda_mse, tc.lambda_rel, tc.tau)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if tc.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(module.parameters(), tc.grad_clip)
+        opt.step()
+        run_loss += float(loss.detach())
+        nb += 1
+        if bar is not None and nb % 20 == 0:
+            bar.set_postfix(loss=f"{run_loss / nb:.4f}")
+    return run_loss, nb
+
+
 def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int | None = None,
           resume: bool = False, progress: bool = True, tensorboard: bool = False,
           stop_after: int | None = None) -> TrainResult:
@@ -174,28 +203,8 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         n = len(train_ws) if tc.windows_per_epoch == 0 else min(tc.windows_per_epoch,
                                                                  len(train_ws))
         order = rng.choice(len(train_ws), n, replace=False)
-        module.train()
-        batches = range(0, n, tc.batch_size)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(batches, desc=f"{name} epoch {epoch + 1}/{E}", leave=False, unit="batch")
-            batches = bar
-        run_loss, nb = 0.0, 0
-        for i in batches:
-            xt, xo, y = (torch.from_numpy(a) for a in train_ws.gather(order[i:i + tc.batch_size]))
-            preds = rollout(module, xt, xo, y, eps, gen)
-            loss = composite_loss(preds, y, tc.lambda_mse, tc.lambda_rel, tc.tau)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if tc.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(module.parameters(), tc.grad_clip)
-            opt.step()
-            run_loss += float(loss.detach())
-            nb += 1
-            if bar is not None and nb % 20 == 0:
-                bar.set_postfix(loss=f"{run_loss / nb:.4f}")
+        run_loss, nb = _epoch(module, opt, train_ws, order, tc, eps, gen,
+                              f"{name} epoch {epoch + 1}/{E}" if progress else None)
         lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
         val = evaluate_mse(module, val_ws, val_idx)
