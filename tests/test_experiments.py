@@ -24,6 +24,7 @@ def rt():
     return Runtime.create(Config().replace(**SMALL))
 
 
+@pytest.mark.slow
 def test_pool_equals_serial(rt):
     serial = min_snr.run(rt, Executor(1))
     ex = Executor(2)
@@ -41,6 +42,7 @@ def test_pool_equals_serial(rt):
             assert r["min_snr_db"] <= b["min_snr_db"] + 1e-9
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_serial(rt):
     distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -73,6 +75,7 @@ def test_resource_model():
     assert re_copies(100, 20e6, link) == 0
 
 
+@pytest.mark.slow
 def test_quick_reproduction_report(tmp_path):
     from xhap.reproduce import run_all
 

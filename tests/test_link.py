@@ -161,3 +161,29 @@ def test_min_snr_loss_counter_hook():
     half = min_snr(cfg.link, search, cfg.seed,
                    loss_counter=lambda lost, i: int(lost.size - lost.size // 2)).min_snr_db
     assert half < base
+
+
+def test_bisect_edge_brackets_a_known_edge():
+    from xhap.numerics import bisect_edge
+
+    lo, hi = bisect_edge(lambda x: x * x >= 2.0, 0.0, 2.0, tol=1e-9)
+    assert lo < 2 ** 0.5 <= hi and hi - lo <= 1e-9
+    lo, hi = bisect_edge(lambda x: x >= 0.3, 0.0, 1.0, max_iter=3)      # 3 halvings only
+    assert (lo, hi) == (0.25, 0.375)
+
+
+def test_default_fec_gain_is_the_calibrated_one():
+    """The 6.93 dB default is what calibration against the paper's 30.82 dB gives (and the
+    command that derives it is reachable)."""
+    import json
+    import subprocess
+    import sys
+
+    from xhap.link.calibrate import analytic_min_snr, calibrate_fec_gain
+
+    g0 = calibrate_fec_gain(LinkConfig(), 30.82)
+    assert abs(g0 - FecConfig().gain_db) < 0.005
+    assert abs(analytic_min_snr(LinkConfig()) - 30.82) < 0.01
+    r = subprocess.run([sys.executable, "-m", "xhap", "link", "calibrate", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and abs(json.loads(r.stdout)["gain_db"] - g0) < 1e-9

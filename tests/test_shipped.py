@@ -18,6 +18,7 @@ def val_and_fp():
     return split, fingerprint(split.train + split.val)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge"])
 def test_shipped_weights_reproduce_manifest(name, val_and_fp):
     split, fp = val_and_fp

@@ -1,0 +1,77 @@
+"""Report sentences are computed from the numbers they describe: feed results where the
+ranking flips and check that the sentence flips with it."""
+
+import dataclasses
+
+from xhap.config import Config
+from xhap.coverage import d_max
+from xhap.experiments import ReportContext
+from xhap.experiments.coverage import CoverageResult, Row
+from xhap.experiments.min_snr import Curve, MinSnrResult
+from xhap.experiments.model_table import ModelTableResult
+from xhap.report import compare, paper
+
+
+def _row(mse):
+    return {"mse": mse, "restoration_005": 0.9, "restoration_01": 0.95,
+            "rel_restoration_10": 0.5, "rel_restoration_20": 0.6, "per_activity": {},
+            "params": 0, "window": 20, "latency_p50_us": 1.0, "latency_p99_us": 2.0,
+            "gpu_mb": None}
+
+
+def test_model_sentence_follows_the_ratio():
+    lose = ModelTableResult({"xhap": _row(4.16e-4), "zoh": _row(3.0e-4), "ridge": _row(1.6e-4)})
+    s = lose.summary()
+    assert "Lowest MSE: <b>ridge</b>" in s
+    assert "xhap: 2.60x higher MSE than ridge" in s and "lower MSE" not in s
+    win = ModelTableResult({"xhap": _row(0.8e-4), "zoh": _row(3.0e-4), "ridge": _row(1.6e-4)})
+    s = win.summary()
+    assert "Lowest MSE: <b>xhap</b>" in s and "xhap: 2.00x lower MSE than ridge" in s
+
+
+def _curve(model, mean, sd, mcs="qpsk:0.602", T=(0.1,)):
+    return Curve(mcs, "paper", model, T, (mean,) * len(T), (sd,) * len(T),
+                 ((mean, mean),) * len(T))
+
+
+def test_min_snr_sentence_says_whether_a_gap_exceeds_the_spread():
+    near = MinSnrResult((_curve("baseline", 30.9, 0.5), _curve("xhap", 22.0, 0.4),
+                         _curve("ridge", 20.0, 0.2)))
+    s = near.summary(0.1)
+    assert "within the seed spread (std 0.50 dB)" in s
+    assert "Largest gain over the baseline at 0.1 N: <b>ridge</b>, 10.90 dB less SNR" in s
+    assert "xHAP gains 8.90 dB (paper 10.91 dB)" in s
+    far = MinSnrResult((_curve("baseline", 33.0, 0.2), _curve("xhap", 32.9, 0.3)))
+    s = far.summary(0.1)
+    assert "outside the seed spread (std 0.20 dB)" in s
+    assert "0.10 dB less SNR needed (not beyond the combined seed spread" in s
+
+
+def test_headline_threshold_comes_from_the_config():
+    res = MinSnrResult((_curve("baseline", 30.0, 0.1, T=(0.1, 0.2)),
+                        _curve("xhap", 25.0, 0.1, T=(0.1, 0.2))))
+    cfg = Config().replace(**{"experiments.headline_threshold": 0.2})
+    html = res.section(ReportContext(cfg))
+    assert "T_thr = 0.2 N" in html and "at 0.2 N" in html
+    assert "(paper 10.91 dB)" not in html        # the paper states its gain at 0.1 N only
+
+
+def test_coverage_sentence_computes_the_optional_reading():
+    cov = Config().coverage
+    rows = {n: Row(v, d_max(v, cov), (), (), 0.0) for n, v in (("baseline", 30.8),
+                                                                ("xhap", 20.0))}
+    res = CoverageResult("qpsk:0.602", 0.1, 0.99, rows)
+    s = res.summary(cov)
+    opt = dataclasses.replace(cov, nlos_model="optional")
+    assert f"30.82 dB -> {d_max(30.82, opt):.1f} m" in s
+    assert f"19.91 dB -> {d_max(19.91, opt):.1f} m" in s
+    assert "Widest coverage with restoration: <b>xhap</b>" in s
+
+
+def test_compare_phrases():
+    assert compare.factor(2.0, 1.0, "MSE") == "2.00x higher MSE than"
+    assert compare.factor(1.0, 4.0, "MSE") == "4.00x lower MSE than"
+    assert compare.versus(31.0, 30.5, " dB") == "31.00 dB vs paper 30.50 dB (+0.50 dB)"
+    assert compare.leaders({"a": 3, "b": 5, "c": 5}, lower_is_better=False) == ["b", "c"]
+    assert paper.min_snr("qpsk:0.602", "baseline", 0.3) == 30.82
+    assert paper.min_snr("qpsk:0.602", "xhap", 0.3) is None
