@@ -118,6 +118,13 @@ class DataConfig:
     trim_head: int = field(default=10_000, metadata=_range(0, 10**8))
     trim_tail: int = field(default=10_000, metadata=_range(0, 10**8))
     val_repetitions: tuple[int, ...] = field(default=(2,))
+    # a dataset folder or dataset.toml (docs/data.md); empty: the built-in simulated dataset
+    source: str = ""
+    rate_hz: float = field(default=1000.0, metadata=_range(1.0, 1e6))   # of a source dataset
+    source_trim_head_s: float = field(default=0.0, metadata=_range(0.0, 1e6))
+    source_trim_tail_s: float = field(default=0.0, metadata=_range(0.0, 1e6))
+    # an activity with one session: this share of its end validates (split by time)
+    time_split_fraction: float = field(default=0.25, metadata=_range(0.05, 0.95))
     # L for training new models and for the receivers that take any window; a trained model
     # always runs with the window of its weights manifest
     window: int = field(default=20, metadata=_range(2, 10_000))
@@ -157,6 +164,8 @@ class TrainConfig:
     grad_clip: float = field(default=1.0, metadata=_range(0.0, 1e6))
     threads: int = field(default=0, metadata=_range(0, 1024))
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
+    # wall-time cap per model (minutes; 0: none): whichever of the epochs and this ends first
+    budget_min: float = field(default=0.0, metadata=_range(0.0, 1e6))
 
 
 @dataclass(frozen=True)
@@ -198,6 +207,9 @@ class ExperimentsConfig:
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
     latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
+    # reproduce on a user dataset without --weights-dir trains every learned model first, each
+    # for at most this many minutes (and fits the fitted ones)
+    train_budget_min: float = field(default=10.0, metadata=_range(0.0, 1e6))
     workers: int = field(default=0, metadata=_range(0, 1024))
 
     def validate(self, prefix: str) -> None:
@@ -228,6 +240,7 @@ QUICK = {
     "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_steps": 20_000,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
+    "experiments.train_budget_min": 0.25,
 }
 
 

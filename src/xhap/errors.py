@@ -14,3 +14,10 @@ class ConfigError(XhapError):
     def __init__(self, key: str, message: str):
         self.key = key
         super().__init__(f"config key '{key}': {message}")
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr (the CLI's and the report runner's)."""
+    import sys
+
+    print(f"xhap: warning: {message}", file=sys.stderr)

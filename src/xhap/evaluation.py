@@ -14,7 +14,7 @@ import numpy as np
 from .config import Config
 from .estimators.spec import window_of
 from .metrics import by_activity
-from .windows import Split, WindowSet, prepare
+from .windows import Split, WindowSet
 
 VAL_STRIDE = 10  # every 10th validation window: 50,000 windows for the default dataset
 
@@ -38,11 +38,10 @@ class Windows:
 
 
 def default_split(cfg: Config, progress=None) -> Split:
-    """The built-in simulated dataset, trimmed and split by repetition."""
-    from .traces.dataset import default_dataset
+    """The split of the configured dataset (``data.source``; empty: the built-in one)."""
+    from .datasets import open_dataset
 
-    d = cfg.data
-    return prepare(default_dataset(cfg, progress), d.trim_head, d.trim_tail, d.val_repetitions)
+    return open_dataset(cfg, progress=progress).split
 
 
 def windows_of(traces, L: int, stride: int = 1) -> Windows:
@@ -70,3 +69,23 @@ def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = No
     out["params"] = est.num_params()
     out["window"] = window_of(est, default_window or w.L)
     return out
+
+
+def open_estimator(name: str, weights_dir: str | None, ds=None) -> tuple[object, list[str]]:
+    """``name`` with weights from ``weights_dir/NAME.safetensors`` (else the shipped ones), and
+    the warnings to print: weights missing from the folder, or trained on other data than
+    ``ds`` (a :class:`~xhap.datasets.Dataset`)."""
+    from pathlib import Path
+
+    from .datasets import foreign_weights
+    from .estimators import get
+
+    notes, path = [], None
+    if weights_dir and get(name).has_weights:
+        path = Path(weights_dir) / f"{name}.safetensors"
+        if not path.exists():
+            notes.append(f"no {path}: {name} uses the shipped weights")
+            path = None
+    est = get(name).load(path)
+    w = foreign_weights(name, est, ds) if ds is not None else None
+    return est, notes + ([w] if w else [])

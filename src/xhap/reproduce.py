@@ -9,6 +9,7 @@ from pathlib import Path
 
 from . import __version__
 from .config import QUICK, Config, to_dict
+from .errors import warn
 from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, plan
 from .io import write_csv, write_json
 
@@ -39,7 +40,11 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
         progress(f"[{time.perf_counter() - t0:6.1f} s] {name}")
 
     todo = plan(EXPERIMENTS, set(only) if only else {e.key for e in EXPERIMENTS})
-    step("loading the default dataset and the estimators")
+    origin = weights_dir or "the shipped weights"
+    if cfg.data.source and not weights_dir:
+        weights_dir = str(out / "weights")
+        origin = auto_train(cfg, weights_dir, step)
+    step("loading the dataset and the estimators")
     rt = Runtime.create(cfg, weights_dir=weights_dir, progress=progress)
     ex = Executor(cfg.experiments.workers, scheduler)
     done: dict = {}
@@ -49,15 +54,61 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
             done[e.key] = e.run(rt, ex, done)
     finally:
         ex.close()
+    for w in rt.warnings:
+        warn(w)
     res: dict = {"quick": quick, **{k: r.to_json() for k, r in done.items()},
                  "config": to_dict(cfg), "versions": versions(),
-                 "seconds": time.perf_counter() - t0}
+                 "dataset": rt.dataset.index(), "weights": origin,
+                 "warnings": list(rt.warnings), "seconds": time.perf_counter() - t0}
     step("writing results.json and report.html")
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "results.json", res)
     for r in done.values():
         t = r.table()
         write_csv(out / f"{t.name}.csv", list(t.header), t.rows)
-    write_report(list(done.values()), ReportContext(cfg, quick), out, res["versions"])
+    write_report(list(done.values()), ReportContext(cfg, quick), out, res["versions"],
+                 intro=intro(rt, origin))
     step(f"done: {out / 'report.html'}")
     return res
+
+
+def auto_train(cfg: Config, weights_dir: str, step) -> str:
+    """Train every learned model (each for at most ``experiments.train_budget_min``) and fit
+    the fitted ones on the configured dataset into ``weights_dir``; returns where the report
+    says the weights came from."""
+    from .datasets import open_dataset
+    from .estimators import get
+    from .training import train_into, trainable
+
+    budget = cfg.experiments.train_budget_min
+    c = cfg.replace(**{"train.budget_min": budget})
+    ds = open_dataset(c, progress=step)
+    names = [n for n in trainable(None) if n in set(_names(cfg))]
+    for n in names:
+        step(f"training {n} on {ds.name} ({get(n).kind}"
+             f"{f', at most {budget:g} min' if get(n).kind == 'learned' else ''})")
+        train_into(n, ds, c, weights_dir)
+    return (f"trained here on this dataset into {weights_dir} (default recipe, at most "
+            f"{budget:g} min per learned model)")
+
+
+def _names(cfg: Config) -> tuple[str, ...]:
+    from .estimators import resolve
+
+    return resolve(cfg.experiments.estimators, "experiments.estimators")
+
+
+def intro(rt, origin: str) -> str:
+    """The report's first lines: the dataset, its sessions and splits, where the weights came
+    from, and every warning about them."""
+    from .report.html import esc
+
+    ds, s = rt.dataset, rt.split
+    how = ", ".join(f"{a}: by {h}" for a, h in s.how.items())
+    lines = [f"<p><b>Dataset:</b> {esc(ds.describe())}. Split ({esc(how)}): "
+             f"{len(s.train)} training, {len(s.val)} selection and {len(s.test)} reported "
+             f"session parts"
+             + (" (selection and report use the same held-out sessions)" if s.val_is_test
+                else "") + f". <b>Weights:</b> {esc(origin)}.</p>"]
+    lines += [f"<p><b>Warning:</b> {esc(w)}</p>" for w in rt.warnings]
+    return "".join(lines)

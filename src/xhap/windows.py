@@ -16,7 +16,7 @@ and no Python loop over windows. Sessions are never mixed inside a window.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -43,8 +43,26 @@ def window_views(force: np.ndarray, operator: np.ndarray, L: int, H: int = 1):
 
 @dataclass
 class Split:
+    """Sessions (or parts of sessions) for training, model selection and the reported results.
+
+    ``val`` is what model selection sees (early stopping, the best epoch); ``test`` is what is
+    reported. ``test`` None means the same sessions as ``val`` (``val_is_test``), as with the
+    built-in dataset's held-out repetition. ``how`` says per activity how it was split:
+    ``"repetition"`` or ``"time"`` (one session cut in two with a gap of a window).
+    """
+
     train: list[Trace]
     val: list[Trace]
+    test: list[Trace] | None = None
+    how: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.test is None:
+            self.test = self.val
+
+    @property
+    def val_is_test(self) -> bool:
+        return self.test is self.val
 
 
 def prepare(traces: list[Trace], trim_head: int, trim_tail: int,

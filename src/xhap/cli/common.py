@@ -8,7 +8,7 @@ import math
 import sys
 
 from ..config import Config, load
-from ..errors import XhapError
+from ..errors import XhapError, warn
 
 
 class Parser(argparse.ArgumentParser):
@@ -48,6 +48,19 @@ def add_config_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML config file (defaults: xhap config show)")
 
 
+def add_data_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", metavar="PATH", help="a dataset folder or dataset.toml (default: "
+                   "data.source, else the built-in simulated dataset; docs/data.md)")
+
+
+def data_override(args) -> dict:
+    """``{"data.source": absolute PATH}`` for ``--data`` (absolute: worker processes too)."""
+    from pathlib import Path
+
+    d = getattr(args, "data", None)
+    return {"data.source": str(Path(d).expanduser().resolve())} if d else {}
+
+
 def add_json_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
@@ -80,4 +93,4 @@ def fail(message: str) -> int:
 
 
 __all__ = ["Parser", "finite", "positive_int", "add_config_arg", "add_json_arg", "config_from",
-           "emit", "fail", "XhapError"]
+           "emit", "fail", "warn", "add_data_arg", "data_override", "XhapError"]

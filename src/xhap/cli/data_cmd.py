@@ -10,7 +10,8 @@ from .common import add_config_arg, add_json_arg, config_from, emit, positive_in
 
 def register(sub) -> None:
     data = sub.add_parser("data", help="haptic traces: simulate, inspect, plot")
-    dsub = data.add_subparsers(dest="data_cmd", required=True, metavar="{generate,inspect,plot}")
+    dsub = data.add_subparsers(dest="data_cmd", required=True,
+                               metavar="{generate,index,inspect,plot}")
 
     p = dsub.add_parser("generate", help="simulate sessions into a folder (NPZ, or CSV)")
     p.add_argument("--out", required=True, metavar="DIR")
@@ -21,6 +22,13 @@ def register(sub) -> None:
     p.add_argument("--format", choices=["npz", "csv"], default="npz")
     add_config_arg(p)
     p.set_defaults(func=run_generate)
+
+    p = dsub.add_parser("index", help="the sessions, activities and splits of a dataset "
+                        "folder or dataset.toml, before anything is trained")
+    p.add_argument("path")
+    add_config_arg(p)
+    add_json_arg(p)
+    p.set_defaults(func=run_index)
 
     p = dsub.add_parser("inspect", help="summarise a trace file or Kinaesthetic session")
     p.add_argument("path")
@@ -58,6 +66,31 @@ def run_generate(args) -> int:
         paths = new
     for p in paths:
         print(p)
+    return 0
+
+
+def run_index(args) -> int:
+    from ..datasets import open_dataset
+
+    ds = open_dataset(config_from(args), args.path)
+    ix = ds.index()
+    if args.json:
+        emit(args, ix)
+        return 0
+    print(f"dataset {ds.describe()}")
+    print(f"{'path':<40} {'activity':<14} {'rep':>3} {'format':<12} {'samples':>8} "
+          f"{'rate Hz':>8} {'offset s':>9}")
+    for r in ix["sessions"]:
+        off = "" if r["clock_offset_s"] is None else f"{r['clock_offset_s']:.3f}"
+        print(f"{r['path']:<40} {r['activity']:<14} {r['repetition']:>3} {r['format']:<12} "
+              f"{r['samples']:>8} {r['rate_hz']:>8.1f} {off:>9}")
+    for part, names in ix["splits"].items():
+        print(f"{part}: {', '.join(names)}")
+    by = ", ".join(f"{a} by {h}" for a, h in ix["split_by"].items())
+    print(f"split: {by}" + ("; selection and test share the held-out sessions"
+                            if ix["val_is_test"] else ""))
+    if ix["skipped"]:
+        print(f"skipped (not a trace): {', '.join(ix['skipped'])}")
     return 0
 
 

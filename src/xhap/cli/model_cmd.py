@@ -5,7 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
-from .common import add_config_arg, add_json_arg, config_from, emit, positive_int
+from .common import (
+    add_config_arg,
+    add_data_arg,
+    add_json_arg,
+    config_from,
+    data_override,
+    emit,
+    finite,
+    positive_int,
+    warn,
+)
 
 
 def register(sub) -> None:
@@ -13,17 +23,23 @@ def register(sub) -> None:
     add_json_arg(p)
     p.set_defaults(func=run_models)
 
-    p = sub.add_parser("train", help="train (or fit) an estimator on the default dataset")
-    p.add_argument("--model", required=True, help="a learned or fitted model (xhap models)")
+    p = sub.add_parser("train", help="train (or fit) estimators into a weights folder")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--model", help="a learned or fitted model (xhap models)")
+    g.add_argument("--all", action="store_true", help="every learned model, and fit ridge")
     p.add_argument("--epochs", type=positive_int("--epochs"))
+    p.add_argument("--budget-min", type=finite("--budget-min"),
+                   help="cap each model's training at this many minutes (train.budget_min)")
     p.add_argument("--out", default="runs", metavar="DIR",
-                   help="checkpoints go to DIR/MODEL (default: runs)")
+                   help="weights go to DIR/MODEL.safetensors, checkpoints to DIR/MODEL/ "
+                        "(default: runs); read them back with --weights-dir DIR")
     p.add_argument("--resume", action="store_true", help="continue from DIR/MODEL/last")
     p.add_argument("--tensorboard", action="store_true", help="log to DIR/MODEL/tb")
+    add_data_arg(p)
     add_config_arg(p)
     p.set_defaults(func=run_train)
 
-    p = sub.add_parser("evaluate", help="Table II metrics on the validation split")
+    p = sub.add_parser("evaluate", help="Table II metrics on the test split")
     p.add_argument("--models", help="comma-separated names (default: every registered one)")
     p.add_argument("--weights-dir", metavar="DIR",
                    help="read NAME.safetensors from DIR instead of the shipped weights")
@@ -31,6 +47,7 @@ def register(sub) -> None:
                    help="evaluate every STRIDE-th validation window (default 10)")
     p.add_argument("--out", metavar="DIR", help="also write evaluate.json and table.csv")
     p.add_argument("--latency-calls", type=positive_int("--latency-calls"), default=2000)
+    add_data_arg(p)
     add_json_arg(p)
     add_config_arg(p)
     p.set_defaults(func=run_evaluate)
@@ -50,30 +67,26 @@ def run_models(args) -> int:
 
 
 def run_train(args) -> int:
-    from ..estimators import get
-    from ..evaluation import default_split
-    from ..training import fit, train
+    from ..datasets import open_dataset
+    from ..training import train_into, trainable
 
-    spec = get(args.model)
-    cfg = config_from(args)
-    if spec.kind == "fixed":
-        raise XhapError(f"model {args.model!r} has nothing to train")
-    split = default_split(cfg, print)
-    out = Path(args.out) / args.model
-    if spec.kind == "fitted":
-        est = fit(args.model, split, cfg)
-        print(spec.save(est, out / f"{args.model}.safetensors", {"seed": cfg.seed}))
-        return 0
-    r = train(args.model, split, cfg, out, epochs=args.epochs, resume=args.resume,
-              tensorboard=args.tensorboard)
-    print(f"best epoch {r.best_epoch + 1}: val MSE {r.best_val_mse:.4e} N^2; "
-          f"checkpoints in {out}")
+    if args.budget_min is not None and args.budget_min <= 0:
+        raise XhapError(f"--budget-min must be positive, got {args.budget_min:g}")
+    names = trainable(None if args.all else [args.model])
+    cfg = config_from(args, **data_override(args), **{"train.budget_min": args.budget_min})
+    ds = open_dataset(cfg, progress=print)
+    print(f"dataset: {ds.describe()}")
+    for n in names:
+        path = train_into(n, ds, cfg, args.out, epochs=args.epochs, resume=args.resume,
+                          tensorboard=args.tensorboard)
+        print(f"{n}: {path}")
     return 0
 
 
 def run_evaluate(args) -> int:
-    from ..estimators import load, resolve
-    from ..evaluation import default_split, evaluate, windows_for
+    from ..datasets import open_dataset
+    from ..estimators import resolve
+    from ..evaluation import evaluate, open_estimator, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..realtime.cost import latency
@@ -81,12 +94,15 @@ def run_evaluate(args) -> int:
     names = resolve(args.models.split(",") if args.models is not None else None, "--models")
     if args.models is not None and not names:
         raise XhapError("--models names no model")
-    ests = {n: load(n, Path(args.weights_dir) / f"{n}.safetensors" if args.weights_dir
-                    else None) for n in names}
-    cfg = config_from(args)
-    split = default_split(cfg)
+    cfg = config_from(args, **data_override(args))
+    ds = open_dataset(cfg)
+    ests = {}
+    for n in names:
+        ests[n], notes = open_estimator(n, args.weights_dir, ds)
+        for w in notes:
+            warn(w)
     L = cfg.data.window            # for the receivers that take any window
-    val = windows_for(ests.values(), split.val, L, stride=args.stride)
+    val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
     out = {}
     for n, e in ests.items():
         m = evaluate(e, val, default_window=L)

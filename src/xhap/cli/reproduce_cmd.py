@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_config_arg, config_from
+from .common import add_config_arg, add_data_arg, config_from, data_override
 
 
 def _common(p) -> None:
@@ -10,7 +10,10 @@ def _common(p) -> None:
     p.add_argument("--quick", action="store_true", help="small version (<= 2 minutes)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="run the sweep points on a Dask distributed cluster")
-    p.add_argument("--weights-dir", metavar="DIR", help="weights instead of the shipped ones")
+    p.add_argument("--weights-dir", metavar="DIR",
+                   help="weights from DIR (xhap train --out DIR); with --data and no "
+                        "--weights-dir every learned model is trained first, into OUT/weights")
+    add_data_arg(p)
     add_config_arg(p)
 
 
@@ -27,7 +30,8 @@ def register(sub) -> None:
 def run_reproduce(args) -> int:
     from ..reproduce import run_all
 
-    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir)
+    run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
+            args.weights_dir)
     return 0
 
 
@@ -39,6 +43,6 @@ def run_experiment(args) -> int:
     known = [e.name for e in EXPERIMENTS]
     if args.name not in known:
         raise XhapError(f"unknown experiment {args.name!r} (known: {', '.join(known)})")
-    run_all(config_from(args), args.out, args.quick, args.scheduler, args.weights_dir,
-            {args.name})
+    run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
+            args.weights_dir, {args.name})
     return 0

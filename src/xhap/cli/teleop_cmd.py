@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import XhapError
-from .common import add_json_arg, config_from, emit, finite, positive_int
+from .common import add_json_arg, config_from, data_override, emit, finite, positive_int, warn
 
 
 def _addr(text: str) -> tuple[str, int]:
@@ -14,15 +14,21 @@ def _addr(text: str) -> tuple[str, int]:
         raise XhapError(f"expected HOST:PORT, got {text!r}") from None
 
 
-def _trace(args):
-    from ..evaluation import default_split
+def _dataset(args):
+    from ..datasets import open_dataset
+
+    return open_dataset(config_from(args, **data_override(args)))
+
+
+def _trace(args, ds=None):
+    """--trace, else a session of the dataset's test split (Dyn. Push where there is one)."""
     from ..traces.loaders import load_any
 
     if getattr(args, "trace", None):
         tr = load_any(args.trace)
     else:
-        cfg = config_from(args)
-        tr = next(t for t in default_split(cfg).val if t.activity == "dyn_push")
+        test = (ds or _dataset(args)).split.test
+        tr = next((t for t in test if t.activity == "dyn_push"), test[0])
     n = int(args.seconds * 1000)
     if n < 10:
         raise XhapError(f"--seconds must be at least 0.01, got {args.seconds}")
@@ -49,7 +55,10 @@ def _loss_mask(args, n):
 
 def _common(p, trace=True):
     if trace:
-        p.add_argument("--trace", metavar="PATH", help="default: the Dyn. Push validation trace")
+        p.add_argument("--trace", metavar="PATH",
+                       help="default: the Dyn. Push (else the first) test session of --data")
+        p.add_argument("--data", metavar="PATH",
+                       help="dataset folder or dataset.toml (default: the built-in one)")
         p.add_argument("--seconds", type=finite("--seconds"), default=5.0)
     p.add_argument("--config", metavar="FILE")
 
@@ -72,10 +81,22 @@ def _window(est) -> int:
     return window_of(est, DataConfig().window)
 
 
-def _estimator(args):
+def _estimator(args, ds=None):
+    """The estimator on its backend (weights from --weights-dir when given); a warning when
+    its weights were trained on other data than ``ds``."""
+    from pathlib import Path
+
+    from ..datasets import foreign_weights
+    from ..estimators import get
     from ..realtime.backends import open_estimator
 
-    est = open_estimator(args.model, args.backend)
+    weights = None
+    if args.weights_dir and get(args.model).has_weights:
+        weights = Path(args.weights_dir) / f"{args.model}.safetensors"
+    est = open_estimator(args.model, args.backend, weights)
+    w = foreign_weights(args.model, est, ds) if ds is not None else None
+    if w:
+        warn(w)
     return est, est.backend
 
 
@@ -98,6 +119,7 @@ def register(sub) -> None:
     p = tsub.add_parser("operator", help="operator: receive on --listen, restore, log")
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
     p.add_argument("--model", default="xhap")
+    p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
     p.add_argument("--threshold", type=finite("--threshold"), default=0.1,
                    help="restoration threshold T_thr (N) against the replayed trace")
@@ -108,6 +130,7 @@ def register(sub) -> None:
     p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
     p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
     p.add_argument("--model", default="xhap")
+    p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
     p.add_argument("--threshold", type=finite("--threshold"), default=0.1)
     add_json_arg(p)
@@ -151,8 +174,9 @@ def run_operator(args) -> int:
 
     from ..realtime.teleop import operate, summary
 
-    est, backend = _estimator(args)      # first: a missing backend fails before any work
-    tr = _trace(args)
+    ds = None if args.trace else _dataset(args)
+    est, backend = _estimator(args, ds)  # first: a missing backend fails before any work
+    tr = _trace(args, ds)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
     log = operate(s, tr.operator.astype("float32"), est, _window(est), None,
@@ -166,8 +190,9 @@ def run_operator(args) -> int:
 def run_demo(args) -> int:
     from ..realtime.teleop import demo
 
-    est, backend = _estimator(args)
-    tr = _trace(args)
+    ds = None if args.trace else _dataset(args)
+    est, backend = _estimator(args, ds)
+    tr = _trace(args, ds)
     drop = _loss_mask(args, len(tr))
     res = {"backend": backend, **demo(tr, est, _window(est), drop,
                                       args.threshold, spin=args.spin)}

@@ -18,10 +18,9 @@ import dataclasses
 import os
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 from ..config import Config, from_dict, to_dict
-from ..estimators import load, resolve, window_of
+from ..estimators import resolve, window_of
 from ..restoration import Stream, StreamRestorer
 
 BASELINE = "baseline"
@@ -43,17 +42,20 @@ class Runtime:
         self.spec = spec
         self.cfg = spec.config()
         self.progress = progress or (lambda msg: None)
-        from ..evaluation import default_split
+        from ..datasets import open_dataset
 
-        self.split = default_split(self.cfg, self.progress)
+        self.dataset = open_dataset(self.cfg, progress=self.progress)
+        self.split = self.dataset.split
         n = self.cfg.experiments.stream_samples
-        val = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in self.split.val]
+        # the reported sessions (the test split), cut to stream_samples each when set
+        val = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in self.split.test]
         self.val = val
         self.stream = Stream.from_traces(val)
         self.L = self.cfg.data.window          # for the receivers that take any window
         self.names = resolve(self.cfg.experiments.estimators, "experiments.estimators")
         self._est: dict = {}
         self._rest: dict = {}
+        self.warnings: list[str] = []          # one line each: foreign or missing weights
 
     @classmethod
     def create(cls, cfg: Config, weights_dir: str | None = None, progress=None) -> Runtime:
@@ -63,10 +65,13 @@ class Runtime:
         return cls(spec, progress)
 
     def estimator(self, name: str):
+        """``name`` with weights from the weights folder (``NAME.safetensors``), else the
+        shipped ones; weights trained on other data than this dataset's add a warning."""
         if name not in self._est:
-            path = (Path(self.spec.weights_dir) / f"{name}.safetensors"
-                    if self.spec.weights_dir else None)
-            self._est[name] = load(name, path)
+            from ..evaluation import open_estimator
+
+            self._est[name], notes = open_estimator(name, self.spec.weights_dir, self.dataset)
+            self.warnings.extend(notes)
         return self._est[name]
 
     def window(self, name: str) -> int:

@@ -48,7 +48,8 @@ padding:3px 7px;text-align:right}th{background:#eee}.p{color:#777;font-size:11px
 figure{margin:1em 0}img{max-width:100%}figcaption{color:#555;font-size:12px}"""
 
 
-def write_report(results, ctx, out: str | Path, versions: dict | None = None) -> Path:
+def write_report(results, ctx, out: str | Path, versions: dict | None = None,
+                 intro: str = "") -> Path:
     """Draw every result's figures into ``out`` and write ``out/report.html``: one section per
     result (in the order given), each followed by its figures."""
     out = Path(out)
@@ -60,7 +61,7 @@ def write_report(results, ctx, out: str | Path, versions: dict | None = None) ->
             f"table and figure, ours beside the paper's. Mode: "
             f"{'quick' if ctx.quick else 'full'}; {esc(versions or {})}. Paper "
             f"mode restores a loss only if its error is within T_thr (an oracle rule); "
-            f"deployable mode always pushes the estimate.</p>")
+            f"deployable mode always pushes the estimate.</p>{intro}")
     doc = (f"<!doctype html><html><head><meta charset=utf-8><title>xhap report</title>"
            f"<style>{CSS}</style></head><body>{head}{''.join(parts)}</body></html>")
     return write_text(out / "report.html", doc)

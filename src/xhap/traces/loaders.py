@@ -181,7 +181,9 @@ def load_kinaesthetic(path: str | Path, rate_hz: float = 1000.0, align: str = "x
     meta = {"source": "kinaesthetic", "client": str(cpath), "server": str(spath),
             "clock_offset_s": offset, "align": align, "rate_hz": rate_hz,
             "activity": cpath.name[: -len("client.csv")].rstrip("_- ") or "unknown"}
-    return Trace(t - t[0], _interp(t, client.t, client.pos), _interp(t, client.t, client.vel),
+    # exact sample times (t - t[0] would carry the rounding of epoch-scale timestamps)
+    return Trace(np.arange(len(t)) / rate_hz, _interp(t, client.t, client.pos),
+                 _interp(t, client.t, client.vel),
                  _interp(t + offset, server.t, server.force), meta)
 
 

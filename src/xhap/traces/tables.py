@@ -37,7 +37,67 @@ def _is_number(text: str) -> bool:
 
 def read_table(path: str | Path, comment: str = "#") -> tuple[list[str] | None, np.ndarray,
                                                                 list[int]]:
-    """Read a numeric table with an optional header row.
+    """Read a numeric table with an optional header row (pyarrow's C parser for well-formed
+    files, the strict line-by-line reader for everything else and for the error message).
+
+    Returns (header or None, data [rows, cols] float64, 1-based line number of each row).
+    Raises :class:`TraceFileError` for an empty file, a row with the wrong number of fields
+    (truncated), a field that is not a number, or NaN/inf, naming the line and column.
+    """
+    fast = _read_fast(Path(path), comment)
+    return fast if fast is not None else read_table_strict(path, comment)
+
+
+def _read_fast(path: Path, comment: str):
+    """pyarrow.csv over a delimited file without interior comments or blank lines; None when
+    anything is unusual (the strict reader then parses it and names the problem)."""
+    try:
+        import pyarrow as pa
+        from pyarrow import csv as pacsv
+    except ImportError:
+        return None
+    try:
+        raw = path.read_bytes()
+    except OSError:
+        return None
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    pos, skip, first = 0, 0, None
+    while pos < len(raw):                                # leading comments and blank lines
+        end = raw.find(b"\n", pos)
+        end = len(raw) if end < 0 else end
+        line = raw[pos:end].decode("utf-8", "replace").strip()
+        if line and not line.startswith(comment):
+            first = line
+            break
+        pos, skip = end + 1, skip + 1
+    if first is None:
+        return None
+    delim = sniff_delimiter(first)
+    body = raw[pos:]
+    if delim is None or b"\n" + comment.encode() in body or b"\n\n" in body.replace(b"\r", b""):
+        return None
+    fields = _split(first, delim)
+    header = None if all(_is_number(f) for f in fields if f != "") else fields
+    try:
+        names = [f"c{j}" for j in range(len(fields))]
+        table = pacsv.read_csv(pa.py_buffer(body), read_options=pacsv.ReadOptions(
+            column_names=names, skip_rows=1 if header else 0),
+            parse_options=pacsv.ParseOptions(delimiter=delim),
+            convert_options=pacsv.ConvertOptions(column_types={n: pa.float64() for n in names}))
+        data = np.column_stack([table.column(n).to_numpy(zero_copy_only=False)
+                                for n in names]) if table.num_rows else None
+    except (pa.ArrowInvalid, pa.ArrowTypeError, ValueError):
+        return None
+    if data is None or not np.isfinite(data).all():
+        return None
+    first_line = skip + (2 if header else 1)             # 1-based line of the first data row
+    return header, np.ascontiguousarray(data, np.float64), np.arange(data.shape[0]) + first_line
+
+
+def read_table_strict(path: str | Path, comment: str = "#") -> tuple[list[str] | None,
+                                                                     np.ndarray, list[int]]:
+    """Read a numeric table with an optional header row, line by line.
 
     Returns (header or None, data [rows, cols] float64, 1-based line number of each row).
     Raises :class:`TraceFileError` for an empty file, a row with the wrong number of fields

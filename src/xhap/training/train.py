@@ -106,9 +106,11 @@ def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
 
 
 def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
-           gen: torch.Generator, desc: str | None) -> tuple[float, int]:
+           gen: torch.Generator, desc: str | None,
+           deadline: float | None = None) -> tuple[float, int]:
     """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step.
-    Returns (summed batch loss, batches); ``desc`` shows a progress bar."""
+    Returns (summed batch loss, batches); ``desc`` shows a progress bar; past ``deadline``
+    (``time.perf_counter()``) the epoch ends early."""
     module.train()
     batches = range(0, order.size, tc.batch_size)
     bar = None
@@ -119,6 +121,8 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
         batches = bar
     run_loss, nb = 0.0, 0
     for i in batches:
+        if deadline is not None and nb and time.perf_counter() > deadline:
+            break
         xt, xo, y = (torch.from_numpy(a) for a in ws.gather(order[i:i + tc.batch_size]))
         preds = rollout(module, xt, xo, y, eps, gen)
         loss = composite_loss(preds, y, tc.lambda_mse, tc.lambda_rel, tc.tau)
@@ -136,10 +140,13 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
 
 def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int | None = None,
           resume: bool = False, progress: bool = True, tensorboard: bool = False,
-          stop_after: int | None = None) -> TrainResult:
+          stop_after: int | None = None, provenance: dict | None = None) -> TrainResult:
     """Train learned model ``name`` on ``split``; checkpoints in ``out_dir``.
 
     ``stop_after`` ends the run after that many epochs of *this call* (to test resume).
+    ``train.budget_min`` > 0 caps the wall time of this call (whichever of the epochs and the
+    budget ends first; the last, partial epoch is validated and kept). ``provenance`` (dataset
+    fingerprint, name, splits) goes into every manifest; default: the split's fingerprint.
     """
     tc = cfg.train
     E = epochs or tc.epochs
@@ -162,9 +169,10 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     module.set_normalizer(norm)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
-    data_fp = fingerprint(split.train + split.val)
+    prov = provenance or {"dataset": fingerprint(split.train + split.val)}
+    deadline = t_start + 60.0 * tc.budget_min if tc.budget_min > 0 else None
     manifest_base = {"model": name, "window": L, "config": to_dict(arch),
-                     "train": to_dict(tc), "seed": cfg.seed, "dataset": data_fp,
+                     "train": to_dict(tc), "seed": cfg.seed, **prov,
                      "epochs_planned": E}
 
     start, history, best, best_epoch, bad = 0, [], float("inf"), -1, 0
@@ -204,7 +212,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
                                                                  len(train_ws))
         order = rng.choice(len(train_ws), n, replace=False)
         run_loss, nb = _epoch(module, opt, train_ws, order, tc, eps, gen,
-                              f"{name} epoch {epoch + 1}/{E}" if progress else None)
+                              f"{name} epoch {epoch + 1}/{E}" if progress else None, deadline)
         lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
         val = evaluate_mse(module, val_ws, val_idx)
@@ -230,6 +238,10 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
                 "best_epoch": best_epoch, "bad_epochs": bad, "scheduler": sched.state_dict(),
                 "torch_rng": torch.get_rng_state().tolist(), "metrics": {"val_mse": val}})
         done_this_call += 1
+        if deadline is not None and time.perf_counter() > deadline:
+            if progress:
+                print(f"{name}: time budget of {tc.budget_min:g} min reached", flush=True)
+            break
         if stop_after is not None and done_this_call >= stop_after:
             break
     if writer is not None:

@@ -1,0 +1,234 @@
+"""Own recordings: a dataset folder in two foreign formats (Kinaesthetic pairs with clock
+offsets, TUM files) goes through data index, train, evaluate and reproduce, and the numbers are
+computed on that data."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from xhap.cli.main import main
+from xhap.config import Config
+from xhap.datasets import open_dataset
+from xhap.traces.export import write_kinaesthetic, write_tum
+
+OFFSETS = {1: 2.5, 2: -1.25}
+
+
+def _session(activity, rep, seconds=16):
+    from xhap.traces.dataset import _one
+
+    return _one((activity, rep, 3, seconds + 4.0)).slice(2000, 2000 + seconds * 1000)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("recordings")
+    for r, off in OFFSETS.items():
+        write_kinaesthetic(_session("dyn_push", r), root / "push", f"trial{r}", off, 2)
+    for r in (1, 2):
+        write_tum(_session("rb_tap", r), root / "tap" / f"tap_{r}.txt")
+    write_tum(_session("rb_push_hold", 0), root / "hold" / "hold.csv")
+    (root / "notes.txt").write_text("not a trace\n")
+    return root
+
+
+def _cli(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_index_finds_sessions_splits_and_offsets(dataset, capsys):
+    rc, out, _ = _cli(capsys, "data", "index", str(dataset), "--json")
+    assert rc == 0
+    ix = json.loads(out)
+    rows = {r["path"]: r for r in ix["sessions"]}
+    assert set(rows) == {"push/trial1Client.csv", "push/trial2Client.csv", "tap/tap_1.txt",
+                         "tap/tap_2.txt", "hold/hold.csv"}
+    assert ix["activities"] == ["hold", "push", "tap"]
+    for r in (1, 2):    # the offset found is within the robot's 2-sample following delay
+        got = rows[f"push/trial{r}Client.csv"]
+        assert got["clock_offset_s"] == pytest.approx(OFFSETS[r] + 0.001, abs=2.5e-3)
+        assert got["repetition"] == r and got["format"] == "kinaesthetic"
+        assert got["rate_hz"] == pytest.approx(1000.0)
+    assert ix["splits"]["test"] == ["hold/hold.csv", "push/trial2Client.csv", "tap/tap_2.txt"]
+    assert "push/trial1Client.csv" in ix["splits"]["train"]
+    assert ix["split_by"] == {"hold": "time", "push": "repetition", "tap": "repetition"}
+    assert ix["skipped"] == ["notes.txt"] and ix["val_is_test"] is True
+
+
+def test_split_by_time_keeps_a_window_gap(dataset):
+    cfg = Config().replace(**{"data.source": str(dataset)})
+    ds = open_dataset(cfg)
+    hold_train = next(t for t in ds.split.train if t.activity == "hold")
+    hold_val = next(t for t in ds.split.val if t.activity == "hold")
+    full = next(t for t in ds.traces if t.activity == "hold")
+    start = int(np.flatnonzero(np.all(full.force == hold_val.force[0], axis=1))[0])
+    assert len(hold_train) + cfg.data.window <= start          # a gap of at least a window
+    assert np.array_equal(full.force[: len(hold_train)], hold_train.force)
+    assert len(hold_val) == pytest.approx(0.25 * len(full), abs=2)
+    # no session in two parts (time-split sessions are cut, never shared)
+    assert not {id(t) for t in ds.split.train} & {id(t) for t in ds.split.val}
+
+
+def test_second_load_comes_from_the_cache(dataset):
+    cfg = Config().replace(**{"data.source": str(dataset)})
+    first = open_dataset(cfg)
+    again = open_dataset(cfg)
+    assert again.cached == len(again.entries)
+    for a, b in zip(first.traces, again.traces):
+        assert np.array_equal(a.force, b.force) and np.array_equal(a.pos, b.pos)
+
+
+def test_train_then_evaluate_on_the_same_folder(dataset, tmp_path, capsys):
+    w = tmp_path / "runs"
+    rc, _, _ = _cli(capsys, "train", "--data", str(dataset), "--model", "ridge", "--out", str(w))
+    assert rc == 0 and (w / "ridge.safetensors").exists()
+    man = json.loads((w / "ridge.json").read_text())
+    cfg = Config().replace(**{"data.source": str(dataset.resolve())})
+    ds = open_dataset(cfg)
+    assert man["dataset"] == ds.fingerprint and man["dataset_name"] == dataset.name
+    assert man["splits"]["test"] == ds.index()["splits"]["test"]
+    rc, out, err = _cli(capsys, "evaluate", "--data", str(dataset), "--weights-dir", str(w),
+                        "--models", "ridge,zoh", "--json", "--latency-calls", "10")
+    assert rc == 0 and "warning" not in err            # trained on this very data
+    got = json.loads(out)
+    # the same numbers as a direct API call on that split
+    from xhap.estimators import get
+    from xhap.evaluation import evaluate, windows_of
+
+    ref = evaluate(get("ridge").load(w / "ridge.safetensors"),
+                   windows_of(ds.split.test, 20, stride=10))
+    assert got["ridge"]["mse"] == pytest.approx(ref["mse"], rel=1e-9)
+    assert set(got["ridge"]["per_activity"]) == {"hold", "push", "tap"}
+    # and not the default dataset's
+    rc, out, _ = _cli(capsys, "evaluate", "--models", "zoh", "--json", "--latency-calls", "10")
+    assert json.loads(out)["zoh"]["mse"] != got["zoh"]["mse"]
+
+
+def test_foreign_weights_warn_once_per_model(dataset, capsys):
+    rc, _, err = _cli(capsys, "evaluate", "--data", str(dataset), "--models", "ridge,zoh",
+                      "--latency-calls", "10")
+    lines = [ln for ln in err.splitlines() if ln]
+    assert rc == 0 and len(lines) == 1
+    assert "ridge weights were trained on built-in" in lines[0]
+    assert f"not on {dataset.name}" in lines[0]
+
+
+def test_train_all_with_a_budget_then_reproduce_quick(dataset, tmp_path):
+    """The README workflow through the CLI: train --all with a budget, then reproduce --quick
+    on the same data with those weights (a subprocess each, as a user runs them)."""
+    w, out = tmp_path / "runs", tmp_path / "out"
+    conf = tmp_path / "c.toml"
+    conf.write_text('[experiments]\nestimators = ["xhap", "zoh", "ridge"]\n'
+                    '[train]\nwindows_per_epoch = 2000\nval_windows = 1000\n')
+    r = subprocess.run([sys.executable, "-m", "xhap", "train", "--data", str(dataset),
+                        "--model", "xhap", "--budget-min", "0.05", "--out", str(w),
+                        "--config", str(conf)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-m", "xhap", "train", "--data", str(dataset),
+                        "--model", "ridge", "--out", str(w)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((w / "xhap.json").read_text())["train"]["budget_min"] == 0.05
+    r = subprocess.run([sys.executable, "-m", "xhap", "reproduce", "--quick", "--data",
+                        str(dataset), "--weights-dir", str(w), "--out", str(out),
+                        "--config", str(conf)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "warning" not in r.stderr
+    res = json.loads((out / "results.json").read_text())
+    assert res["dataset"]["name"] == dataset.name and str(w) in res["weights"]
+    assert set(res["model_table"]["table"]["zoh"]["per_activity"]) == {"hold", "push", "tap"}
+    html = (out / "report.html").read_text()
+    assert f"<b>Dataset:</b> {dataset.name}" in html and "hold: by time" in html
+
+
+@pytest.mark.slow
+def test_reproduce_quick_trains_first_without_weights(dataset, tmp_path):
+    out = tmp_path / "out"
+    conf = tmp_path / "c.toml"
+    conf.write_text('[experiments]\nestimators = ["tcn", "zoh", "ridge"]\n'
+                    'train_budget_min = 0.05\n'
+                    '[train]\nwindows_per_epoch = 2000\nval_windows = 1000\n')
+    r = subprocess.run([sys.executable, "-m", "xhap", "reproduce", "--data", str(dataset),
+                        "--out", str(out), "--config", str(conf), "--quick"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (out / "weights" / "tcn.safetensors").exists()
+    assert (out / "weights" / "ridge.safetensors").exists()
+    res = json.loads((out / "results.json").read_text())
+    assert "trained here on this dataset" in res["weights"] and not res["warnings"]
+
+
+def _fails(argv, needle, tmp_path):
+    out = tmp_path / "never"
+    r = subprocess.run([sys.executable, "-m", "xhap", *argv, "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_bad_datasets_one_line_nothing_written(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "a.txt").write_text("hello\n")
+    _fails(["train", "--model", "ridge", "--data", str(empty)], "no recognised session",
+           tmp_path)
+    half = tmp_path / "half" / "push"
+    write_kinaesthetic(_session("dyn_push", 1, 4), half, "t1")
+    (half / "t1Server.csv").unlink()
+    _fails(["train", "--model", "ridge", "--data", str(half.parent)],
+           "t1Client.csv: missing the other half", tmp_path)
+    rates = tmp_path / "rates"
+    tr = _session("rb_tap", 1, 4)
+    write_tum(tr, rates / "tap" / "a_1.txt")
+    import dataclasses
+
+    slow = dataclasses.replace(tr, t=tr.t * 2)          # 500 Hz
+    write_tum(slow, rates / "tap" / "a_2.csv", with_time=True)
+    _fails(["train", "--model", "ridge", "--data", str(rates)], "a_2.csv", tmp_path)
+    short = tmp_path / "short"
+    write_tum(_session("rb_tap", 1, 4).slice(0, 15), short / "tap" / "x_1.txt")
+    write_tum(_session("rb_tap", 2, 4), short / "tap" / "x_2.txt")
+    _fails(["train", "--model", "ridge", "--data", str(short)], "x_1.txt: 15 samples",
+           tmp_path)
+    lone = tmp_path / "lone"
+    write_tum(_session("rb_tap", 1, 4).slice(0, 60), lone / "tap" / "only.txt")
+    _fails(["train", "--model", "ridge", "--data", str(lone)], "too short to split by time",
+           tmp_path)
+    man = tmp_path / "m" / "dataset.toml"
+    man.parent.mkdir()
+    man.write_text('[[session]]\npath = "gone.csv"\nactivity = "push"\n')
+    _fails(["train", "--model", "ridge", "--data", str(man)], "gone.csv: no such file",
+           tmp_path)
+    _fails(["reproduce", "--quick", "--data", str(tmp_path / "nowhere")], "no such dataset",
+           tmp_path)
+
+
+def test_manifest_units_axes_and_trims(dataset, tmp_path):
+    tr = _session("rb_tap", 1, 8)
+    mm = dataclasses_replace(tr, pos=tr.pos * 1000.0, vel=tr.vel * 1000.0)
+    write_tum(mm, tmp_path / "rec" / "a.txt")
+    write_tum(mm, tmp_path / "rec" / "b.txt")
+    (tmp_path / "rec" / "dataset.toml").write_text(
+        '[dataset]\nname = "lab"\nunits = {pos = "mm", vel = "mm/s"}\n\n'
+        '[[session]]\npath = "a.txt"\nactivity = "tap"\nrepetition = 0\naxes = ["y", "-x", "z"]\n'
+        'trim_head_s = 1.0\n\n'
+        '[[session]]\npath = "b.txt"\nactivity = "tap"\nrepetition = 1\n')
+    ds = open_dataset(Config(), tmp_path / "rec")
+    assert ds.name == "lab"
+    a = ds.traces[0]
+    assert np.allclose(a.pos[:, 0], tr.pos[:, 1], atol=1e-9)
+    assert np.allclose(a.pos[:, 1], -tr.pos[:, 0], atol=1e-9)
+    assert np.allclose(a.force[:, 1], -tr.force[:, 0], atol=1e-8)
+    assert len(ds.split.train[0]) == len(tr) - 1000                  # 1 s trimmed at 1 kHz
+
+
+def dataclasses_replace(tr, **kw):
+    import dataclasses
+
+    return dataclasses.replace(tr, **kw)
