@@ -17,11 +17,12 @@ import time
 from pathlib import Path
 
 from xhap.config import Config
+from xhap.datasets import open_dataset
 from xhap.estimators import get
-from xhap.evaluation import VAL_STRIDE, default_split, evaluate, windows_of
+from xhap.evaluation import VAL_STRIDE, evaluate, windows_of
 from xhap.io import write_json
 from xhap.training import fit, train
-from xhap.training.train import fingerprint
+from xhap.training.workflow import provenance
 
 RECIPES = {
     "xhap": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
@@ -37,7 +38,7 @@ def departures(recipe: dict, n_train: int) -> list[str]:
             f"{recipe['windows_per_epoch']:,} of {n_train:,} training windows drawn per epoch "
             "(the paper uses all)",
             f"rollout horizon H = {recipe['horizon']} for scheduled teacher forcing",
-            "trained on the simulated default dataset, not the Phantom Omni recordings"]
+            "trained on the simulated built-in dataset, not the Phantom Omni recordings"]
 
 
 def main() -> None:
@@ -45,14 +46,19 @@ def main() -> None:
     ap.add_argument("--models", default="xhap,tcn,convlstmtran,ridge")
     ap.add_argument("--ablation", action="store_true")
     ap.add_argument("--runs", default="runs")
-    ap.add_argument("--out", default="src/xhap/weights")
+    ap.add_argument("--out", help="default: src/xhap/weights/WORLD")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    ap.add_argument("--world", choices=["virtual", "robot"], default="virtual")
+    ap.add_argument("--budget-min", type=float, default=0.0,
+                    help="cap each learned model's training (minutes; 0: the recipe's epochs)")
     a = ap.parse_args()
-    cfg = Config().replace(**{"train.threads": a.threads})
-    split = default_split(cfg, print)
+    cfg = Config().replace(**{"train.threads": a.threads, "data.world": a.world,
+                              "train.budget_min": a.budget_min})
+    ds = open_dataset(cfg, progress=print)
+    split = ds.split
+    prov = provenance(ds)
     L = cfg.data.window
     val = windows_of(split.val, L, stride=VAL_STRIDE)
-    fp = fingerprint(split.train + split.val)
     n_train = sum(len(t) - L for t in split.train)
 
     if a.ablation:
@@ -67,7 +73,7 @@ def main() -> None:
                   f"({r.seconds:.0f} s)", flush=True)
         write_json(Path(a.runs) / "ablation.json", res)
 
-    out = Path(a.out)
+    out = Path(a.out or f"src/xhap/weights/{a.world}")
     for name in a.models.split(","):
         t0 = time.perf_counter()
         spec = get(name)
@@ -75,18 +81,19 @@ def main() -> None:
             est = fit(name, split, cfg)
             m = evaluate(est, val)
             spec.save(est, out / f"{name}.safetensors", {
-                "dataset": fp, "seed": cfg.seed, "metrics": m, "val_stride": VAL_STRIDE,
+                **prov, "seed": cfg.seed, "metrics": m, "val_stride": VAL_STRIDE,
                 "fit_windows": 200_000})
             print(f"{name}: mse {m['mse']:.3e} r@0.05 {m['restoration_005']:.3f}", flush=True)
             continue
         recipe = RECIPES[name]
         c = cfg.replace(**{f"train.{k}": v for k, v in recipe.items()})
-        r = train(name, split, c, Path(a.runs) / name, progress=False)
-        est = spec.load(Path(a.runs) / name / "best.safetensors")
+        r = train(name, split, c, Path(a.runs) / a.world / name, progress=False,
+                  provenance=prov)
+        est = spec.load(Path(a.runs) / a.world / name / "best.safetensors")
         man = est.manifest
         m = evaluate(est, val)
         spec.save(est, out / f"{name}.safetensors", {
-            "dataset": fp, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
+            **prov, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
             "val_stride": VAL_STRIDE, "train": dataclasses.asdict(c.train),
             "history": r.history, "train_seconds": r.seconds, "departures":
             departures(recipe, n_train)})

@@ -48,3 +48,19 @@ def test_config_unknown_key(tmp_path):
     p.write_text("[train]\nepochz = 3\n")
     r = xhap("train", "--model", "xhap", "--config", str(p))
     assert r.returncode == 2 and "train.epochz" in r.stderr
+
+
+def test_train_then_evaluate_reads_the_same_folder(tmp_path, capsys):
+    """xhap train --out runs --model ridge && xhap evaluate --weights-dir runs --models ridge."""
+    import json
+
+    from xhap.cli.main import main
+
+    runs = tmp_path / "runs"
+    assert main(["train", "--out", str(runs), "--model", "ridge"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--weights-dir", str(runs), "--models", "ridge", "--json",
+                 "--latency-calls", "10", "--stride", "50"]) == 0
+    out = capsys.readouterr()
+    assert "warning" not in out.err           # fitted on this (built-in) data
+    assert json.loads(out.out)["ridge"]["params"] == 552

@@ -112,6 +112,10 @@ class CoverageConfig:
 class DataConfig:
     """Haptic traces, splits and windows (paper Sec. V-A)."""
 
+    # the built-in world: "virtual" (forces rendered from the device position, the paper's
+    # Phantom Omni regime) or "robot" (a compliant follower with a force sensor)
+    world: str = field(default="virtual", metadata=_choice("virtual", "robot"))
+    device: str = field(default="omni", metadata=_choice("omni", "falcon"))   # virtual world
     activities: tuple[str, ...] = field(default=ACTIVITIES)
     repetitions: int = field(default=3, metadata=_range(1, 100))
     duration_s: float = field(default=120.0, metadata=_range(1.0, 3600.0))

@@ -78,9 +78,12 @@ def open_estimator(name: str, weights_dir: str | None, ds=None) -> tuple[object,
     from pathlib import Path
 
     from .datasets import foreign_weights
+    from .errors import XhapError
     from .estimators import get
 
     notes, path = [], None
+    if weights_dir and not Path(weights_dir).is_dir():
+        raise XhapError(f"{weights_dir}: weights folder not found")
     if weights_dir and get(name).has_weights:
         path = Path(weights_dir) / f"{name}.safetensors"
         if not path.exists():

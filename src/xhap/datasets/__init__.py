@@ -104,7 +104,7 @@ def _builtin(cfg: Config, progress=None) -> Dataset:
     split.how = {a: "repetition" for a in d.activities}
     entries = [Entry(Path(session_name(t.activity, int(t.meta.get("repetition", 0)))), (),
                      "simulated", t.activity, int(t.meta.get("repetition", 0))) for t in traces]
-    return Dataset(BUILTIN, None, entries, traces, split)
+    return Dataset(f"{BUILTIN} ({d.world} world)", None, entries, traces, split)
 
 
 def _trim(tr: Trace, e: Entry, window: int) -> Trace:

@@ -45,6 +45,14 @@ class Human:
         self.grip = 1.0
         self.zs = p.surface_z_m
         self.top = p.surface_z_m + p.object_height_m
+        # the stiffness the human's force regulation expects (the follower's, or the rendered)
+        self.k_contact = p.robot_kp_nm
+        # tapping: the height range above the surface a tap starts from, and the stand-off from
+        # an object's face (m); the virtual world taps from higher, i.e. faster
+        self.tap_lift = (0.003, 0.006)
+        self.tap_standoff = 0.004
+        self.tap_dwell = (0.008, 0.02)      # s from the peak force to the reflex lift
+        self.tap_hold = None                # (lo, hi) s resting at the bottom of a tap, or None
 
     # ---------------------------------------------------------------- primitives
     def move(self, target, T: float | None = None, grip: float = 1.0):
@@ -72,7 +80,7 @@ class Human:
         p = self.p
         n = max(1, int(round(T / self.dt)))
         # the felt force grows with the command's penetration through the follower's stiffness
-        k_eff = p.robot_kp_nm
+        k_eff = self.k_contact
         gain = 2 * math.pi * p.regulation_hz / k_eff
         vmax = 0.015 * self.dt          # guarded approach: at most 15 mm/s of pressing depth
         ramp = self.rng.uniform(0.2, 0.5)
@@ -106,12 +114,12 @@ class Human:
         """One tap toward a face at ``contact_coord`` (normal ``sign`` along ``axis``)."""
         p = self.p
         start = list(self.pos)
-        depth = 0.0005 + f_peak / p.robot_kp_nm
+        depth = 0.0005 + f_peak / self.k_contact
         target = list(start)
         target[axis] = contact_coord - sign * depth
         t_down = period * self.rng.uniform(0.4, 0.55)
         n = max(1, int(round(t_down / self.dt)))
-        reflex = int(round(self.rng.uniform(0.008, 0.02) / self.dt))
+        reflex = int(round(self.rng.uniform(*self.tap_dwell) / self.dt))
         hit = None
         self.grip = p.grip_gain
         for k in range(1, n + 1):
@@ -124,6 +132,8 @@ class Human:
             if hit is not None and k - hit >= reflex:
                 break
             yield
+        if self.tap_hold is not None:
+            yield from self.pause(self.rng.uniform(*self.tap_hold), grip=p.grip_gain)
         up = list(self.pos)
         up[axis] = start[axis]
         yield from self.move(up, T=period * self.rng.uniform(0.25, 0.35), grip=p.grip_gain)
@@ -162,7 +172,7 @@ class Human:
 
     def _rb_tap(self):
         rng = self.rng
-        yield from self.move(self._above_surface(rng.uniform(0.003, 0.006)))
+        yield from self.move(self._above_surface(rng.uniform(*self.tap_lift)))
         for _ in range(int(rng.integers(4, 11))):
             period = 1.0 / (self.p.tap_rate_hz * rng.uniform(0.85, 1.15))
             yield from self.tap(2, 1.0, self.zs, self.p.tap_peak_n * rng.uniform(0.7, 1.2),
@@ -231,10 +241,10 @@ class Human:
         rng = self.rng
         d = self._object_side()
         face = yield from self._go_to_face(d)
-        yield from self.move([face - d * 0.004, self.pos[1], self.pos[2]], T=0.4)
+        yield from self.move([face - d * self.tap_standoff, self.pos[1], self.pos[2]], T=0.4)
         for _ in range(int(rng.integers(4, 9))):
             face = self.s.box_x if d > 0 else self.s.box_x + self.p.object_width_m
-            stand = face - d * 0.004
+            stand = face - d * self.tap_standoff
             if abs(self.pos[0] - stand) > 0.002:  # follow the object as it slides
                 yield from self.move([stand, self.pos[1], self.pos[2]], T=0.25)
             period = 1.0 / (self.p.tap_rate_hz * rng.uniform(0.85, 1.15))

@@ -1,6 +1,8 @@
-"""The built-in default dataset: simulated sessions, generated on first use and cached.
+"""The built-in datasets: simulated sessions of either world, generated on first use and cached.
 
-5 activities x ``repetitions`` sessions of ``duration_s`` each, from ``Config.seed``. The cache
+5 activities x ``repetitions`` sessions of ``duration_s`` each, from ``Config.seed``, in the
+world ``data.world`` ("virtual": rendered forces, the paper's regime; "robot": a compliant
+follower with a force sensor), each world cached separately. The cache
 key covers the seed, the simulator parameters and the simulator version, so a change to any of
 them regenerates; the same seed always gives identical traces.
 """
@@ -28,9 +30,16 @@ def cache_root(data: DataConfig) -> Path:
 
 
 def dataset_key(seed: int, data: DataConfig) -> str:
+    """The cache key: seed, simulator parameters and version; the virtual world's also its
+    world, device and rendering parameters (the robot world's key is unchanged)."""
     base = base_params(data.duration_s)
-    blob = json.dumps({"v": SIMULATOR_VERSION, "seed": seed, "params": base.to_dict()},
-                      sort_keys=True)
+    spec = {"v": SIMULATOR_VERSION, "seed": seed, "params": base.to_dict()}
+    if data.world != "robot":
+        from .virtual import VIRTUAL_VERSION, RenderParams
+
+        spec.update(world=data.world, device=data.device, vv=VIRTUAL_VERSION,
+                    render=dataclasses.asdict(RenderParams()))
+    blob = json.dumps(spec, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -43,11 +52,17 @@ def base_params(duration_s: float) -> SimParams:
 
 
 def _one(args) -> Trace:
+    """One simulated session: (activity, repetition, seed, duration_s[, world, device])."""
+    activity, rep, seed, duration, *rest = args
+    world, device = (rest + ["robot", "omni"][len(rest):])[:2]
+    params = sample_params(rng_for(seed, "params", activity, rep), base_params(duration))
+    if world == "virtual":
+        from .virtual import simulate_virtual
+
+        return simulate_virtual(activity, rep, seed, params, device)
     from .simulator import simulate
 
-    activity, rep, seed, duration = args
-    return simulate(activity, rep, seed, sample_params(rng_for(seed, "params", activity, rep),
-                                                       base_params(duration)))
+    return simulate(activity, rep, seed, params)
 
 
 def session_name(activity: str, rep: int) -> str:
@@ -55,10 +70,12 @@ def session_name(activity: str, rep: int) -> str:
 
 
 def generate(out: str | Path, activities, repetitions: int, seed: int,
-             duration_s: float = 120.0, workers: int | None = None) -> list[Path]:
-    """Simulate every (activity, repetition) into ``out`` as NPZ files, in parallel."""
+             duration_s: float = 120.0, workers: int | None = None, world: str = "robot",
+             device: str = "omni") -> list[Path]:
+    """Simulate every (activity, repetition) of ``world`` into ``out`` as NPZ, in parallel."""
     out = Path(out)
-    jobs = [(a, r, seed, duration_s) for a in activities for r in range(repetitions)]
+    jobs = [(a, r, seed, duration_s, world, device) for a in activities
+            for r in range(repetitions)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     paths = []
     if workers > 1:
@@ -75,12 +92,14 @@ def default_dataset(cfg: Config | None = None, progress=None) -> list[Trace]:
     """All sessions of the default dataset (untrimmed), from the cache or freshly simulated."""
     cfg = cfg or Config()
     d = cfg.data
-    root = cache_root(d) / f"dataset-{dataset_key(cfg.seed, d)}"
+    prefix = "dataset" if d.world == "robot" else f"dataset-{d.world}"
+    root = cache_root(d) / f"{prefix}-{dataset_key(cfg.seed, d)}"
     want = [(a, r) for a in d.activities for r in range(d.repetitions)]
     missing = [(a, r) for a, r in want if not (root / session_name(a, r)).exists()]
     if missing:
         if progress:
             progress(f"simulating {len(missing)} sessions into {root}")
         acts = sorted({a for a, _ in missing})
-        generate(root, acts, d.repetitions, cfg.seed, d.duration_s)
+        generate(root, acts, d.repetitions, cfg.seed, d.duration_s, world=d.world,
+                 device=d.device)
     return [load_npz(root / session_name(a, r)) for a, r in want]

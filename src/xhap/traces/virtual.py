@@ -1,0 +1,265 @@
+"""The virtual-environment world: forces *rendered* by a haptic loop from the device position,
+the regime of the paper's Phantom Omni recordings (docs/data.md, "Two worlds").
+
+Signal chain per 1 ms sample (one-way delay d on both directions)::
+
+    human intention --arm impedance--> operator device (tip mass, damping, encoder quantisation,
+        filtered differentiator)  --position/velocity, d samples late-->
+    rendering server: god-object proxy (Zilles & Salisbury 1995) on a rigid floor and a movable
+        box; F = k (proxy - device) - b (v . n) n, friction through the proxy (static mu_s
+        while the tangential spring force stays inside the cone, mu_d when it slides), the box a
+        rigid body with ground stick-slip, the force saturated at the device's peak
+        --rendered force, d samples late--> the device renders it --> the human feels it
+
+No force sensor: the recorded force is the rendered one, exactly zero in free space and before
+activation / after shutdown; the encoder's 0.055 mm steps feed straight into it (k x 0.055 mm
+= 0.04 N at 700 N/m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import rng_for
+from .behaviour import Human, Sense
+from .params import SimParams, sample_params
+from .schema import ACTIVITIES, FREE, OBJECT, SURFACE, Trace
+from .simulator import G, _Device, _felt, _tremor
+
+VIRTUAL_VERSION = 1        # bump when the rendering changes: the cache key includes it
+
+
+@dataclass(frozen=True)
+class DeviceProfile:
+    """An impedance-type haptic device as CHAI3D describes it [S] (fact sheet)."""
+
+    name: str
+    max_force_n: float
+    max_stiffness_nm: float       # the stable rendering stiffness
+    max_damping_nsm: float
+    resolution_m: float
+
+
+PROFILES = {
+    "omni": DeviceProfile("omni", 3.3, 700.0, 5.0, 5.5e-5),      # [S] CPhantomDevices.cpp
+    "falcon": DeviceProfile("falcon", 8.0, 3000.0, 20.0, 6e-5),  # [S] CDeltaDevices.cpp;
+}                                                                 # resolution [GK]
+
+
+@dataclass(frozen=True)
+class RenderParams:
+    stiffness_fraction: float = 1.0    # k = this x the device's stable maximum [S]
+    damping_fraction: float = 0.2      # b = this x the device's maximum damping [D]
+    surface_mu_s: float = 0.5          # proxy friction mu_s = mu_d = 0.5 [S] TUM scene (object)
+    surface_mu_d: float = 0.4          # a little below static, for true sticking [GK]
+    box_face_mu_s: float = 0.5
+    box_face_mu_d: float = 0.4
+    # taps on a virtual surface start higher: impact speeds of 50-200 mm/s [GK] (fact sheet's
+    # onset slopes 0.035-0.14 N per sample at 700 N/m)
+    tap_lift_m: tuple = (0.008, 0.02)
+    tap_standoff_m: float = 0.012
+    tap_dwell_s: tuple = (0.008, 0.02)  # the reflex after the peak force, as in the robot world
+    tap_hold_s: tuple = (0.1, 0.25)     # a stylus tap rests on the surface briefly [GK]
+
+
+class _Proxy:
+    """God-object proxy over a floor (z < zs) and a movable box (x in (xb, xb + w), z < top, all
+    y). The proxy never enters an obstacle; it sticks on the contact surface while the
+    tangential spring force k |proxy_t - device_t| stays below mu_s Fn, else slides so that it
+    equals mu_d Fn."""
+
+    def __init__(self, p: SimParams, r: RenderParams, k: float, start, has_box: bool):
+        self.p, self.r, self.k = p, r, k
+        self.pos = list(start)
+        self.face = None                  # active constraint: "floor", "top", "left", "right"
+        self.stuck = True
+        self.has_box = has_box
+        self.zs, self.top, self.w = p.surface_z_m, p.surface_z_m + p.object_height_m, \
+            p.object_width_m
+
+    def _inside(self, q, xb) -> str | None:
+        if self.has_box and xb < q[0] < xb + self.w and q[2] < self.top:
+            return "box"
+        return "floor" if q[2] < self.zs else None
+
+    def _entry(self, q, xb) -> str:
+        """The face the segment proxy -> q crosses first."""
+        p = self.pos
+        best, face = math.inf, "floor"
+        d = [q[j] - p[j] for j in range(3)]
+        cand = [("floor", self.zs, 2, -1.0)]
+        if self.has_box:
+            cand += [("top", self.top, 2, -1.0), ("left", xb, 0, 1.0),
+                     ("right", xb + self.w, 0, -1.0)]
+        for name, c, ax, direction in cand:
+            if d[ax] * direction <= 0:
+                continue
+            t = (c - p[ax]) / d[ax]
+            if not -1e-9 <= t <= 1.0 + 1e-9:
+                continue
+            hit = [p[j] + t * d[j] for j in range(3)]
+            if name == "floor" and self.has_box and xb < hit[0] < xb + self.w:
+                continue                  # under the box: it is reached through the box
+            if name in ("left", "right") and not hit[2] < self.top:
+                continue
+            if name == "top" and not xb <= hit[0] <= xb + self.w:
+                continue
+            if t < best:
+                best, face = t, name
+        return face
+
+    def normal(self):
+        return {"floor": (2, 1.0), "top": (2, 1.0), "left": (0, -1.0), "right": (0, 1.0)}[
+            self.face]
+
+    def plane(self, xb) -> float:
+        return {"floor": self.zs, "top": self.top, "left": xb, "right": xb + self.w}[self.face]
+
+    def update(self, q, xb) -> None:
+        """Move the proxy toward the device position q (the box's left face at xb)."""
+        inside = self._inside(q, xb)
+        if inside is None:
+            self.pos, self.face, self.stuck = list(q), None, True
+            return
+        if self.face is None or (inside == "floor") != (self.face == "floor"):
+            self.face = self._entry(q, xb)
+            self.stuck = True
+            ax, sign = self.normal()
+            start = list(self.pos)
+            start[ax] = self.plane(xb)
+            self.pos = start
+        ax, sign = self.normal()
+        c = self.plane(xb)
+        pen = (c - q[ax]) * sign                   # penetration depth along the normal
+        if pen <= 0.0:                             # left through the contact face's plane
+            self.pos, self.face, self.stuck = list(q), None, True
+            return
+        fn = self.k * pen
+        on_box_side = self.face in ("left", "right")
+        mu_s = self.r.box_face_mu_s if on_box_side else self.r.surface_mu_s
+        mu_d = self.r.box_face_mu_d if on_box_side else self.r.surface_mu_d
+        tang = [j for j in range(3) if j != ax]
+        prox = list(self.pos)
+        prox[ax] = c
+        dt = [q[j] - prox[j] for j in tang]
+        dist = math.hypot(*dt)
+        if dist * self.k > (mu_s if self.stuck else mu_d) * fn:
+            keep = mu_d * fn / self.k               # slide: stay on the dynamic cone's edge
+            for j, dj in zip(tang, dt):
+                prox[j] = q[j] - dj / dist * keep
+            self.stuck = False
+        else:
+            self.stuck = dist * self.k <= mu_d * fn
+        self.pos = prox
+
+
+class _Scene:
+    """The rendering server: the proxy, the box (rigid body, ground stick-slip) and the force."""
+
+    def __init__(self, p: SimParams, r: RenderParams, prof: DeviceProfile, start, has_box):
+        self.p = p
+        self.k = prof.max_stiffness_nm * r.stiffness_fraction
+        self.b = prof.max_damping_nsm * r.damping_fraction
+        self.fmax = prof.max_force_n
+        self.proxy = _Proxy(p, r, self.k, start, has_box)
+        self.has_box = has_box
+        self.xb, self.vb = -p.object_width_m / 2, 0.0
+        self.xb_lo, self.xb_hi = -0.075, 0.075 - p.object_width_m
+
+    def render(self, q, v, enabled: bool):
+        """(force [3] on the device, contact flag) for device position q and velocity v."""
+        if not enabled:
+            self.proxy.update(q, self.xb)     # the scene runs; the motors are off
+            return (0.0, 0.0, 0.0), FREE
+        pr = self.proxy
+        pr.update(q, self.xb)
+        if pr.face is None:
+            self._box(0.0, 0.0)
+            return (0.0, 0.0, 0.0), FREE
+        f = [self.k * (pr.pos[j] - q[j]) for j in range(3)]
+        ax, sign = pr.normal()
+        vn = v[ax] * sign if pr.face in ("floor", "top") else (v[ax] - self.vb) * sign
+        fn = f[ax] * sign - self.b * vn              # damping along the normal, never pulling
+        f[ax] = sign * max(fn, 0.0)
+        norm = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        if norm > self.fmax:
+            sc = self.fmax / norm
+            f = [x * sc for x in f]
+        on_box = pr.face in ("left", "right", "top")
+        # the reaction on the box: horizontal push on a side face, the load on its top
+        self._box(-f[0] if on_box else 0.0, f[2] if pr.face == "top" else 0.0)
+        return tuple(f), OBJECT if on_box else SURFACE
+
+    def _box(self, push: float, extra_load: float) -> None:
+        """The box on the ground (1 kHz): stick-slip Coulomb friction, walls at the edge; the
+        proxy on a side face moves with it."""
+        if not self.has_box:
+            return
+        p, h = self.p, 1.0 / self.p.rate_hz
+        mb = p.object_mass_kg
+        load = mb * G + max(extra_load, 0.0)
+        vb = self.vb
+        if vb == 0.0:
+            ab = (push - math.copysign(p.object_mu_d * load, push)) / mb \
+                if abs(push) > p.object_mu_s * load else 0.0
+        else:
+            ab = (push - math.copysign(p.object_mu_d * load, vb)) / mb
+        vnew = vb + ab * h
+        if vb != 0.0 and vnew * vb < 0.0:
+            vnew = 0.0
+        x_old = self.xb
+        self.vb = vnew
+        self.xb = min(max(self.xb + vnew * h, self.xb_lo), self.xb_hi)
+        if self.xb in (self.xb_lo, self.xb_hi):
+            self.vb = 0.0
+        if self.proxy.face in ("left", "right", "top"):
+            self.proxy.pos[0] += self.xb - x_old
+
+
+def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
+                     params: SimParams | None = None, device: str = "omni",
+                     render: RenderParams = RenderParams()) -> Trace:
+    """One session of the virtual world; the same arguments give the same trace."""
+    if activity not in ACTIVITIES:
+        raise ValueError(f"unknown activity {activity!r} (known: {', '.join(ACTIVITIES)})")
+    prof = PROFILES[device]
+    rng = rng_for(seed, "virtual", activity, repetition)
+    p = params if params is not None else sample_params(rng)
+    p = dataclasses.replace(p, device_max_force_n=prof.max_force_n,
+                            device_resolution_m=prof.resolution_m)
+    n, dt = p.n, p.dt
+    d = int(p.delay_ms * p.rate_hz / 1000.0)
+    tremor = _tremor(rng, n, p)
+    t_on = p.start_s * rng.uniform(0.1, 0.2)
+    t_off = p.duration_s - rng.uniform(1.0, 2.5)
+    sense = Sense()
+    human = Human(p, rng, sense, activity)
+    scene = _Scene(p, render, prof, human.pos, activity.startswith("dyn_"))
+    human.k_contact = scene.k             # the human regulates against the rendered stiffness
+    human.tap_lift, human.tap_standoff = render.tap_lift_m, render.tap_standoff_m
+    human.tap_dwell, human.tap_hold = render.tap_dwell_s, render.tap_hold_s
+    plan = human.run()
+    device_ = _Device(p, human.pos)
+    pos, vel, force = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    contact = np.zeros(n, dtype=np.int8)
+    for i in range(n):
+        t = i * dt
+        enabled = t_on <= t < t_off
+        felt = _felt(force, i, d, enabled, p.device_max_force_n)
+        sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, scene.xb
+        next(plan)
+        device_.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
+        k = i - d if i >= d else 0            # the server renders the position d samples late
+        f, c = scene.render(pos[k], vel[k], enabled)
+        force[i] = f
+        contact[i] = c
+    meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
+            "source": "xhap-simulator", "world": "virtual", "device": device,
+            "rate_hz": p.rate_hz, "params": p.to_dict(), "render": dataclasses.asdict(render),
+            "stiffness_nm": scene.k, "damping_nsm": scene.b, "t_on_s": t_on, "t_off_s": t_off,
+            "units": {"t": "s", "pos": "m", "vel": "m/s", "force": "N"}}
+    return Trace(np.arange(n) * dt, pos, vel, force, meta, contact)
