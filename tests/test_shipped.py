@@ -11,20 +11,19 @@ from xhap.metrics import TABLE_KEYS
 from xhap.training.train import fingerprint
 
 
-@pytest.fixture(scope="module")
-def val_and_fp():
-    cfg = Config()
-    split = default_split(cfg)
-    return split, fingerprint(split.train + split.val)
+@pytest.fixture(scope="module", params=["virtual", "robot"])
+def world_split(request):
+    split = default_split(Config().replace(**{"data.world": request.param}))
+    return request.param, split, fingerprint(split.train + split.val)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge"])
-def test_shipped_weights_reproduce_manifest(name, val_and_fp):
-    split, fp = val_and_fp
-    man = json.loads((WEIGHTS_DIR / f"{name}.json").read_text())
-    assert man["model"] == name and man["dataset"] == fp   # trained on this default dataset
-    est = load(name)
+def test_shipped_weights_reproduce_manifest(name, world_split):
+    world, split, fp = world_split
+    man = json.loads((WEIGHTS_DIR / world / f"{name}.json").read_text())
+    assert man["model"] == name and man["dataset"] == fp   # trained on this built-in world
+    est = load(name, world=world)
     got = evaluate(est, windows_of(split.val, man["window"], stride=man["val_stride"]))
     want = man["metrics"]
     assert got["mse"] == pytest.approx(want["mse"], rel=1e-4)

@@ -71,8 +71,10 @@ def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = No
     return out
 
 
-def open_estimator(name: str, weights_dir: str | None, ds=None) -> tuple[object, list[str]]:
-    """``name`` with weights from ``weights_dir/NAME.safetensors`` (else the shipped ones), and
+def open_estimator(name: str, weights_dir: str | None, ds=None,
+                   world: str | None = None) -> tuple[object, list[str]]:
+    """``name`` with weights from ``weights_dir/NAME.safetensors`` (else the ones shipped for
+    the built-in ``world``), and
     the warnings to print: weights missing from the folder, or trained on other data than
     ``ds`` (a :class:`~xhap.datasets.Dataset`)."""
     from pathlib import Path
@@ -89,6 +91,6 @@ def open_estimator(name: str, weights_dir: str | None, ds=None) -> tuple[object,
         if not path.exists():
             notes.append(f"no {path}: {name} uses the shipped weights")
             path = None
-    est = get(name).load(path)
+    est = get(name).load(path, world)
     w = foreign_weights(name, est, ds) if ds is not None else None
     return est, notes + ([w] if w else [])

@@ -52,3 +52,48 @@ def per_activity(traces: list[Trace]) -> dict[str, dict]:
                   "force_abs_max_n": float(max(np.abs(t.force).max() for t in ts)),
                   "force_rate_mean": float(rates.mean()), "force_jerk_mean": float(jerks.mean())}
     return out
+
+
+CONTACT_FORCE_N = 0.05    # recordings without contact flags: in contact where |F| exceeds this
+
+
+def regime(traces: list[Trace]) -> dict:
+    """The statistics that tell a rendered (virtual) world from a sensed (robot) one, over the
+    concatenated sessions:
+
+    * ``contact_share``: samples in contact (the simulator's flags, else |F| > 0.05 N);
+    * ``df_p50_n``, ``df_p99_n``, ``df_share_above_005``, ``df_share_above_01``: the one-step
+      change |F[t] - F[t-1]| (Euclidean norm, N);
+    * ``zoh_restored_005``, ``zoh_restored_01``: the share of samples a zero-order hold restores
+      at one step under the paper's criterion (mean absolute error over the axes <= T);
+    * ``free_force_p50_n``: |F| at rest in free space (median out of contact: 0 when rendered,
+      sensor noise and offset when sensed);
+    * ``peak_force_n``: the largest |F|.
+    """
+    df, dmean, mags, free, contact = [], [], [], [], []
+    for t in traces:
+        d = np.diff(t.force, axis=0)
+        df.append(np.linalg.norm(d, axis=1))
+        dmean.append(np.abs(d).mean(axis=1))
+        mag = np.linalg.norm(t.force, axis=1)
+        mags.append(mag)
+        c = t.contact > 0 if t.contact is not None else mag > CONTACT_FORCE_N
+        contact.append(c)
+        free.append(mag[~c])
+    df, dmean, mag, c = (np.concatenate(x) for x in (df, dmean, mags, contact))
+    free = np.concatenate(free)
+    return {"samples": int(mag.size), "contact_share": float(c.mean()),
+            "df_p50_n": float(np.percentile(df, 50)), "df_p99_n": float(np.percentile(df, 99)),
+            "df_share_above_005": float((df > 0.05).mean()),
+            "df_share_above_01": float((df > 0.1).mean()),
+            "zoh_restored_005": float((dmean <= 0.05).mean()),
+            "zoh_restored_01": float((dmean <= 0.1).mean()),
+            "free_force_p50_n": float(np.median(free)) if free.size else 0.0,
+            "peak_force_n": float(mag.max())}
+
+
+def regime_by_activity(traces: list[Trace]) -> dict[str, dict]:
+    groups: dict[str, list[Trace]] = {}
+    for t in traces:
+        groups.setdefault(t.activity, []).append(t)
+    return {a: regime(ts) for a, ts in groups.items()}

@@ -66,8 +66,10 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
     for r in done.values():
         t = r.table()
         write_csv(out / f"{t.name}.csv", list(t.header), t.rows)
+    subject = (f"built-in {cfg.data.world} world" if rt.dataset.root is None
+               else f"dataset {rt.dataset.name}")
     write_report(list(done.values()), ReportContext(cfg, quick), out, res["versions"],
-                 intro=intro(rt, origin))
+                 intro=intro(rt, origin), subject=subject)
     step(f"done: {out / 'report.html'}")
     return res
 
@@ -105,7 +107,10 @@ def intro(rt, origin: str) -> str:
 
     ds, s = rt.dataset, rt.split
     how = ", ".join(f"{a}: by {h}" for a, h in s.how.items())
-    lines = [f"<p><b>Dataset:</b> {esc(ds.describe())}. Split ({esc(how)}): "
+    world = (f"<p><b>World:</b> the built-in {esc(rt.cfg.data.world)} world"
+             f"{' (' + esc(rt.cfg.data.device) + ')' if rt.cfg.data.world == 'virtual' else ''}"
+             f" (docs/data.md).</p>" if ds.root is None else "")
+    lines = [world + f"<p><b>Dataset:</b> {esc(ds.describe())}. Split ({esc(how)}): "
              f"{len(s.train)} training, {len(s.val)} selection and {len(s.test)} reported "
              f"session parts"
              + (" (selection and report use the same held-out sessions)" if s.val_is_test

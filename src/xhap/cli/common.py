@@ -51,14 +51,27 @@ def add_config_arg(p: argparse.ArgumentParser) -> None:
 def add_data_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", metavar="PATH", help="a dataset folder or dataset.toml (default: "
                    "data.source, else the built-in simulated dataset; docs/data.md)")
+    add_world_arg(p)
+
+
+def add_world_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--world", choices=["virtual", "robot"],
+                   help="the built-in world (data.world; default virtual): rendered forces, or "
+                        "a robot follower with a force sensor (docs/data.md)")
 
 
 def data_override(args) -> dict:
-    """``{"data.source": absolute PATH}`` for ``--data`` (absolute: worker processes too)."""
+    """``data.source`` (absolute, for worker processes too) and ``data.world`` from
+    ``--data`` and ``--world``."""
     from pathlib import Path
 
+    out = {}
     d = getattr(args, "data", None)
-    return {"data.source": str(Path(d).expanduser().resolve())} if d else {}
+    if d:
+        out["data.source"] = str(Path(d).expanduser().resolve())
+    if getattr(args, "world", None):
+        out["data.world"] = args.world
+    return out
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:

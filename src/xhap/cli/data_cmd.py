@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
-from .common import add_config_arg, add_json_arg, config_from, emit, positive_int
+from .common import add_config_arg, add_json_arg, add_world_arg, config_from, emit, positive_int
 
 
 def register(sub) -> None:
@@ -20,6 +20,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int)
     p.add_argument("--duration-s", type=float)
     p.add_argument("--format", choices=["npz", "csv"], default="npz")
+    add_world_arg(p)
+    p.add_argument("--device", choices=["omni", "falcon"],
+                   help="the virtual world's device profile (data.device; default omni)")
     add_config_arg(p)
     p.set_defaults(func=run_generate)
 
@@ -48,7 +51,8 @@ def run_generate(args) -> int:
     from ..traces.dataset import generate
 
     overrides = {"seed": args.seed, "data.repetitions": args.repetitions,
-                 "data.val_repetitions": [], "data.duration_s": args.duration_s}
+                 "data.val_repetitions": [], "data.duration_s": args.duration_s,
+                 "data.world": args.world, "data.device": args.device}
     if args.activities:
         overrides["data.activities"] = list(args.activities)
     cfg = config_from(args, **overrides)
@@ -56,7 +60,8 @@ def run_generate(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise XhapError(f"{out}: exists and is not a folder")
-    paths = generate(out, d.activities, d.repetitions, cfg.seed, d.duration_s)
+    paths = generate(out, d.activities, d.repetitions, cfg.seed, d.duration_s, world=d.world,
+                     device=d.device)
     if args.format == "csv":
         new = []
         for p in paths:
@@ -95,7 +100,7 @@ def run_index(args) -> int:
 
 
 def run_inspect(args) -> int:
-    from ..features import summary
+    from ..features import regime, summary
     from ..traces.loaders import load_any
 
     tr = load_any(args.path)
@@ -111,6 +116,9 @@ def run_inspect(args) -> int:
         out["clock_offset_s"] = tr.meta["clock_offset_s"]
     if "contact_fraction" in s:
         out["contact_fraction"] = s["contact_fraction"]
+    if "world" in tr.meta:
+        out["world"] = tr.meta["world"]
+    out["regime"] = regime([tr])
     rows = [(k, ", ".join(f"{a}={v:.4g}" for a, v in val.items()) if isinstance(val, dict)
              else val) for k, val in out.items()]
     emit(args, out, rows)

@@ -98,7 +98,7 @@ def run_evaluate(args) -> int:
     ds = open_dataset(cfg)
     ests = {}
     for n in names:
-        ests[n], notes = open_estimator(n, args.weights_dir, ds)
+        ests[n], notes = open_estimator(n, args.weights_dir, ds, cfg.data.world)
         for w in notes:
             warn(w)
     L = cfg.data.window            # for the receivers that take any window

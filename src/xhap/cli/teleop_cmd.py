@@ -3,7 +3,16 @@
 from __future__ import annotations
 
 from ..errors import XhapError
-from .common import add_json_arg, config_from, data_override, emit, finite, positive_int, warn
+from .common import (
+    add_json_arg,
+    add_world_arg,
+    config_from,
+    data_override,
+    emit,
+    finite,
+    positive_int,
+    warn,
+)
 
 
 def _addr(text: str) -> tuple[str, int]:
@@ -59,6 +68,7 @@ def _common(p, trace=True):
                        help="default: the Dyn. Push (else the first) test session of --data")
         p.add_argument("--data", metavar="PATH",
                        help="dataset folder or dataset.toml (default: the built-in one)")
+        add_world_arg(p)
         p.add_argument("--seconds", type=finite("--seconds"), default=5.0)
     p.add_argument("--config", metavar="FILE")
 
@@ -93,7 +103,7 @@ def _estimator(args, ds=None):
     weights = None
     if args.weights_dir and get(args.model).has_weights:
         weights = Path(args.weights_dir) / f"{args.model}.safetensors"
-    est = open_estimator(args.model, args.backend, weights)
+    est = open_estimator(args.model, args.backend, weights, config_from(args).data.world)
     w = foreign_weights(args.model, est, ds) if ds is not None else None
     if w:
         warn(w)

@@ -25,4 +25,5 @@ from .spec import (
 
 __all__ = ["Estimator", "Normalized", "Normalizer", "TorchEstimator", "Spec", "FixedSpec",
            "FittedSpec", "LearnedSpec", "REGISTRY", "register", "unregister", "get", "names",
-           "resolve", "load", "list_models", "window_of", "require_window", "WEIGHTS_DIR"]
+           "resolve", "load", "list_models", "window_of", "require_window", "WEIGHTS_DIR",
+           "DEFAULT_WORLD", "shipped_path"]

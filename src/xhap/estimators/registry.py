@@ -11,7 +11,7 @@ from collections.abc import Iterable
 
 from ..errors import XhapError
 from . import classical, convlstmtran, tcn, xhap_model
-from .spec import KINDS, WEIGHTS_DIR, Spec
+from .spec import DEFAULT_WORLD, KINDS, WEIGHTS_DIR, Spec, shipped_path
 
 REGISTRY: dict[str, Spec] = {}
 
@@ -60,9 +60,10 @@ def resolve(requested: Iterable[str] | None, what: str = "models") -> tuple[str,
     return tuple(dict.fromkeys(req))
 
 
-def load(name: str, path=None):
-    """An estimator ready to predict: weights from ``path`` or the shipped ones."""
-    return get(name).load(path)
+def load(name: str, path=None, world: str | None = None):
+    """An estimator ready to predict: weights from ``path``, or the ones shipped for the
+    built-in ``world`` (default: the default world's)."""
+    return get(name).load(path, world)
 
 
 def list_models(window: int = 20) -> list[dict]:
@@ -72,4 +73,4 @@ def list_models(window: int = 20) -> list[dict]:
 
 
 __all__ = ["REGISTRY", "register", "unregister", "get", "names", "resolve", "load",
-           "list_models", "WEIGHTS_DIR"]
+           "list_models", "WEIGHTS_DIR", "DEFAULT_WORLD", "shipped_path"]

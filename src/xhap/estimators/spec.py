@@ -29,8 +29,14 @@ import numpy as np
 from ..errors import XhapError
 from . import weights as W
 
-WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"   # WORLD/NAME.safetensors
+DEFAULT_WORLD = "virtual"       # the built-in world whose shipped weights load by default
 KINDS = ("learned", "fitted", "fixed")
+
+
+def shipped_path(name: str, world: str | None = None) -> Path:
+    """The shipped weights of ``name`` trained on the built-in ``world``."""
+    return WEIGHTS_DIR / (world or DEFAULT_WORLD) / f"{name}.safetensors"
 
 
 @runtime_checkable
@@ -72,9 +78,8 @@ class Spec:
     description: str
     backends: tuple[str, ...]          # inference backends, preferred first
 
-    @property
-    def default_path(self) -> Path:
-        return WEIGHTS_DIR / f"{self.name}.safetensors"
+    def default_path(self, world: str | None = None) -> Path:
+        return shipped_path(self.name, world)
 
     @property
     def has_weights(self) -> bool:
@@ -84,8 +89,9 @@ class Spec:
         """A fresh estimator (untrained, unfitted, or simply the fixed receiver)."""
         raise NotImplementedError
 
-    def load(self, path: str | Path | None = None) -> Estimator:
-        """The estimator from weights at ``path`` (default: the shipped ones)."""
+    def load(self, path: str | Path | None = None, world: str | None = None) -> Estimator:
+        """The estimator from weights at ``path`` (default: the ones shipped for the built-in
+        ``world``, default :data:`DEFAULT_WORLD`)."""
         raise NotImplementedError
 
     def save(self, est: Estimator, path: str | Path, manifest: dict) -> Path:
@@ -94,8 +100,8 @@ class Spec:
     def num_params(self, window: int) -> int:
         return 0
 
-    def _read(self, path) -> tuple[dict, dict, Path]:
-        p = Path(path) if path else self.default_path
+    def _read(self, path, world=None) -> tuple[dict, dict, Path]:
+        p = Path(path) if path else self.default_path(world)
         tensors, manifest = W.read(p)
         if manifest.get("model") != self.name:
             raise XhapError(f"{p}: checkpoint is of model {manifest.get('model')!r}, "
@@ -113,7 +119,7 @@ class FixedSpec(Spec):
     def build(self, window: int = 0, train_cfg=None) -> Estimator:
         return self.factory()
 
-    def load(self, path=None) -> Estimator:
+    def load(self, path=None, world=None) -> Estimator:
         return self.factory()
 
 
@@ -124,8 +130,8 @@ class FittedSpec(Spec):
     def build(self, window: int, train_cfg=None) -> Estimator:
         return self.cls.create(window, train_cfg)
 
-    def load(self, path=None) -> Estimator:
-        tensors, manifest, p = self._read(path)
+    def load(self, path=None, world=None) -> Estimator:
+        tensors, manifest, p = self._read(path, world)
         est = self.cls.from_manifest(manifest)
         try:
             est.load_state({k: v.numpy() for k, v in tensors.items()})
@@ -159,10 +165,10 @@ class LearnedSpec(Spec):
 
         return TorchEstimator(self.name, self.module(window)[0], window)
 
-    def load(self, path=None) -> Estimator:
+    def load(self, path=None, world=None) -> Estimator:
         from .base import TorchEstimator
 
-        tensors, manifest, p = self._read(path)
+        tensors, manifest, p = self._read(path, world)
         module, _ = self.module(int(manifest["window"]))
         W.load_state(module, tensors, p)
         est = TorchEstimator(self.name, module.eval(), int(manifest["window"]))

@@ -70,7 +70,8 @@ class Runtime:
         if name not in self._est:
             from ..evaluation import open_estimator
 
-            self._est[name], notes = open_estimator(name, self.spec.weights_dir, self.dataset)
+            self._est[name], notes = open_estimator(name, self.spec.weights_dir, self.dataset,
+                                                    self.cfg.data.world)
             self.warnings.extend(notes)
         return self._est[name]
 

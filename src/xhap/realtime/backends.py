@@ -54,31 +54,31 @@ def resolve(model: str, backend: str) -> str:
     return backend
 
 
-def _open_native(est, model: str, weights):
+def _open_native(est, model: str, weights, world=None):
     from .native import NativeXHap
 
     return NativeXHap.from_estimator(est)
 
 
-def _open_onnx(est, model: str, weights):
+def _open_onnx(est, model: str, weights, world=None):
     from .onnx_backend import OnnxEstimator, export_onnx
 
     with tempfile.TemporaryDirectory() as tmp:
         # the session holds the model in memory; the file can go
-        return OnnxEstimator(export_onnx(model, Path(tmp) / f"{model}.onnx", weights))
+        return OnnxEstimator(export_onnx(model, Path(tmp) / f"{model}.onnx", weights, world))
 
 
 OPENERS = {"native": _open_native, "onnx": _open_onnx}
 
 
-def open_estimator(model: str, backend: str = "auto", weights=None):
-    """``model``'s estimator (weights from ``weights`` or the shipped ones) on ``backend``;
-    the returned object's ``backend`` attribute says which one runs it."""
+def open_estimator(model: str, backend: str = "auto", weights=None, world: str | None = None):
+    """``model``'s estimator (weights from ``weights``, else the ones shipped for ``world``) on
+    ``backend``; the returned object's ``backend`` attribute says which one runs it."""
     from ..estimators import load
 
     b = resolve(model, backend)
-    est = load(model, weights)
+    est = load(model, weights, world)
     if b in OPENERS:
-        est = OPENERS[b](est, model, weights)
+        est = OPENERS[b](est, model, weights, world)
     est.backend = b
     return est

@@ -14,7 +14,8 @@ from ..io import atomic_path, write_json
 OPSET = 17
 
 
-def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -> Path:
+def export_onnx(name: str, out: str | Path, weights: str | Path | None = None,
+                world: str | None = None) -> Path:
     """Write ``out`` (.onnx) and ``out``.json (manifest) for learned model ``name``."""
     import torch
 
@@ -24,7 +25,7 @@ def export_onnx(name: str, out: str | Path, weights: str | Path | None = None) -
     if "onnx" not in spec.backends:
         onnx_models = [n for n in names() if "onnx" in get(n).backends]
         raise XhapError(f"only {', '.join(onnx_models)} export to ONNX, not {name!r}")
-    est = spec.load(weights)
+    est = spec.load(weights, world)
     module, L = est.module.eval(), est.window
     out = Path(out)
     f = torch.zeros(1, L, 3)

@@ -49,7 +49,7 @@ figure{margin:1em 0}img{max-width:100%}figcaption{color:#555;font-size:12px}"""
 
 
 def write_report(results, ctx, out: str | Path, versions: dict | None = None,
-                 intro: str = "") -> Path:
+                 intro: str = "", subject: str = "") -> Path:
     """Draw every result's figures into ``out`` and write ``out/report.html``: one section per
     result (in the order given), each followed by its figures."""
     out = Path(out)
@@ -57,7 +57,8 @@ def write_report(results, ctx, out: str | Path, versions: dict | None = None,
     for r in results:
         figs = r.figures(out)
         parts.append(r.section(ctx) + "".join(img(p) for p in figs))
-    head = (f"<h1>xhap reproduction report</h1><p>xHAP (Kokkinis, Iosifidis, Zhang): every "
+    title = "xhap reproduction report" + (f": {esc(subject)}" if subject else "")
+    head = (f"<h1>{title}</h1><p>xHAP (Kokkinis, Iosifidis, Zhang): every "
             f"table and figure, ours beside the paper's. Mode: "
             f"{'quick' if ctx.quick else 'full'}; {esc(versions or {})}. Paper "
             f"mode restores a loss only if its error is within T_thr (an oracle rule); "

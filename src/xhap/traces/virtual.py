@@ -30,7 +30,7 @@ from .params import SimParams, sample_params
 from .schema import ACTIVITIES, FREE, OBJECT, SURFACE, Trace
 from .simulator import G, _Device, _felt, _tremor
 
-VIRTUAL_VERSION = 1        # bump when the rendering changes: the cache key includes it
+VIRTUAL_VERSION = 2        # bump when the rendering changes: the cache key includes it
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,10 @@ class _Proxy:
                 best, face = t, name
         return face
 
+    def mu_s(self) -> float:
+        side = self.face in ("left", "right")
+        return self.r.box_face_mu_s if side else self.r.surface_mu_s
+
     def normal(self):
         return {"floor": (2, 1.0), "top": (2, 1.0), "left": (0, -1.0), "right": (0, 1.0)}[
             self.face]
@@ -183,8 +187,15 @@ class _Scene:
         f = [self.k * (pr.pos[j] - q[j]) for j in range(3)]
         ax, sign = pr.normal()
         vn = v[ax] * sign if pr.face in ("floor", "top") else (v[ax] - self.vb) * sign
-        fn = f[ax] * sign - self.b * vn              # damping along the normal, never pulling
-        f[ax] = sign * max(fn, 0.0)
+        fn = max(f[ax] * sign - self.b * vn, 0.0)    # damping along the normal, never pulling
+        f[ax] = sign * fn
+        # friction through the proxy, within the cone of the normal force actually rendered
+        tang = [j for j in range(3) if j != ax]
+        ft = math.hypot(*(f[j] for j in tang))
+        mu = pr.mu_s()
+        if ft > mu * fn:
+            for j in tang:
+                f[j] *= mu * fn / ft
         norm = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         if norm > self.fmax:
             sc = self.fmax / norm

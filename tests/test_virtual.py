@@ -1,0 +1,115 @@
+"""The virtual world's physics: rendered, not sensed. Free space is exactly zero, contact is
+k x the proxy's penetration, friction stays inside the cone, the box obeys static friction, the
+device saturates, and the onset slope is k x approach speed."""
+
+import math
+
+import numpy as np
+import pytest
+
+from xhap.traces.dataset import base_params
+from xhap.traces.params import SimParams
+from xhap.traces.schema import FREE, OBJECT, SURFACE
+from xhap.traces.virtual import PROFILES, RenderParams, _Scene, simulate_virtual
+
+P = SimParams()
+R = RenderParams()
+K = PROFILES["omni"].max_stiffness_nm * R.stiffness_fraction
+
+
+@pytest.fixture(scope="module")
+def sessions():
+    base = base_params(30.0)
+    return {a: simulate_virtual(a, 0, 11, base) for a in
+            ("dyn_push", "dyn_tap", "rb_inter", "rb_push_hold", "rb_tap")}
+
+
+def test_free_space_force_is_exactly_zero(sessions):
+    for tr in sessions.values():
+        free = tr.contact == FREE
+        assert free.any() and (tr.force[free] == 0.0).all()
+        before = tr.t < tr.meta["t_on_s"]
+        assert (tr.force[before] == 0.0).all()
+
+
+def test_contact_force_is_k_times_proxy_penetration():
+    sc = _Scene(P, R, PROFILES["omni"], [0.0, 0.0, 0.0], has_box=False)
+    zs = P.surface_z_m
+    sc.render([0.01, 0.0, zs + 0.002], [0, 0, 0], True)          # free, above the floor
+    f, c = sc.render([0.01, 0.0, zs - 0.003], [0, 0, 0], True)   # 3 mm in, at rest
+    assert c == SURFACE
+    assert f[2] == pytest.approx(K * 0.003, rel=1e-12) and f[0] == f[1] == 0.0
+    assert sc.proxy.pos[2] == zs                                  # the proxy stays on the surface
+
+
+def test_friction_never_exceeds_the_cone(sessions):
+    for tr in sessions.values():
+        s = tr.contact == SURFACE
+        fn = tr.force[s, 2]
+        ft = np.hypot(tr.force[s, 0], tr.force[s, 1])
+        assert (ft <= R.surface_mu_s * fn * (1 + 1e-9) + 1e-12).all()
+        o = tr.contact == OBJECT
+        side = o & (np.abs(tr.force[:, 0]) >= np.abs(tr.force[:, 2]))
+        fn_side = np.abs(tr.force[side, 0])
+        ft_side = np.hypot(tr.force[side, 1], tr.force[side, 2])
+        assert (ft_side <= R.box_face_mu_s * fn_side * (1 + 1e-9) + 1e-12).all()
+
+
+def test_box_moves_only_past_static_friction():
+    m = P.object_mass_kg
+    limit = P.object_mu_s * m * 9.81                              # N
+    for push, moves in ((0.8 * limit, False), (1.3 * limit, True)):
+        sc = _Scene(P, R, PROFILES["omni"], [0.0, 0.0, 0.0], has_box=True)
+        x0 = sc.xb
+        z = P.surface_z_m + 0.005
+        sc.render([x0 - 0.01, 0.0, z], [0, 0, 0], True)          # beside the left face
+        for _ in range(300):                                      # press into it, at rest
+            q = [sc.xb + push / K, 0.0, z]
+            f, c = sc.render(q, [0, 0, 0], True)
+        assert c == OBJECT
+        assert (sc.xb != x0) is moves
+        if not moves:
+            assert f[0] == pytest.approx(-push, rel=1e-6)         # all of it felt
+
+
+def test_peak_force_never_exceeds_the_device(sessions):
+    for tr in sessions.values():
+        assert np.linalg.norm(tr.force, axis=1).max() <= PROFILES["omni"].max_force_n + 1e-12
+    falcon = simulate_virtual("rb_tap", 0, 11, base_params(20.0), device="falcon")
+    peak = np.linalg.norm(falcon.force, axis=1).max()
+    assert peak <= PROFILES["falcon"].max_force_n + 1e-12 and falcon.meta["device"] == "falcon"
+
+
+def test_onset_slope_is_stiffness_times_approach_speed():
+    v = 0.1                                                       # m/s, straight down
+    sc = _Scene(P, R, PROFILES["omni"], [0.0, 0.0, 0.0], has_box=False)
+    zs, dt = P.surface_z_m, 1e-3
+    z = zs + 0.0005
+    fz = []
+    for _ in range(12):
+        f, _ = sc.render([0.0, 0.0, z], [0.0, 0.0, -v], True)
+        fz.append(f[2])
+        z -= v * dt
+    d = np.diff(fz)
+    inside = [x for x, y in zip(d, fz[1:]) if y > 0][1:]
+    assert inside and np.allclose(inside, K * v * dt, rtol=1e-9)   # 0.07 N per sample
+    assert math.isclose(K * v * dt, 0.07)
+
+
+def test_generate_and_inspect_show_the_rendered_regime(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "xhap", "data", "generate", "--world", "virtual",
+                        "--out", str(tmp_path), "--activities", "rb_tap", "--repetitions", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-m", "xhap", "data", "inspect",
+                        str(tmp_path / "rb_tap_rep0.npz"), "--json"], capture_output=True,
+                       text=True)
+    s = json.loads(r.stdout)
+    assert s["world"] == "virtual"
+    assert 0.20 <= s["regime"]["contact_share"] <= 0.35             # real tapping: 20-35 %
+    assert s["regime"]["df_share_above_005"] > 0.01
+    assert s["regime"]["free_force_p50_n"] == 0.0
