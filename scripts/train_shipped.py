@@ -33,12 +33,27 @@ RECIPES = {
 }
 
 
-def departures(recipe: dict, n_train: int) -> list[str]:
-    return [f"{recipe['epochs']} epochs (the paper does not state E)",
+def departures(recipe: dict, n_train: int, history: list | None = None,
+               budget_min: float = 0.0) -> list[str]:
+    """How the recipe departs from the paper's, with the epochs that actually ran."""
+    ran = len(history) if history is not None else recipe["epochs"]
+    why = ("early stopping" if ran < recipe["epochs"] and not budget_min
+           else f"a {budget_min:g}-minute budget" if ran < recipe["epochs"] else "")
+    return [f"{ran} of {recipe['epochs']} planned epochs ran" + (f" ({why})" if why else "")
+            + " (the paper does not state E)",
             f"{recipe['windows_per_epoch']:,} of {n_train:,} training windows drawn per epoch "
             "(the paper uses all)",
             f"rollout horizon H = {recipe['horizon']} for scheduled teacher forcing",
             "trained on the simulated built-in dataset, not the Phantom Omni recordings"]
+
+
+def fix_history(manifest: dict) -> dict:
+    """Manifests written before the fix read each epoch's lr after the scheduler stepped:
+    restore the rate each epoch trained at (StepLR: lr0 * gamma ** (epoch // step))."""
+    tr = manifest.get("train", {})
+    for h in manifest.get("history", []):
+        h["lr"] = tr["lr"] * tr["lr_gamma"] ** (h["epoch"] // tr["lr_step"])
+    return manifest
 
 
 def main() -> None:
@@ -96,7 +111,7 @@ def main() -> None:
             **prov, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
             "val_stride": VAL_STRIDE, "train": dataclasses.asdict(c.train),
             "history": r.history, "train_seconds": r.seconds, "departures":
-            departures(recipe, n_train)})
+            departures(recipe, n_train, r.history, a.budget_min)})
         print(f"{name}: best epoch {r.best_epoch + 1}, mse {m['mse']:.3e}, "
               f"r@0.05 {m['restoration_005']:.3f}, r@0.1 {m['restoration_01']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)

@@ -13,3 +13,19 @@ def short_sessions():
     from xhap.traces.schema import ACTIVITIES
 
     return {a: _one((a, 0, 7, 20.0)) for a in ACTIVITIES}
+
+
+DEV = {"onnxruntime", "onnx", "distributed", "hypothesis"}
+
+
+def need(module: str):
+    """Import a [dev] dependency. Outside CI a missing one skips the test; in CI (CI=true) it
+    is a failure: a broken install must not pass as skips."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes") and module in DEV:
+            pytest.fail(f"[dev] dependency {module} is missing in CI: {exc}")
+        pytest.skip(f"{module} is not installed")

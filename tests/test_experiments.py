@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import need
 
 from xhap.config import Config
 from xhap.experiments import Executor, Runtime, burst, min_snr
@@ -44,7 +45,7 @@ def test_pool_equals_serial(rt):
 
 @pytest.mark.slow
 def test_dask_local_cluster_equals_serial(rt):
-    distributed = pytest.importorskip("distributed")
+    distributed = need("distributed")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                        host="127.0.0.1", dashboard_address=None)
     try:
@@ -96,6 +97,34 @@ def test_quick_reproduction_report(tmp_path):
                          "network_capacity"}
     assert html.count("paper") > 20
     assert res["seconds"] < 600
+    _check_values(data)
     for name in ("model_table", "min_snr", "coverage", "mcs", "burst", "capacity"):
         lines = (tmp_path / f"{name}.csv").read_text().splitlines()
         assert len(lines) >= 2 and "," in lines[0]
+
+
+def _check_values(data):
+    """Properties the numbers must have whatever the estimators: restoration never needs more
+    SNR than none (common random numbers), coverage grows as the required SNR falls, effective
+    PLR falls with the threshold and grows with the burst length, capacity grows with the band."""
+    for mcs, modes in data["min_snr"].items():
+        base = {r["threshold"]: r["min_snr_db"] for r in modes["paper"]["baseline"]}
+        for name, rows in modes["paper"].items():
+            for r in rows:
+                assert r["min_snr_db"] <= base[r["threshold"]] + 1e-9, (mcs, name, r)
+    cov = sorted(data["coverage"]["models"].values(), key=lambda r: r["snr_req_db"])
+    d = [r["d_max_m"] for r in cov]
+    assert d == sorted(d, reverse=True)
+    for p in data["mcs"]["points"]:
+        e = p["effective_plr"]
+        assert all(a >= b - 1e-12 for a, b in zip(e, e[1:])) and e[0] <= p["raw_plr"] + 1e-12
+    for p in data["burst"]["points"]:
+        if p["model"] == "baseline":
+            by = sorted(p["by_length"].items(), key=lambda kv: int(kv[0]))
+            raw = [v["raw_plr"] for _, v in by]
+            assert raw == sorted(raw)
+    for name, r in data["capacity"]["models"].items():
+        assert r["admitted"] == sorted(r["admitted"]), name
+    z = data["model_table"]["table"]["zoh"]
+    assert 0 < z["mse"] and 0 <= z["restoration_005"] <= z["restoration_01"] <= 1
+    assert data["data"]["overall"]["samples"] > 0

@@ -81,16 +81,44 @@ def test_per_packet_diversity_counts():
     assert g[counts == 3].var() == pytest.approx(1 / 3, rel=0.04)
 
 
+def loss_variance_inflation(mu: float, link, kmax: int = 600, n_fade: int = 20_000) -> float:
+    """Var(PLR estimate) / the binomial variance for the AR(1) shadowing model, from the lag
+    covariances of the loss indicator: with g(s) = E_fading[PER(mu + s + F)] and the shadowing
+    S ~ N(0, sigma^2) with corr(S_t, S_t+k) = rho^k, cov_k = E[g(S) g(S_k)] - p^2 (2-D
+    Gauss-Hermite), and the inflation is 1 + 2 sum_k cov_k / (p (1 - p))."""
+    rng = np.random.default_rng(0)
+    fade = fading_db(rng, n_fade, link.l_div).astype(np.float64)
+    grid = np.linspace(-8 * link.sigma_sh_db, 8 * link.sigma_sh_db, 801)
+    g_grid = np.array([per_from_snr_db(mu + s + fade, link).mean() for s in grid])
+    x, w = np.polynomial.hermite_e.hermegauss(80)
+    w = w / w.sum()
+    s1 = link.sigma_sh_db * x
+    g1 = np.interp(s1, grid, g_grid)
+    p = float(np.sum(w * g1))
+    total = 0.0
+    for k in range(1, kmax):
+        r = link.rho ** k
+        s2 = link.sigma_sh_db * (r * x[:, None] + math.sqrt(1 - r * r) * x[None, :])
+        e = float(np.sum(w[:, None] * w[None, :] * g1[:, None] * np.interp(s2, grid, g_grid)))
+        total += e - p * p
+    return 1.0 + 2.0 * total / (p * (1.0 - p))
+
+
 @pytest.mark.parametrize("mu", [15.0, 22.0, 28.0])
 def test_simulated_plr_matches_analytic_mean(mu):
     steps = 1_000_000
     res = simulate_plr(LINK, mu, steps, seed=11)
     p = analytic_plr(mu, LINK)
-    # shadowing is correlated (rho 0.95), so widen the binomial interval by sqrt((1+rho)/(1-rho))
-    inflate = math.sqrt((1 + LINK.rho) / (1 - LINK.rho))
+    # losses are correlated through the shadowing: widen the binomial interval by the square
+    # root of the variance inflation the model implies (its effective sample size), not by the
+    # Gaussian AR(1)'s sqrt((1 + rho) / (1 - rho)) = 6.2, an upper bound
+    inflate = math.sqrt(loss_variance_inflation(mu, LINK))
+    assert 1.0 < inflate < math.sqrt((1 + LINK.rho) / (1 - LINK.rho))
     ci = binomtest(res.lost, steps, p).proportion_ci(0.999)
     half = (ci.high - ci.low) / 2 * inflate
-    assert abs(res.plr - p) <= half + 1e-6, (res.plr, p, half)
+    assert abs(res.plr - p) <= half + 1e-6, (res.plr, p, half, inflate)
+    # and the test can fail: a PLR off by 2x is outside the interval
+    assert abs(2 * p - p) > half, (p, half)
 
 
 def test_lost_indices_equal_naive_loop():
@@ -137,11 +165,17 @@ def test_literal_process_drifts_and_smooths():
     assert tail.std() == pytest.approx(expect, rel=0.1)
 
 
-def test_min_snr_calibrated_near_paper_value():
+def test_min_snr_search_agrees_with_the_quadrature():
+    """The Monte Carlo search lands where the stationary mean PLR, computed by quadrature
+    (an independent closed form of the same model), meets the target: within the seeds'
+    spread, which at 1e-5 over 1e6 steps (about 10 losses) is several tenths of a dB."""
+    from xhap.link.calibrate import analytic_min_snr
+
     cfg = Config()
-    res = min_snr(cfg.link, dataclasses.replace(cfg.search, seeds=3), cfg.seed)
-    assert abs(res.min_snr_db - 30.82) <= 1.0
-    assert res.spread_db >= 0 and res.seeds == 3
+    res = min_snr(cfg.link, dataclasses.replace(cfg.search, seeds=5), cfg.seed)
+    ref = analytic_min_snr(cfg.link, cfg.search.target_plr)
+    assert abs(res.min_snr_db - ref) <= 3 * res.spread_db / math.sqrt(res.seeds) + 0.2
+    assert res.spread_db > 0 and res.seeds == 5
 
 
 def test_min_snr_bisection_meets_target_and_is_tight():

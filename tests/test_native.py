@@ -16,7 +16,8 @@ from xhap.estimators import load
 from xhap.realtime import Restorer, native
 from xhap.restoration import restore_loop
 
-pytestmark = pytest.mark.skipif(not native.available(), reason="no C compiler")
+# skip only where no C compiler exists at all; a compiler that fails must fail these tests
+pytestmark = pytest.mark.skipif(not native.has_compiler(), reason="no C compiler on this machine")
 
 
 def _inputs(B, L, seed=1):
@@ -28,9 +29,9 @@ def _inputs(B, L, seed=1):
 
 def _random_xhap(seed=3):
     """An xhap with random weights and a non-trivial normaliser (not the shipped one)."""
-    from xhap.estimators import Normalizer
+    from xhap.estimators import Normalizer, get
 
-    est = load("xhap")
+    est = get("xhap").build(20)
     torch.manual_seed(seed)
     with torch.no_grad():
         for p in est.module.core.parameters():
@@ -184,3 +185,16 @@ def test_refused_flags_fall_back_to_portable(tmp_path, monkeypatch):
     monkeypatch.setattr(native, "native_flags", lambda: ["-mno-such-flag", *native.PORTABLE_FLAGS])
     path = native.build()
     assert native.load_library(path).xhap_has_avx512() == 0
+
+
+def test_a_broken_kernel_fails_the_native_tests(tmp_path):
+    """A kernel that does not compile makes the native tests fail, not skip."""
+    broken = tmp_path / "xhap_kernel.c"
+    broken.write_text("#error deliberately broken\n" + native.SOURCE.read_text())
+    env = {**os.environ, "XHAP_NATIVE_SOURCE": str(broken), "XHAP_CACHE": str(tmp_path / "c")}
+    r = subprocess.run([sys.executable, "-m", "pytest", "-o", "addopts=", "-x", "--tb=line",
+                        "-p", "no:cacheprovider", "-rfs", __file__, "-k",
+                        "equals_torch and random"], capture_output=True, text=True, env=env)
+    assert r.returncode == 1, r.stdout[-2000:]
+    assert "FAILED" in r.stdout and "SKIPPED" not in r.stdout
+    assert "deliberately broken" in r.stdout

@@ -6,8 +6,9 @@ import sys
 import numpy as np
 import pytest
 import torch
+from conftest import need
 
-pytest.importorskip("onnxruntime")
+need("onnxruntime")
 
 from xhap.estimators import load, names  # noqa: E402
 from xhap.realtime.onnx_backend import OnnxEstimator, export_onnx  # noqa: E402

@@ -56,15 +56,28 @@ def test_split_by_repetition_is_disjoint_and_trims():
     assert not ids(sp.train) & ids(sp.val)
 
 
-def test_normalizer_uses_training_split_only():
-    train = [_toy(100, seed=1)]
-    val = [Trace(np.arange(10) / 1e3, np.zeros((10, 3)), np.zeros((10, 3)),
-                 np.full((10, 3), 100.0), {})]
-    norm = Normalizer.fit(train)
-    assert np.allclose(norm.force_mean, train[0].force.mean(0))
-    assert np.abs(norm.force_mean).max() < 1.0   # untouched by the validation outlier
-    assert Normalizer.from_dict(norm.to_dict()).force_std.tolist() == norm.force_std.tolist()
-    _ = val
+def test_normalizer_uses_training_split_only(tmp_path):
+    """Training normalises with the training split's statistics alone: a validation session
+    with a 100 N outlier changes nothing in the trained module's normaliser."""
+    from xhap.training import train
+    from xhap.windows import Split
+
+    train_tr = [_toy(300, seed=1), _toy(300, seed=2)]
+    outlier = Trace(np.arange(300) / 1e3, np.zeros((300, 3)), np.zeros((300, 3)),
+                    np.full((300, 3), 100.0), {"activity": "rb_tap"})
+    cfg = Config().replace(**{"data.window": 5, "train.epochs": 1, "train.windows_per_epoch": 64,
+                              "train.val_windows": 32, "train.batch_size": 32,
+                              "train.horizon": 1})
+    r = train("tcn", Split(train_tr, [outlier]), cfg, tmp_path, progress=False)
+    from xhap.estimators import get
+
+    module = get("tcn").load(r.out_dir / "best.safetensors").module
+    ref = Normalizer.fit(train_tr)
+    both = Normalizer.fit(train_tr + [outlier])
+    assert np.allclose(module.force_mean.numpy(), ref.force_mean, atol=1e-6)
+    assert np.allclose(module.force_std.numpy(), ref.force_std, atol=1e-6)
+    assert not np.allclose(module.force_mean.numpy(), both.force_mean, atol=1.0)
+    assert Normalizer.from_dict(ref.to_dict()).force_std.tolist() == ref.force_std.tolist()
 
 
 def test_features():

@@ -18,7 +18,9 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def finite(name: str):
+def finite(name: str, lo: float | None = None, hi: float | None = None,
+           lo_open: bool = False):
+    """A float option that must be finite (and within [lo, hi]; ``lo_open``: > lo)."""
     def conv(text: str) -> float:
         try:
             v = float(text)
@@ -26,9 +28,17 @@ def finite(name: str):
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
         if not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>' if lo_open else '>='} "
+                                             f"{lo:g}, got {text}")
+        if hi is not None and v > hi:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {text}")
         return v
 
     return conv
+
+
+SNR_DB = (-100.0, 200.0)     # the range an SNR option accepts (dB)
 
 
 def positive_int(name: str):

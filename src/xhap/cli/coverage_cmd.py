@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_config_arg, add_json_arg, config_from, emit, finite
+from .common import SNR_DB, add_config_arg, add_json_arg, config_from, emit, finite
 
 
 def _cov_options(p, multi: bool) -> None:
-    p.add_argument("--snr-req-db", type=finite("--snr-req-db"), nargs="+" if multi else None,
+    p.add_argument("--snr-req-db", type=finite("--snr-req-db", *SNR_DB),
+                   nargs="+" if multi else None,
                    required=multi, help="required SNR (dB)" + (" (one or more)" if multi else ""))
     p.add_argument("--target", type=finite("--target"), help="coverage target p* in (0, 1)")
     p.add_argument("--noise-floor", choices=["paper", "ktb"],
@@ -42,10 +43,14 @@ def run_dmax(args) -> int:
         args._parser.error("the following arguments are required: --snr-req-db")
     cfg = _cfg(args)
     c = cfg.coverage
-    out = {"d_max_m": d_max(args.snr_req_db, c), "pl_max_db": pl_max_db(args.snr_req_db, c),
-           "snr_req_db": args.snr_req_db, "target": c.target,
-           "noise_floor_dbm": noise_floor_dbm(c), "nlos_model": c.nlos_model}
-    emit(args, out, list(out.items()))
+    d = d_max(args.snr_req_db, c)
+    bound = d >= c.d_max_m
+    out = {"d_max_m": d, "d_max_at_search_limit": bound,
+           "pl_max_db": pl_max_db(args.snr_req_db, c), "snr_req_db": args.snr_req_db,
+           "target": c.target, "noise_floor_dbm": noise_floor_dbm(c), "nlos_model": c.nlos_model}
+    rows = [(k, f">= {v:g} (search limit, coverage.d_max_m)" if k == "d_max_m" and bound else v)
+            for k, v in out.items() if k != "d_max_at_search_limit"]
+    emit(args, out, rows)
     return 0
 
 
@@ -57,6 +62,10 @@ def run_curve(args) -> int:
     cfg = _cfg(args)
     c = cfg.coverage
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        from ..errors import XhapError
+
+        raise XhapError(f"{out}: exists and is not a folder")
     curves = []
     for s in args.snr_req_db:
         d, p = coverage_curve(s, c)

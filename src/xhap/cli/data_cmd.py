@@ -5,7 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
-from .common import add_config_arg, add_json_arg, add_world_arg, config_from, emit, positive_int
+from .common import (
+    add_config_arg,
+    add_json_arg,
+    add_world_arg,
+    config_from,
+    emit,
+    finite,
+    positive_int,
+)
 
 
 def register(sub) -> None:
@@ -18,7 +26,7 @@ def register(sub) -> None:
     p.add_argument("--activities", nargs="+", metavar="NAME")
     p.add_argument("--repetitions", type=positive_int("--repetitions"))
     p.add_argument("--seed", type=int)
-    p.add_argument("--duration-s", type=float)
+    p.add_argument("--duration-s", type=finite("--duration-s", 1.0, 3600.0))
     p.add_argument("--format", choices=["npz", "csv"], default="npz")
     add_world_arg(p)
     p.add_argument("--device", choices=["omni", "falcon"],
@@ -41,8 +49,8 @@ def register(sub) -> None:
     p = dsub.add_parser("plot", help="position, velocity and force over time, contact shaded")
     p.add_argument("path")
     p.add_argument("--out", required=True, metavar="FILE.png")
-    p.add_argument("--start-s", type=float, default=None)
-    p.add_argument("--seconds", type=float, default=None)
+    p.add_argument("--start-s", type=finite("--start-s", 0.0), default=None)
+    p.add_argument("--seconds", type=finite("--seconds", 0.0, lo_open=True), default=None)
     p.set_defaults(func=run_plot)
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_config_arg, add_json_arg, config_from, emit, finite, positive_int
+from .common import SNR_DB, add_config_arg, add_json_arg, config_from, emit, finite, positive_int
 
 
 def _link_options(p) -> None:
@@ -28,14 +28,15 @@ def register(sub) -> None:
     lsub = link.add_subparsers(dest="link_cmd", required=True, metavar="{plr,min-snr,calibrate}")
 
     p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR")
-    p.add_argument("--snr-db", type=finite("--snr-db"), required=True, help="mean SNR (dB)")
+    p.add_argument("--snr-db", type=finite("--snr-db", *SNR_DB), required=True,
+                   help="mean SNR (dB)")
     p.add_argument("--steps", type=positive_int("--steps"), default=1_000_000)
     p.add_argument("--seed", type=int, help="root seed (default: config seed)")
     _link_options(p)
     p.set_defaults(func=run_plr)
 
     p = lsub.add_parser("min-snr", help="minimum mean SNR for a target PLR (bisection)")
-    p.add_argument("--target-plr", type=finite("--target-plr"))
+    p.add_argument("--target-plr", type=finite("--target-plr", 0.0, 1.0, lo_open=True))
     p.add_argument("--steps", type=positive_int("--steps"))
     p.add_argument("--seeds", type=positive_int("--seeds"))
     p.add_argument("--seed", type=int)
@@ -44,9 +45,9 @@ def register(sub) -> None:
 
     p = lsub.add_parser("calibrate", help="the FEC gain G0 for which the analytic "
                         "no-restoration minimum SNR equals a target (the 6.93 dB default)")
-    p.add_argument("--target-db", type=finite("--target-db"), default=30.82,
+    p.add_argument("--target-db", type=finite("--target-db", *SNR_DB), default=30.82,
                    help="minimum SNR to land on (default: the paper's 30.82 dB)")
-    p.add_argument("--target-plr", type=finite("--target-plr"))
+    p.add_argument("--target-plr", type=finite("--target-plr", 0.0, 1.0, lo_open=True))
     _link_options(p)
     p.set_defaults(func=run_calibrate)
 

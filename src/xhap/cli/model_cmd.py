@@ -91,9 +91,9 @@ def run_evaluate(args) -> int:
     from ..metrics import TABLE_KEYS
     from ..realtime.cost import latency
 
-    names = resolve(args.models.split(",") if args.models is not None else None, "--models")
-    if args.models is not None and not names:
+    if args.models is not None and not args.models.replace(",", "").strip():
         raise XhapError("--models names no model")
+    names = resolve(args.models.split(",") if args.models is not None else None, "--models")
     cfg = config_from(args, **data_override(args))
     ds = open_dataset(cfg)
     ests = {}

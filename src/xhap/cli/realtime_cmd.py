@@ -13,7 +13,9 @@ def register(sub) -> None:
     p = sub.add_parser("export", help="export a learned estimator (ONNX)")
     p.add_argument("--model", required=True)
     p.add_argument("--format", choices=["onnx"], default="onnx")
-    p.add_argument("--out", required=True, metavar="FILE")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="FILE.onnx; its manifest FILE.json is written beside it")
+    p.add_argument("--parents", action="store_true", help="create missing folders of --out")
     p.add_argument("--weights", metavar="FILE", help="weights instead of the shipped ones")
     p.set_defaults(func=run_export)
 
@@ -30,11 +32,26 @@ def register(sub) -> None:
 
 
 def run_export(args) -> int:
+    import json
+    from pathlib import Path
+
     from ..realtime.onnx_backend import export_onnx
 
-    if not args.out.endswith(".onnx"):
+    out = Path(args.out)
+    if out.suffix != ".onnx":
         raise XhapError(f"--out must end in .onnx, got {args.out!r}")
-    print(export_onnx(args.model, args.out, args.weights))
+    if not out.parent.is_dir() and not args.parents:
+        raise XhapError(f"{out.parent}: no such folder (--parents creates it)")
+    man = out.with_suffix(".json")
+    if man.exists():
+        try:
+            mine = "opset" in json.loads(man.read_text())
+        except (OSError, ValueError):
+            mine = False
+        if not mine:
+            raise XhapError(f"{man}: exists and is not an ONNX export manifest (it would be "
+                            f"overwritten); choose another --out")
+    print(export_onnx(args.model, out, args.weights))
     return 0
 
 
@@ -43,6 +60,8 @@ def run_latency(args) -> int:
     from ..realtime.backends import BACKENDS
     from ..realtime.latency import bench_all
 
+    if args.models is not None and not args.models.replace(",", "").strip():
+        raise XhapError("--models names no model")
     models = resolve(args.models.split(",") if args.models is not None else None, "--models")
     backends = [b for b in args.backends.split(",") if b]
     for b in backends:

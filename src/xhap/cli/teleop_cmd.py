@@ -69,7 +69,7 @@ def _common(p, trace=True):
         p.add_argument("--data", metavar="PATH",
                        help="dataset folder or dataset.toml (default: the built-in one)")
         add_world_arg(p)
-        p.add_argument("--seconds", type=finite("--seconds"), default=5.0)
+        p.add_argument("--seconds", type=finite("--seconds", 0.01, 3600.0), default=5.0)
     p.add_argument("--config", metavar="FILE")
 
 
@@ -121,7 +121,7 @@ def register(sub) -> None:
     p = tsub.add_parser("emulate", help="loss emulator between --listen and --to")
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
     p.add_argument("--to", required=True, metavar="HOST:PORT")
-    p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
+    p.add_argument("--snr-db", type=finite("--snr-db", -100.0, 200.0), default=20.0)
     p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
     p.add_argument("--packets", type=positive_int("--packets"), default=10 ** 6)
     _common(p, trace=False)
@@ -131,18 +131,20 @@ def register(sub) -> None:
     p.add_argument("--model", default="xhap")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
-    p.add_argument("--threshold", type=finite("--threshold"), default=0.1,
+    p.add_argument("--threshold", type=finite("--threshold", 0.0, 100.0, lo_open=True),
+                   default=0.1,
                    help="restoration threshold T_thr (N) against the replayed trace")
     add_json_arg(p)
     _common(p)
     p.set_defaults(func=run_operator)
     p = tsub.add_parser("demo", help="all three on loopback; compare with the offline engine")
-    p.add_argument("--snr-db", type=finite("--snr-db"), default=20.0)
+    p.add_argument("--snr-db", type=finite("--snr-db", -100.0, 200.0), default=20.0)
     p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
     p.add_argument("--model", default="xhap")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
-    p.add_argument("--threshold", type=finite("--threshold"), default=0.1)
+    p.add_argument("--threshold", type=finite("--threshold", 0.0, 100.0, lo_open=True),
+                   default=0.1)
     add_json_arg(p)
     _common(p)
     p.set_defaults(func=run_demo)

@@ -26,6 +26,7 @@ class Row:
     distance_m: tuple[float, ...]
     p_cov: tuple[float, ...]
     gain_vs_baseline: float
+    at_limit: bool = False            # d_max is the search limit (coverage.d_max_m): a bound
 
 
 def run(rt: Runtime, executor=None, done=None) -> CoverageResult:
@@ -39,8 +40,8 @@ def run(rt: Runtime, executor=None, done=None) -> CoverageResult:
         d, p = coverage_curve(snr, cfg.coverage)
         rows[name] = (snr, d_max(snr, cfg.coverage), tuple(d.tolist()), tuple(p.tolist()))
     base = rows.get(BASELINE, (0, None))[1]
-    out = {n: Row(s, dm, d, p, (dm / base - 1.0) if base else float("nan"))
-           for n, (s, dm, d, p) in rows.items()}
+    out = {n: Row(s, dm, d, p, (dm / base - 1.0) if base else float("nan"),
+                  dm >= cfg.coverage.d_max_m) for n, (s, dm, d, p) in rows.items()}
     return CoverageResult(mcs, T, cfg.coverage.target, out)
 
 
@@ -64,7 +65,8 @@ class CoverageResult:
         return {"mcs": self.mcs, "threshold": self.threshold, "target": self.target,
                 "models": {n: {"snr_req_db": r.snr_req_db, "d_max_m": r.d_max_m,
                                "distance_m": list(r.distance_m), "p_cov": list(r.p_cov),
-                               "gain_vs_baseline": r.gain_vs_baseline}
+                               "gain_vs_baseline": r.gain_vs_baseline,
+                               "d_max_at_search_limit": r.at_limit}
                            for n, r in self.models.items()}}
 
     def table(self) -> Table:
@@ -88,7 +90,8 @@ class CoverageResult:
         return [save_figure(out / "cell_edge.png", draw, size=(7, 4.5))]
 
     def section(self, ctx: ReportContext) -> str:
-        rows = [[n, f"{r.snr_req_db:.2f}", f"{r.d_max_m:.1f}",
+        rows = [[n, f"{r.snr_req_db:.2f}",
+                 f">= {r.d_max_m:.0f} (search limit)" if r.at_limit else f"{r.d_max_m:.1f}",
                  f"{100 * r.gain_vs_baseline:+.0f} %", f"{paper.COVERAGE_DMAX.get(n, '-')}"]
                 for n, r in self.models.items()]
         return section(self.title, table(["model", "SNR_req (dB)",

@@ -94,11 +94,37 @@ def fading_db(rng: np.random.Generator, n: int, l_div: int | np.ndarray,
         return (10.0 * np.log10(g)).astype(np.float32)
 
 
+BYTES_PER_STEP = 40          # the draws of one step at their peak (fading branches, AR(1), u)
+
+
+def max_steps(l_div: int = 3) -> int:
+    """The most steps one call can draw: half the machine's memory (the draws of a call are
+    held at once)."""
+    import os
+
+    try:
+        mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        mem = 8 << 30
+    return int(0.5 * mem / (BYTES_PER_STEP + 4 * max(int(np.max(l_div)), 1)))
+
+
+def check_memory(steps: int, l_div) -> None:
+    limit = max_steps(l_div)
+    if steps > limit:
+        from ..errors import XhapError
+
+        need = steps * (BYTES_PER_STEP + 4 * int(np.max(l_div))) / 2 ** 30
+        raise XhapError(f"{steps:,} steps need about {need:,.0f} GiB of channel draws in one "
+                        f"call; this machine allows at most {limit:,} steps per call")
+
+
 def draw_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "link",
                  l_div: int | np.ndarray | None = None) -> ChannelDraws:
     """Draw the random part of ``steps`` packet transmissions from ``(seed, stream)``."""
     if steps <= 0:
         raise ValueError("steps must be positive")
+    check_memory(steps, link.l_div if l_div is None else l_div)
     rng = rng_for(seed, "channel", stream)
     ldiv = link.l_div if l_div is None else l_div
     if link.snr_process == "ar1":

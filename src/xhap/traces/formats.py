@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +40,16 @@ def save_npz(trace: Trace, path: str | Path) -> Path:
     return Path(path)
 
 
+def _array(z, key: str, path: Path, ndim: int) -> np.ndarray:
+    a = z[key]
+    if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_) or \
+            np.issubdtype(a.dtype, np.complexfloating):
+        raise TraceFileError(f"{path}: array '{key}' is {a.dtype}, not numeric")
+    if a.ndim != ndim:
+        raise TraceFileError(f"{path}: array '{key}' has {a.ndim} dimensions, expected {ndim}")
+    return a
+
+
 def load_npz(path: str | Path) -> Trace:
     path = Path(path)
     try:
@@ -49,13 +58,27 @@ def load_npz(path: str | Path) -> Trace:
             if missing:
                 raise TraceFileError(f"{path}: missing array(s) {', '.join(missing)}")
             meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
-            contact = z["contact"] if "contact" in z.files else None
-            tr = Trace(z["t"].astype(np.float64), z["pos"].astype(np.float64),
-                       z["vel"].astype(np.float64), z["force"].astype(np.float64), meta, contact)
+            if not isinstance(meta, dict):
+                raise TraceFileError(f"{path}: 'meta' must be a JSON object, got "
+                                     f"{type(meta).__name__}")
+            t = _array(z, "t", path, 1).astype(np.float64)
+            arrays = [_array(z, k, path, 2).astype(np.float64) for k in ("pos", "vel", "force")]
+            contact = _array(z, "contact", path, 1) if "contact" in z.files else None
+            if contact is not None and not np.issubdtype(contact.dtype, np.integer):
+                raise TraceFileError(f"{path}: array 'contact' must hold integers")
+    except TraceFileError:
+        raise
     except FileNotFoundError:
         raise TraceFileError(f"{path}: no such file") from None
-    except (zipfile.BadZipFile, ValueError, OSError, json.JSONDecodeError) as exc:
-        raise TraceFileError(f"{path}: not a valid xhap NPZ trace: {exc}") from None
+    except Exception as exc:  # untrusted bytes: numpy and zipfile raise many kinds on garbage
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TraceFileError(f"{path}: not a valid xhap NPZ trace: {msg}") from None
+    if t.size < 2:
+        raise TraceFileError(f"{path}: fewer than 2 samples")
+    try:
+        tr = Trace(t, *arrays, meta, contact)
+    except ValueError as exc:
+        raise TraceFileError(f"{path}: {exc}") from None
     for name in ("pos", "vel", "force"):
         a = getattr(tr, name)
         if not np.isfinite(a).all():

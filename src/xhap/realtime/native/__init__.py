@@ -29,7 +29,9 @@ import numpy as np
 from ...errors import XhapError
 from ...io import atomic_path, cache_home
 
-SOURCE = Path(__file__).with_name("xhap_kernel.c")
+# XHAP_NATIVE_SOURCE: compile another kernel source (developers, and the test that a broken
+# kernel fails the native tests instead of skipping them)
+SOURCE = Path(os.environ.get("XHAP_NATIVE_SOURCE") or Path(__file__).with_name("xhap_kernel.c"))
 # -fassociative-math & co. let gcc vectorise the dot products (reductions); no -ffinite-math:
 # the softmax starts from -inf
 PORTABLE_FLAGS = ["-O3", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
@@ -69,8 +71,14 @@ def cache_dir() -> Path:
     return cache_home() / "native"
 
 
+def has_compiler() -> bool:
+    """Whether a C compiler is on this machine (the only reason to skip native tests)."""
+    return _compiler() is not None
+
+
 def available() -> bool:
-    """True when the kernel is built or a C compiler is there to build it."""
+    """True when the kernel is built or a C compiler is there to build it; False also when
+    the build fails (``auto`` then falls back to torch; :func:`library` says why)."""
     try:
         library()
         return True
