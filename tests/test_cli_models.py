@@ -63,4 +63,4 @@ def test_train_then_evaluate_reads_the_same_folder(tmp_path, capsys):
                  "--latency-calls", "10", "--stride", "50"]) == 0
     out = capsys.readouterr()
     assert "warning" not in out.err           # fitted on this (built-in) data
-    assert json.loads(out.out)["ridge"]["params"] == 552
+    assert json.loads(out.out)["models"]["ridge"]["params"] == 552

@@ -93,9 +93,10 @@ def test_train_then_evaluate_on_the_same_folder(dataset, tmp_path, capsys):
     assert man["dataset"] == ds.fingerprint and man["dataset_name"] == dataset.name
     assert man["splits"]["test"] == ds.index()["splits"]["test"]
     rc, out, err = _cli(capsys, "evaluate", "--data", str(dataset), "--weights-dir", str(w),
-                        "--models", "ridge,zoh", "--json", "--latency-calls", "10")
+                        "--models", "ridge,zoh", "--json", "--latency-calls", "10",
+                        "--horizon-stride", "200")
     assert rc == 0 and "warning" not in err            # trained on this very data
-    got = json.loads(out)
+    got = json.loads(out)["models"]
     # the same numbers as a direct API call on that split
     from xhap.estimators import get
     from xhap.evaluation import evaluate, windows_of
@@ -105,13 +106,14 @@ def test_train_then_evaluate_on_the_same_folder(dataset, tmp_path, capsys):
     assert got["ridge"]["mse"] == pytest.approx(ref["mse"], rel=1e-9)
     assert set(got["ridge"]["per_activity"]) == {"hold", "push", "tap"}
     # and not the default dataset's
-    rc, out, _ = _cli(capsys, "evaluate", "--models", "zoh", "--json", "--latency-calls", "10")
-    assert json.loads(out)["zoh"]["mse"] != got["zoh"]["mse"]
+    rc, out, _ = _cli(capsys, "evaluate", "--models", "zoh", "--json", "--latency-calls", "10",
+                      "--horizon-stride", "0")
+    assert json.loads(out)["models"]["zoh"]["mse"] != got["zoh"]["mse"]
 
 
 def test_foreign_weights_warn_once_per_model(dataset, capsys):
     rc, _, err = _cli(capsys, "evaluate", "--data", str(dataset), "--models", "ridge,zoh",
-                      "--latency-calls", "10")
+                      "--latency-calls", "10", "--horizon-stride", "0")
     lines = [ln for ln in err.splitlines() if ln]
     assert rc == 0 and len(lines) == 1
     assert "ridge weights were trained on built-in" in lines[0]

@@ -131,3 +131,40 @@ def test_weights_round_trip_and_errors(tmp_path):
         load("tcn", p)
     with pytest.raises(XhapError, match="unknown model"):
         load("nope")
+
+
+def test_kalman_two_step_example_by_hand():
+    """L = 2 from a diffuse prior, the gains of the algebra written out (P0, q; r = 1)."""
+    from xhap.estimators.kalman import P0, Kalman
+
+    q = 0.3
+    a, b = P0 / (P0 + 1), P0                 # after the first update: P = diag(a, b)
+    S = a + b + q / 4 + 1                    # innovation variance of the second sample
+    k0 = P0 / (P0 + 1)
+    k1 = ((a + b + q / 4) / S, (b + q / 2) / S)
+    f0, f1 = np.array([1.0, -2.0, 0.5]), np.array([1.5, -1.0, 0.25])
+    x0 = k0 * f0
+    e = f1 - x0
+    want = (x0 + k1[0] * e) + (k1[1] * e)
+    est = Kalman(2, ratio=q)
+    got = est.predict(np.stack([f0, f1])[None].astype(np.float32), np.zeros((1, 2, 6)))
+    assert np.allclose(got[0], want, atol=1e-5)
+    # a diffuse prior and two samples: the prediction is linear extrapolation
+    assert np.allclose(got[0], 2 * f1 - f0, atol=1e-4)
+
+
+def test_kalman_fit_averages_noise_and_tracks_a_ramp():
+    """On a constant under white noise the fitted filter averages (beats the hold); on a clean
+    ramp it extrapolates exactly."""
+    from xhap.estimators.kalman import Kalman
+
+    rng = np.random.default_rng(0)
+    level = rng.normal(size=(3000, 1, 3))
+    noisy = level + rng.normal(size=(3000, 12, 3)) * 0.05
+    k = Kalman(11).fit(noisy[:, :-1], None, noisy[:, -1])
+    mse_k = ((k.predict(noisy[:, :-1], None) - noisy[:, -1]) ** 2).mean()
+    mse_hold = ((noisy[:, -2] - noisy[:, -1]) ** 2).mean()
+    assert mse_k < 0.8 * mse_hold                # the hold doubles the noise; averaging does not
+    ramp = np.arange(11)[None, :, None] * np.array([0.1, -0.2, 0.05])
+    k2 = Kalman(11).fit(np.repeat(ramp, 4, 0), None, np.repeat(11 * ramp[:, 1], 4, 0))
+    assert np.allclose(k2.predict(ramp, None), 11 * np.array([0.1, -0.2, 0.05]), atol=1e-3)

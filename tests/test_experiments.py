@@ -88,13 +88,14 @@ def test_quick_reproduction_report(tmp_path):
     assert {"baseline", "xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"} <= q.keys()
     assert {"threshold", "min_snr_db", "spread_db"} <= q["xhap"][0].keys()
     html = (tmp_path / "report.html").read_text()
-    for title in ("Table II", "Minimum SNR", "Coverage", "MCS", "burst", "Network capacity"):
+    for title in ("Table II", "Minimum SNR", "Coverage", "MCS", "burst", "Network capacity",
+                  "Which receiver to use", "Data: the reported sessions"):
         assert title in html
     figs = re.findall(r'alt="([a-z_]+)"', html)
     assert set(figs) == {"estimated_vs_truth", "mse_models", "rolling_mse",
                          "restoration_rate_vs_threshold", "easy_hard", "force_dynamics",
                          "snr_vs_threshold", "cell_edge", "mcs_all", "burst_error",
-                         "network_capacity"}
+                         "network_capacity", "horizon"}
     assert html.count("paper") > 20
     assert res["seconds"] < 600
     _check_values(data)

@@ -56,8 +56,12 @@ def test_toy_estimator_through_evaluate_cli_and_an_experiment(toys, capsys):
     from xhap.experiments import Executor, Runtime, mcs
 
     assert "halfhold" in names() and resolve(["halfhold"]) == ("halfhold",)
-    assert main(["evaluate", "--models", "halfhold,zoh", "--json", "--latency-calls", "10"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", "--models", "halfhold,zoh", "--json", "--latency-calls", "10",
+                 "--horizon-stride", "500"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    out = res["models"]
+    assert res["best"]["overall"] in ("halfhold", "zoh")
+    assert out["halfhold"]["horizon"]["steps"] == [1, 2, 5, 10, 20, 50]
     w = windows_of(default_split(Config()).val, 20, stride=10)
     ref = {a: float(((0.5 * w.force[w.activity == a, -1].astype(np.float64)
                       - w.target[w.activity == a]) ** 2).mean())
@@ -125,11 +129,11 @@ def test_evaluate_honours_each_window(tmp_path, capsys):
     conf = tmp_path / "w10.toml"
     conf.write_text("[data]\nwindow = 10\n")
     assert main(["evaluate", "--models", "xhap,zoh", "--json", "--latency-calls", "10",
-                 "--stride", "97", "--config", str(conf)]) == 0
-    w10 = json.loads(capsys.readouterr().out)
+                 "--stride", "97", "--horizon-stride", "0", "--config", str(conf)]) == 0
+    w10 = json.loads(capsys.readouterr().out)["models"]
     assert main(["evaluate", "--models", "xhap,zoh", "--json", "--latency-calls", "10",
-                 "--stride", "97"]) == 0
-    w20 = json.loads(capsys.readouterr().out)
+                 "--stride", "97", "--horizon-stride", "0"]) == 0
+    w20 = json.loads(capsys.readouterr().out)["models"]
     assert w10["xhap"]["window"] == 20 and w10["zoh"]["window"] == 10
     assert w10["xhap"]["mse"] == w20["xhap"]["mse"]          # same targets, same window
     assert w10["zoh"]["mse"] == w20["zoh"]["mse"]            # zoh reads only the last force

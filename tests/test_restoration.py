@@ -133,3 +133,31 @@ def test_effective_plr_not_above_raw(seed, p):
     r = restore_loop(force, op, lost, Affine(), 4, 0.05, "paper")
     assert r.effective_plr <= lost.mean() + 1e-12
     assert 0 <= r.restoration_rate <= 1
+
+
+def test_horizon_metric_equals_a_naive_per_burst_loop():
+    """The h-th step of the rollout is what Algorithm 2 (deployable) renders for the h-th sample
+    of a burst, computed by the reference loop one burst at a time."""
+    from xhap.estimators import load
+    from xhap.evaluation import horizon, rollout
+    from xhap.traces.dataset import _one
+    from xhap.windows import WindowSet
+
+    tr = _one(("rb_tap", 0, 4, 8.0)).slice(2000, 5000)
+    for name in ("linear", "ridge"):
+        est = load(name, world="robot")
+        L, H = 20, 12
+        ws = WindowSet([tr], L, H, stride=250)
+        xt, xo, y = ws.gather(np.arange(len(ws)))
+        got = rollout(est, xt, xo, H)
+        f, o = tr.force.astype(np.float32), tr.operator.astype(np.float32)
+        for b, k in enumerate(ws.local):
+            t0 = L + int(k)                         # the first lost sample of this burst
+            lost = np.zeros(len(f), bool)
+            lost[t0:t0 + H] = True
+            ref = restore_loop(f, o, lost, est, L, 0.1, "deployable").stream[t0:t0 + H]
+            assert np.allclose(got[b], ref, atol=1e-5), (name, b)
+        h = horizon(est, [tr], L, steps=(1, 5, 12), stride=250)
+        e = np.abs(got[:, [0, 4, 11]].astype(np.float64) - y[:, [0, 4, 11]]).mean(axis=2)
+        assert np.allclose(h["restoration_01"], (e <= 0.1).mean(axis=0))
+        assert h["steps"] == [1, 5, 12] and set(h["per_activity"]) == {"rb_tap"}

@@ -211,6 +211,8 @@ class ExperimentsConfig:
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
     latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
+    # error against the steps since the last packet: bursts from every N-th test window (0: off)
+    horizon_stride: int = field(default=100, metadata=_range(0, 10**7))
     # reproduce on a user dataset without --weights-dir trains every learned model first, each
     # for at most this many minutes (and fits the fitted ones)
     train_budget_min: float = field(default=10.0, metadata=_range(0.0, 1e6))
@@ -244,6 +246,7 @@ QUICK = {
     "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_steps": 20_000,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
+    "experiments.horizon_stride": 500,
     "experiments.train_budget_min": 0.25,
 }
 

@@ -66,6 +66,7 @@ def predict(est, w: Windows, default_window: int | None = None) -> np.ndarray:
 def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = None) -> dict:
     pred = predict(est, w, default_window)
     out = by_activity(pred, w.target, w.activity, tau)
+    out["windows"] = int(w.target.shape[0])
     out["params"] = est.num_params()
     out["window"] = window_of(est, default_window or w.L)
     return out
@@ -94,3 +95,71 @@ def open_estimator(name: str, weights_dir: str | None, ds=None,
     est = get(name).load(path, world)
     w = foreign_weights(name, est, ds) if ds is not None else None
     return est, notes + ([w] if w else [])
+
+
+HORIZON_STEPS = (1, 2, 5, 10, 20, 50)
+
+
+def rollout(est, force: np.ndarray, operator: np.ndarray, steps: int) -> np.ndarray:
+    """Fill a burst of ``steps`` lost samples autoregressively (paper Algorithm 2, deployable):
+    force [B, L, 3] the received history, operator [B, L + steps - 1, 6] the true operator
+    states; each estimate is pushed into the force window for the next. -> [B, steps, 3]."""
+    L = force.shape[1]
+    window = np.array(force, np.float32)
+    out = np.empty((force.shape[0], steps, 3), np.float32)
+    for h in range(steps):
+        p = est.predict(window, np.ascontiguousarray(operator[:, h:h + L], np.float32))
+        out[:, h] = p
+        window = np.concatenate([window[:, 1:], p[:, None].astype(np.float32)], axis=1)
+    return out
+
+
+def horizon(est, traces, default_window: int, steps=HORIZON_STEPS, stride: int = 100) -> dict:
+    """Error against the number of steps since the last received packet: from every
+    ``stride``-th window a burst of ``max(steps)`` losses is restored autoregressively and the
+    h-th lost sample scored. ``{"steps", "mse", "restoration_005", "restoration_01",
+    "per_activity": {activity: {...}}}``."""
+    L = window_of(est, default_window)
+    H = max(steps)
+    ws = WindowSet(traces, L, H, stride=stride)
+    xt, xo, y = ws.gather(np.arange(len(ws)))
+    pred = rollout(est, xt, xo, H)
+    acts = ws.activity[ws.session]
+    idx = [h - 1 for h in steps]
+
+    def score(mask) -> dict:
+        d = pred[mask][:, idx].astype(np.float64) - y[mask][:, idx]
+        e = np.abs(d).mean(axis=2)                       # [n, steps] the paper's criterion
+        return {"steps": list(steps), "mse": (d ** 2).mean(axis=(0, 2)).tolist(),
+                "restoration_005": (e <= 0.05).mean(axis=0).tolist(),
+                "restoration_01": (e <= 0.1).mean(axis=0).tolist()}
+
+    out = score(np.ones(len(acts), bool))
+    out["per_activity"] = {a: score(acts == a) for a in dict.fromkeys(acts.tolist())}
+    out["windows"] = int(len(acts))
+    return out
+
+
+def best_receivers(results: dict, kinds: dict) -> dict:
+    """Which receiver to use, from Table II metrics of several estimators on the same windows:
+    the highest restoration at 0.05 N (then the lowest MSE) per activity and on average, and
+    whether the best learned one beats the best classical one by more than the sampling spread
+    (two standard errors of the difference of the two restoration shares)."""
+    def key(n, m):
+        return (m["restoration_005"], -m["mse"])
+
+    overall = max(results, key=lambda n: key(n, results[n]))
+    acts = list(next(iter(results.values()))["per_activity"])
+    per = {a: max(results, key=lambda n: key(n, results[n]["per_activity"][a])) for a in acts}
+    out = {"overall": overall, "per_activity": per, "criterion": "restoration_005, then mse"}
+    learned = [n for n in results if kinds.get(n) == "learned"]
+    classical = [n for n in results if kinds.get(n) in ("fixed", "fitted")]
+    if learned and classical:
+        bl = max(learned, key=lambda n: key(n, results[n]))
+        bc = max(classical, key=lambda n: key(n, results[n]))
+        pl, pc = results[bl]["restoration_005"], results[bc]["restoration_005"]
+        n = max(1, int(results[bl].get("windows", 1)))
+        spread = 2.0 * float(np.sqrt((pl * (1 - pl) + pc * (1 - pc)) / n))
+        out.update(best_learned=bl, best_classical=bc, margin=pl - pc, spread=spread,
+                   learned_beats_classical=bool(pl - pc > spread))
+    return out

@@ -47,6 +47,9 @@ def register(sub) -> None:
                    help="evaluate every STRIDE-th validation window (default 10)")
     p.add_argument("--out", metavar="DIR", help="also write evaluate.json and table.csv")
     p.add_argument("--latency-calls", type=positive_int("--latency-calls"), default=2000)
+    p.add_argument("--horizon-stride", type=int, default=100, metavar="N",
+                   help="bursts of 50 losses from every N-th test window for the error against "
+                        "the steps since the last packet (0: skip)")
     add_data_arg(p)
     add_json_arg(p)
     add_config_arg(p)
@@ -85,8 +88,8 @@ def run_train(args) -> int:
 
 def run_evaluate(args) -> int:
     from ..datasets import open_dataset
-    from ..estimators import resolve
-    from ..evaluation import evaluate, open_estimator, windows_for
+    from ..estimators import get, resolve
+    from ..evaluation import best_receivers, evaluate, horizon, open_estimator, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..realtime.cost import latency
@@ -103,21 +106,28 @@ def run_evaluate(args) -> int:
             warn(w)
     L = cfg.data.window            # for the receivers that take any window
     val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
-    out = {}
+    if args.horizon_stride < 0:
+        raise XhapError(f"--horizon-stride must be >= 0, got {args.horizon_stride}")
+    models = {}
     for n, e in ests.items():
         m = evaluate(e, val, default_window=L)
         m.update({k: v for k, v in latency(e, L, calls=args.latency_calls).items()
                   if k != "latency_p999_us"})
-        out[n] = m
+        if args.horizon_stride:
+            m["horizon"] = horizon(e, ds.split.test, L, stride=args.horizon_stride)
+        models[n] = m
+    best = best_receivers(models, {n: get(n).kind for n in models})
+    out = {"dataset": ds.name, "split": "test", "models": models, "best": best}
     if args.out:
         d = Path(args.out)
         write_json(d / "evaluate.json", out)
         write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "window", "latency_p50_us"],
                   [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
-                    m["latency_p50_us"]] for n, m in out.items()])
+                    m["latency_p50_us"]] for n, m in models.items()])
     if args.json:
         emit(args, out)
     else:
+        out = models
         print(f"{'model':<13} {'MSE (N^2)':>10} {'@0.05N':>7} {'@0.1N':>7} {'rel10%':>7} "
               f"{'rel20%':>7} {'params':>9} {'L':>4} {'p50 us':>8} {'p99 us':>8}")
         for n, m in out.items():
@@ -125,4 +135,18 @@ def run_evaluate(args) -> int:
                   f"{m['restoration_01']:>7.1%} {m['rel_restoration_10']:>7.1%} "
                   f"{m['rel_restoration_20']:>7.1%} {m['params']:>9,} {m['window']:>4} "
                   f"{m['latency_p50_us']:>8.0f} {m['latency_p99_us']:>8.0f}")
+        if args.horizon_stride:
+            h0 = next(iter(models.values()))["horizon"]["steps"]
+            print("restored at 0.05 N after k steps without a packet, k = "
+                  + ", ".join(map(str, h0)))
+            for n, m in models.items():
+                print(f"  {n:<13} " + " ".join(f"{v:6.1%}" for v in
+                                              m["horizon"]["restoration_005"]))
+        print(f"best receiver (restoration at 0.05 N, then MSE): {best['overall']}; per "
+              f"activity: " + ", ".join(f"{a} {n}" for a, n in best["per_activity"].items()))
+        if "best_learned" in best:
+            verdict = "beats" if best["learned_beats_classical"] else "does not beat"
+            print(f"best learned ({best['best_learned']}) {verdict} the best classical "
+                  f"({best['best_classical']}) by more than the sampling spread: "
+                  f"{100 * best['margin']:+.2f} points (spread {100 * best['spread']:.2f})")
     return 0

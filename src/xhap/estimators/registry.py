@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from ..errors import XhapError
-from . import classical, convlstmtran, tcn, xhap_model
+from . import classical, convlstmtran, kalman, tcn, xhap_model
 from .spec import DEFAULT_WORLD, KINDS, WEIGHTS_DIR, Spec, shipped_path
 
 REGISTRY: dict[str, Spec] = {}
@@ -36,6 +36,7 @@ register(convlstmtran.SPEC)
 register(classical.ZOH)
 register(classical.LINEAR)
 register(classical.RIDGE)
+register(kalman.SPEC)
 
 
 def get(name: str) -> Spec:

@@ -95,4 +95,20 @@ def draw_all(res, out: Path) -> list[Path]:
         axes[0].legend()
 
     paths.append(save_figure(out / "force_dynamics.png", draw_dyn, ncols=2, size=(11, 4)))
+    hz = {n: f["horizon"] for n, f in models.items() if "horizon" in f}
+    if hz:
+        def draw_horizon(axes):
+            for ax, key, T in zip(axes, ("restoration_005", "mse"), ("0.05 N", "")):
+                for n, h in hz.items():
+                    y = np.asarray(h[key]) * (100 if key != "mse" else 1)
+                    ax.plot(h["steps"], y, marker="o", ms=3, color=color(n), label=n)
+                ax.set_xscale("log")
+                ax.set_xlabel("steps since the last received packet")
+                ax.set_ylabel(f"restored at {T} (%)" if key != "mse" else "MSE (N^2)")
+                if key == "mse":
+                    ax.set_yscale("log")
+            axes[0].legend(fontsize=7)
+            axes[0].set_title("during a burst (autoregressive, Algorithm 2)")
+
+        paths.append(save_figure(out / "horizon.png", draw_horizon, ncols=2, size=(11, 4)))
     return paths

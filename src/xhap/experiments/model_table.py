@@ -18,7 +18,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..activities import ACTIVITY_LABELS
-from ..evaluation import VAL_STRIDE, predict, windows_for
+from ..evaluation import VAL_STRIDE, best_receivers, horizon, predict, windows_for
 from ..metrics import TABLE_KEYS, by_activity, easy_hard, restoration_curve, rolling_mse
 from ..realtime.cost import gpu_memory_mb, latency, peak_rss_mb
 from ..report import compare, paper
@@ -89,6 +89,9 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         m["gpu_mb"] = gpu_memory_mb(est, rt.L)
         rows[name] = m
         figs[name] = _figure_data(pred, y, acts, stride)
+        if rt.cfg.experiments.horizon_stride:
+            figs[name]["horizon"] = horizon(est, rt.val, rt.L,
+                                            stride=rt.cfg.experiments.horizon_stride)
     rate = rt.val[0].rate_hz if rt.val else 1000.0
     return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
                             stride * ROLLING_KEEP / rate, _excerpt(rt), peak_rss_mb(),
@@ -161,7 +164,38 @@ class ModelTableResult:
         parts.append(para(f"Peak RSS of the whole reproduction process: {self.peak_rss_mb:.0f} "
                           f"MB (paper, per model: {pk['ram_mb']['xhap']} MB for xHAP)."))
         parts.append(para(self.summary(ctx)))
+        parts.append(para(self.horizon_summary()))
         return section(self.title, *parts)
+
+    def best(self) -> dict:
+        from ..estimators import REGISTRY
+
+        return best_receivers(self.table_rows, {n: REGISTRY[n].kind for n in self.table_rows
+                                                if n in REGISTRY})
+
+    def horizon_summary(self) -> str:
+        """Which receiver to use, and who holds up longest during a burst."""
+        if not self.table_rows:
+            return ""
+        b = self.best()
+        s = (f"Which receiver to use (restoration at 0.05 N, then MSE, on the reported split): "
+             f"<b>{b['overall']}</b> overall; per activity " + ", ".join(
+                 f"{ACTIVITY_LABELS.get(a, a)} {n}" for a, n in b["per_activity"].items()) + ".")
+        if "best_learned" in b:
+            s += (f" The best learned model ({b['best_learned']}) "
+                  f"{'beats' if b['learned_beats_classical'] else 'does not beat'} the best "
+                  f"classical receiver ({b['best_classical']}) by more than the sampling spread "
+                  f"({100 * b['margin']:+.2f} points, spread {100 * b['spread']:.2f}).")
+        hz = {n: f["horizon"] for n, f in self.figure_data.items() if "horizon" in f}
+        if hz:
+            steps = next(iter(hz.values()))["steps"]
+            k = steps.index(10) if 10 in steps else len(steps) - 1
+            at = {n: h["restoration_005"][k] for n, h in hz.items()}
+            top = compare.leaders(at, lower_is_better=False)
+            s += (f" {steps[k]} samples into a burst, the most restored at 0.05 N: "
+                  f"<b>{compare.names_phrase(top)}</b> ({100 * at[top[0]]:.1f} %; "
+                  + ", ".join(f"{n} {100 * v:.1f} %" for n, v in at.items()) + ").")
+        return s
 
     def summary(self, ctx: ReportContext | None = None) -> str:
         """Which estimator is most accurate, and how each learned one compares with the best
