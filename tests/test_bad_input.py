@@ -48,6 +48,10 @@ def files(tmp_path_factory):
              force=np.zeros((4, 3)))
     np.savez(d / "metalist.npz", t=np.arange(4) / 1e3, pos=np.zeros((4, 3)),
              vel=np.zeros((4, 3)), force=np.zeros((4, 3)), meta=np.array("[1, 2]"))
+    np.savez(d / "two.npz", t=np.arange(2) / 1e3, pos=np.zeros((2, 3)), vel=np.zeros((2, 3)),
+             force=np.zeros((2, 3)))
+    np.savez(d / "strcontact.npz", t=np.arange(4) / 1e3, pos=np.zeros((4, 3)),
+             vel=np.zeros((4, 3)), force=np.zeros((4, 3)), contact=np.array(["a"] * 4))
     (d / "bad.toml").write_text("[link]\nrho = 2.0\n")
     (d / "broken.toml").write_text("[link\n")
     (d / "dir").mkdir()
@@ -87,6 +91,8 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                          ([str(f / "nan.csv")], "non-finite"),
                          ([str(f / "wrong.npz")], "2 dimensions"),
                          ([str(f / "metalist.npz")], "JSON object"),
+                         ([str(f / "two.npz")], "too short"),
+                         ([str(f / "strcontact.npz")], "not numeric"),
                          ([str(f / "text.txt")], "not a recognised trace")],
         "data plot": [([str(f / "nowhere.csv"), "--out", out + ".png"], "no such file"),
                       ([str(f / "wrong.npz"), "--out", out + ".png"], "2 dimensions"),

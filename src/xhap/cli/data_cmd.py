@@ -112,6 +112,9 @@ def run_inspect(args) -> int:
     from ..traces.loaders import load_any
 
     tr = load_any(args.path)
+    if len(tr) < 3:
+        raise XhapError(f"{args.path}: {len(tr)} samples, too short to summarise (force jerk "
+                        f"needs at least 3)")
     s = summary(tr)
     out = {"samples": s["samples"], "rate_hz": tr.rate_hz, "duration_s": tr.duration_s,
            "force_abs_max_n": s["force_abs_max_n"], "activity": tr.activity,

@@ -1,0 +1,45 @@
+"""Print the README's "Results at a glance" tables from the results.json of full reproduce runs
+(one per built-in world), so every number there comes from a run:
+
+    xhap reproduce --out out/virtual && xhap reproduce --world robot --out out/robot
+    python scripts/readme_results.py out/virtual/results.json out/robot/results.json
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from xhap.report import paper
+
+
+def table(res: dict) -> str:
+    T = res["config"]["experiments"]["headline_threshold"]
+    ms = res["min_snr"][paper.MIN_SNR_MCS]["paper"]
+    names = list(ms)
+    at = {n: min(ms[n], key=lambda r: abs(r["threshold"] - T)) for n in names}
+    lines = ["| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|",
+             "| ours (dB) | " + " | ".join(f"{at[n]['min_snr_db']:.2f} ± {at[n]['spread_db']:.2f}"
+                                         for n in names) + " |",
+             "| paper (dB) | " + " | ".join(
+                 f"{paper.min_snr(paper.MIN_SNR_MCS, n, T):.2f}"
+                 if paper.min_snr(paper.MIN_SNR_MCS, n, T) is not None else "-" for n in names)
+             + " |"]
+    t = res["model_table"]["table"]
+    acc = ("One-step accuracy on the reported split (Table II averages), MSE (N^2) / restored "
+           "at 0.05 N: " + ", ".join(f"{n} {m['mse']:.2e} / {100 * m['restoration_005']:.2f} %"
+                                     for n, m in t.items()) + ".")
+    return "\n".join(lines) + "\n\n" + acc
+
+
+def main() -> None:
+    for path in sys.argv[1:]:
+        res = json.loads(open(path).read())
+        world = res["config"]["data"]["world"]
+        print(f"### {world} world ({res['dataset']['name']}; {res['seconds'] / 60:.1f} min)\n")
+        print(table(res))
+        print()
+
+
+if __name__ == "__main__":
+    main()
