@@ -267,6 +267,29 @@ def _felt(force: np.ndarray, i: int, d: int, enabled: bool, fmax: float):
     return fx, fy, fz
 
 
+def run_loop(p: SimParams, human: Human, sense: Sense, device: _Device, tremor, t_on: float,
+             t_off: float, d: int, box_x, environment):
+    """The 1 kHz loop both worlds share. Per sample: the operator feels the force of d samples
+    ago (saturated), the human's plan advances, the device moves and is measured, and
+    ``environment(i, t, q, v, enabled, force_i)`` answers the command of d samples ago by
+    writing the recorded force into ``force_i`` and returning the contact flag; ``box_x()``
+    is where the human sees the box. Returns (pos, vel, force [n, 3], contact [n])."""
+    n, dt = p.n, p.dt
+    plan = human.run()
+    pos, vel, force = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    contact = np.zeros(n, dtype=np.int8)
+    for i in range(n):
+        t = i * dt
+        enabled = t_on <= t < t_off
+        felt = _felt(force, i, d, enabled, p.device_max_force_n)
+        sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, box_x()
+        next(plan)
+        device.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
+        k = i - d if i >= d else 0          # the far side acts on the command d samples ago
+        contact[i] = environment(i, t, pos[k], vel[k], enabled, force[i])
+    return pos, vel, force, contact
+
+
 def simulate(activity: str, repetition: int = 0, seed: int = 2025,
              params: SimParams | None = None) -> Trace:
     """Simulate one session. The same (activity, repetition, seed, params) gives the same trace.
@@ -288,24 +311,15 @@ def simulate(activity: str, repetition: int = 0, seed: int = 2025,
 
     sense = Sense()
     human = Human(p, rng, sense, activity)
-    plan = human.run()
     device = _Device(p, human.pos)
     remote = _Remote(p, human.pos, activity.startswith("dyn_"))
 
-    pos = np.zeros((n, 3))
-    vel = np.zeros((n, 3))
-    force = np.zeros((n, 3))
-    contact = np.zeros(n, dtype=np.int8)
-    for i in range(n):
-        t = i * dt
-        enabled = t_on <= t < t_off
-        felt = _felt(force, i, d, enabled, p.device_max_force_n)
-        sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, remote.xb
-        next(plan)
-        device.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
-        k = i - d if i >= d else 0          # the teleoperator tracks the command d samples ago
-        c = remote.step(pos[k], vel[k], enabled)
-        contact[i] = sensor.read(i, t, c, remote, t_on, t_off, off_step, force[i])
+    def environment(i, t, q, v, enabled, force_i):
+        c = remote.step(q, v, enabled)
+        return sensor.read(i, t, c, remote, t_on, t_off, off_step, force_i)
+
+    pos, vel, force, contact = run_loop(p, human, sense, device, tremor, t_on, t_off, d,
+                                        lambda: remote.xb, environment)
 
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "rate_hz": p.rate_hz, "params": p.to_dict(),

@@ -28,7 +28,7 @@ from ..config import rng_for
 from .behaviour import Human, Sense
 from .params import SimParams, sample_params
 from .schema import ACTIVITIES, FREE, OBJECT, SURFACE, Trace
-from .simulator import G, _Device, _felt, _tremor
+from .simulator import G, _Device, _tremor, run_loop
 
 VIRTUAL_VERSION = 2        # bump when the rendering changes: the cache key includes it
 
@@ -253,21 +253,15 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
     human.k_contact = scene.k             # the human regulates against the rendered stiffness
     human.tap_lift, human.tap_standoff = render.tap_lift_m, render.tap_standoff_m
     human.tap_dwell, human.tap_hold = render.tap_dwell_s, render.tap_hold_s
-    plan = human.run()
-    device_ = _Device(p, human.pos)
-    pos, vel, force = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-    contact = np.zeros(n, dtype=np.int8)
-    for i in range(n):
-        t = i * dt
-        enabled = t_on <= t < t_off
-        felt = _felt(force, i, d, enabled, p.device_max_force_n)
-        sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, scene.xb
-        next(plan)
-        device_.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
-        k = i - d if i >= d else 0            # the server renders the position d samples late
-        f, c = scene.render(pos[k], vel[k], enabled)
-        force[i] = f
-        contact[i] = c
+    device = _Device(p, human.pos)
+
+    def environment(i, t, q, v, enabled, force_i):
+        f, c = scene.render(q, v, enabled)      # the server renders the position d samples late
+        force_i[:] = f
+        return c
+
+    pos, vel, force, contact = run_loop(p, human, sense, device, tremor, t_on, t_off, d,
+                                        lambda: scene.xb, environment)
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "world": "virtual", "device": device,
             "rate_hz": p.rate_hz, "params": p.to_dict(), "render": dataclasses.asdict(render),
