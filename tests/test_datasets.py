@@ -120,6 +120,7 @@ def test_foreign_weights_warn_once_per_model(dataset, capsys):
     assert f"not on {dataset.name}" in lines[0]
 
 
+@pytest.mark.slow
 def test_train_all_with_a_budget_then_reproduce_quick(dataset, tmp_path):
     """The README workflow through the CLI: train --all with a budget, then reproduce --quick
     on the same data with those weights (a subprocess each, as a user runs them)."""
