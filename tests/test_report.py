@@ -75,3 +75,13 @@ def test_compare_phrases():
     assert compare.leaders({"a": 3, "b": 5, "c": 5}, lower_is_better=False) == ["b", "c"]
     assert paper.min_snr("qpsk:0.602", "baseline", 0.3) == 30.82
     assert paper.min_snr("qpsk:0.602", "xhap", 0.3) is None
+
+
+def test_every_estimator_has_a_colour():
+    from matplotlib.colors import is_color_like
+
+    from xhap.estimators import names
+    from xhap.report.figures import color
+
+    for n in [*names(), "baseline", "some-new-model"]:
+        assert is_color_like(color(n)), n

@@ -212,7 +212,7 @@ class ExperimentsConfig:
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
     latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
     # error against the steps since the last packet: bursts from every N-th test window (0: off)
-    horizon_stride: int = field(default=100, metadata=_range(0, 10**7))
+    horizon_stride: int = field(default=250, metadata=_range(0, 10**7))
     # reproduce on a user dataset without --weights-dir trains every learned model first, each
     # for at most this many minutes (and fits the fitted ones)
     train_budget_min: float = field(default=10.0, metadata=_range(0.0, 1e6))

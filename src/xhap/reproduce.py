@@ -60,16 +60,16 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
                  "config": to_dict(cfg), "versions": versions(),
                  "dataset": rt.dataset.index(), "weights": origin,
                  "warnings": list(rt.warnings), "seconds": time.perf_counter() - t0}
-    step("writing results.json and report.html")
+    step("writing report.html, the CSVs and results.json")
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "results.json", res)
-    for r in done.values():
-        t = r.table()
-        write_csv(out / f"{t.name}.csv", list(t.header), t.rows)
     subject = (f"built-in {cfg.data.world} world" if rt.dataset.root is None
                else f"dataset {rt.dataset.name}")
     write_report(list(done.values()), ReportContext(cfg, quick), out, res["versions"],
                  intro=intro(rt, origin), subject=subject)
+    for r in done.values():
+        t = r.table()
+        write_csv(out / f"{t.name}.csv", list(t.header), t.rows)
+    write_json(out / "results.json", res)           # last: its presence means the run finished
     step(f"done: {out / 'report.html'}")
     return res
 
