@@ -15,8 +15,8 @@ from xhap.report import compare, paper
 def _row(mse):
     return {"mse": mse, "restoration_005": 0.9, "restoration_01": 0.95,
             "rel_restoration_10": 0.5, "rel_restoration_20": 0.6, "per_activity": {},
-            "params": 0, "window": 20, "latency_p50_us": 1.0, "latency_p99_us": 2.0,
-            "gpu_mb": None}
+            "params": 0, "window": 20, "windows": 50_000, "latency_p50_us": 1.0,
+            "latency_p99_us": 2.0, "gpu_mb": None}
 
 
 def test_model_sentence_follows_the_ratio():
@@ -85,3 +85,16 @@ def test_every_estimator_has_a_colour():
 
     for n in [*names(), "baseline", "some-new-model"]:
         assert is_color_like(color(n)), n
+
+
+def test_best_receiver_spread_uses_the_window_count():
+    from xhap.evaluation import best_receivers
+
+    rows = {"xhap": {**_row(1e-4), "restoration_005": 0.995},
+            "zoh": {**_row(2e-4), "restoration_005": 0.990}}
+    for r in rows.values():
+        r["per_activity"] = {"a": {"restoration_005": r["restoration_005"], "mse": r["mse"]}}
+    b = best_receivers(rows, {"xhap": "learned", "zoh": "fixed"})
+    se = 2 * ((0.995 * 0.005 + 0.99 * 0.01) / 50_000) ** 0.5
+    assert b["overall"] == "xhap" and abs(b["spread"] - se) < 1e-12
+    assert b["learned_beats_classical"] is True               # 0.5 points > 0.11 points

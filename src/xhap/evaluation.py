@@ -158,7 +158,7 @@ def best_receivers(results: dict, kinds: dict) -> dict:
         bl = max(learned, key=lambda n: key(n, results[n]))
         bc = max(classical, key=lambda n: key(n, results[n]))
         pl, pc = results[bl]["restoration_005"], results[bc]["restoration_005"]
-        n = max(1, int(results[bl].get("windows", 1)))
+        n = int(results[bl]["windows"])
         spread = 2.0 * float(np.sqrt((pl * (1 - pl) + pc * (1 - pc)) / n))
         out.update(best_learned=bl, best_classical=bc, margin=pl - pc, spread=spread,
                    learned_beats_classical=bool(pl - pc > spread))

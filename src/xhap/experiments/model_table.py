@@ -84,6 +84,7 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         pred = predict(est, w, rt.L)
         m = by_activity(pred, y, acts)
         m["params"] = est.num_params()
+        m["windows"] = int(y.shape[0])
         m["window"] = rt.window(name)
         m.update(latency(est, rt.L, calls=calls))
         m["gpu_mb"] = gpu_memory_mb(est, rt.L)
