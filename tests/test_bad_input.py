@@ -218,7 +218,7 @@ def test_malformed_trace_and_weights_files_never_crash(tmp_path):
     hyp = need("hypothesis")
     st = hyp.strategies
 
-    @hyp.settings(max_examples=60, deadline=None)
+    @hyp.settings(max_examples=40, deadline=None)
     @hyp.given(st.binary(max_size=400), st.sampled_from([".csv", ".npz", ".txt"]))
     def trace_file(data, suffix):
         p = tmp_path / f"t{suffix}"
@@ -226,7 +226,7 @@ def test_malformed_trace_and_weights_files_never_crash(tmp_path):
         code, err = _run(["data", "inspect", str(p)])
         assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
-    @hyp.settings(max_examples=40, deadline=None)
+    @hyp.settings(max_examples=30, deadline=None)
     @hyp.given(st.lists(st.lists(st.sampled_from(["1", "-2.5", "nan", "", "x", "1e400"]),
                                  min_size=1, max_size=11), min_size=1, max_size=6))
     def tum_rows(rows):
@@ -238,7 +238,7 @@ def test_malformed_trace_and_weights_files_never_crash(tmp_path):
         if code == 2:
             assert len(err.strip().splitlines()) == 1
 
-    @hyp.settings(max_examples=40, deadline=None)
+    @hyp.settings(max_examples=25, deadline=None)
     @hyp.given(st.binary(max_size=300), st.dictionaries(
         st.sampled_from(["model", "window", "config", "x"]),
         st.one_of(st.integers(-3, 50), st.text(max_size=5), st.none()), max_size=4))

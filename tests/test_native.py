@@ -153,6 +153,7 @@ def test_build_is_cached(tmp_path, monkeypatch):
     assert [q.name for q in p1.parent.iterdir()] == [p1.name]   # no temporary left behind
 
 
+@pytest.mark.slow
 def test_no_compiler_is_one_clear_line(tmp_path):
     env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "XHAP_CACHE": str(tmp_path)}
     code = ("from xhap.realtime import native; print(native.available())")

@@ -253,14 +253,14 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
     human.k_contact = scene.k             # the human regulates against the rendered stiffness
     human.tap_lift, human.tap_standoff = render.tap_lift_m, render.tap_standoff_m
     human.tap_dwell, human.tap_hold = render.tap_dwell_s, render.tap_hold_s
-    device = _Device(p, human.pos)
+    dev = _Device(p, human.pos)
 
     def environment(i, t, q, v, enabled, force_i):
         f, c = scene.render(q, v, enabled)      # the server renders the position d samples late
         force_i[:] = f
         return c
 
-    pos, vel, force, contact = run_loop(p, human, sense, device, tremor, t_on, t_off, d,
+    pos, vel, force, contact = run_loop(p, human, sense, dev, tremor, t_on, t_off, d,
                                         lambda: scene.xb, environment)
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "world": "virtual", "device": device,
