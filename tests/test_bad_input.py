@@ -214,6 +214,7 @@ def test_every_bad_input_is_one_line_exit_2_nothing_written(files, tmp_path, mon
     assert os.listdir(tmp_path) == []                  # nothing in the working folder
 
 
+@pytest.mark.slow
 def test_malformed_trace_and_weights_files_never_crash(tmp_path):
     hyp = need("hypothesis")
     st = hyp.strategies

@@ -32,6 +32,7 @@ def test_bad_input(argv, needle):
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_corrupt_weights_and_wrong_model(tmp_path):
     (tmp_path / "xhap.safetensors").write_bytes(b"\x00" * 64)
     (tmp_path / "xhap.json").write_text('{"model": "xhap", "window": 20}')
@@ -50,6 +51,7 @@ def test_config_unknown_key(tmp_path):
     assert r.returncode == 2 and "train.epochz" in r.stderr
 
 
+@pytest.mark.slow
 def test_train_then_evaluate_reads_the_same_folder(tmp_path, capsys):
     """xhap train --out runs --model ridge && xhap evaluate --weights-dir runs --models ridge."""
     import json

@@ -175,6 +175,7 @@ def _fails(argv, needle, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_bad_datasets_one_line_nothing_written(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()

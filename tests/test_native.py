@@ -166,6 +166,7 @@ def test_no_compiler_is_one_clear_line(tmp_path):
     assert out.stderr.strip().count("\n") == 0 and "C compiler" in out.stderr
 
 
+@pytest.mark.slow
 def test_bench_latency_cli_json():
     out = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
                           "--models", "xhap,zoh", "--backends", "native", "--calls", "200",

@@ -123,6 +123,7 @@ def test_trained_window_is_honoured_per_model():
     assert rt.restorer("xhap").L == 20 and rt.restorer("zoh").L == 10
 
 
+@pytest.mark.slow
 def test_evaluate_honours_each_window(tmp_path, capsys):
     from xhap.cli.main import main
 
