@@ -236,3 +236,23 @@ def dataclasses_replace(tr, **kw):
     import dataclasses
 
     return dataclasses.replace(tr, **kw)
+
+
+def test_model_best_follows_the_selection_split(dataset, capsys):
+    """--model best (and Restorer.best) pick what the selection split says, without looking
+    at the reported split."""
+    from xhap.estimators import get
+    from xhap.evaluation import best_receivers, evaluate, select_best, windows_for
+    from xhap.realtime import Restorer
+
+    ds = open_dataset(Config().replace(**{"data.source": str(dataset)}))
+    names = ["zoh", "linear", "ridge", "kalman"]
+    ests = {n: get(n).load(world="robot") for n in names}
+    w = windows_for(ests.values(), ds.split.val, 20, stride=20)
+    ref = best_receivers({n: evaluate(e, w, default_window=20) for n, e in ests.items()},
+                         {n: get(n).kind for n in names})
+    ds.split.test = []                      # the reported split is not consulted
+    name, verdict = select_best(ds, world="robot", names=names)
+    assert name == ref["overall"] and verdict == ref
+    r = Restorer.best(ds, world="robot")
+    assert r.estimator.name == select_best(ds, world="robot")[0]

@@ -163,3 +163,18 @@ def best_receivers(results: dict, kinds: dict) -> dict:
         out.update(best_learned=bl, best_classical=bc, margin=pl - pc, spread=spread,
                    learned_beats_classical=bool(pl - pc > spread))
     return out
+
+
+def select_best(ds, weights_dir: str | None = None, world: str | None = None,
+                default_window: int = 20, stride: int = 20, names=None) -> tuple[str, dict]:
+    """The receiver the *selection* split favours (``ds.split.val``, never the reported one):
+    every estimator (or ``names``) with its weights from ``weights_dir`` (else the shipped
+    ones), scored one step ahead on every ``stride``-th selection window; the choice is
+    :func:`best_receivers`' overall winner. Returns (name, that verdict)."""
+    from .estimators import get, resolve
+
+    ests = {n: open_estimator(n, weights_dir, ds, world)[0] for n in resolve(names)}
+    w = windows_for(ests.values(), ds.split.val, default_window, stride=stride)
+    rows = {n: evaluate(e, w, default_window=default_window) for n, e in ests.items()}
+    verdict = best_receivers(rows, {n: get(n).kind for n in rows})
+    return verdict["overall"], verdict

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from ..errors import XhapError
 from .common import (
     add_json_arg,
@@ -100,6 +102,14 @@ def _estimator(args, ds=None):
     from ..estimators import get
     from ..realtime.backends import open_estimator
 
+    if args.model == "best":
+        from ..evaluation import select_best
+
+        cfg = config_from(args, **data_override(args))
+        chosen, _ = select_best(ds if ds is not None else _dataset(args), args.weights_dir,
+                                cfg.data.world, cfg.data.window)
+        print(f"--model best: {chosen} (the selection split's choice)", file=sys.stderr)
+        args.model = chosen
     weights = None
     if args.weights_dir and get(args.model).has_weights:
         weights = Path(args.weights_dir) / f"{args.model}.safetensors"
@@ -140,7 +150,8 @@ def register(sub) -> None:
     p = tsub.add_parser("demo", help="all three on loopback; compare with the offline engine")
     p.add_argument("--snr-db", type=finite("--snr-db", -100.0, 200.0), default=20.0)
     p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
-    p.add_argument("--model", default="xhap")
+    p.add_argument("--model", default="xhap",
+                   help="an estimator, or 'best': the one the selection split favours")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
     p.add_argument("--threshold", type=finite("--threshold", 0.0, 100.0, lo_open=True),

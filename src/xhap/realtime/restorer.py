@@ -43,6 +43,16 @@ class Restorer:
         self._prepared_for = -1      # the tick (operator states pushed before it) prepared for
         self._ticket = None          # the estimator's ticket of that prepare
 
+    @classmethod
+    def best(cls, ds, weights_dir=None, world=None, default_window: int = 20) -> Restorer:
+        """A restorer with the estimator that ``ds``'s selection split favours
+        (:func:`xhap.evaluation.select_best`)."""
+        from ..evaluation import open_estimator, select_best
+
+        name, _ = select_best(ds, weights_dir, world, default_window)
+        est, _ = open_estimator(name, weights_dir, ds, world)
+        return cls(est, None if est.window else default_window)
+
     def _push(self, buf: np.ndarray, count: int, row) -> None:
         i = count % self.L
         buf[i] = row
