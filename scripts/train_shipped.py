@@ -18,11 +18,11 @@ from pathlib import Path
 
 from xhap.config import Config
 from xhap.datasets import open_dataset
+from xhap.datasets.provenance import provenance
 from xhap.estimators import get
 from xhap.evaluation import VAL_STRIDE, evaluate, windows_of
 from xhap.io import write_json
 from xhap.training import fit, train
-from xhap.training.workflow import provenance
 
 RECIPES = {
     "xhap": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},

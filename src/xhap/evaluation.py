@@ -72,31 +72,6 @@ def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = No
     return out
 
 
-def open_estimator(name: str, weights_dir: str | None, ds=None,
-                   world: str | None = None) -> tuple[object, list[str]]:
-    """``name`` with weights from ``weights_dir/NAME.safetensors`` (else the ones shipped for
-    the built-in ``world``), and
-    the warnings to print: weights missing from the folder, or trained on other data than
-    ``ds`` (a :class:`~xhap.datasets.Dataset`)."""
-    from pathlib import Path
-
-    from .datasets import foreign_weights
-    from .errors import XhapError
-    from .estimators import get
-
-    notes, path = [], None
-    if weights_dir and not Path(weights_dir).is_dir():
-        raise XhapError(f"{weights_dir}: weights folder not found")
-    if weights_dir and get(name).has_weights:
-        path = Path(weights_dir) / f"{name}.safetensors"
-        if not path.exists():
-            notes.append(f"no {path}: {name} uses the shipped weights")
-            path = None
-    est = get(name).load(path, world)
-    w = foreign_weights(name, est, ds) if ds is not None else None
-    return est, notes + ([w] if w else [])
-
-
 HORIZON_STEPS = (1, 2, 5, 10, 20, 50)
 
 
@@ -170,10 +145,15 @@ def select_best(ds, weights_dir: str | None = None, world: str | None = None,
     """The receiver the *selection* split favours (``ds.split.val``, never the reported one):
     every estimator (or ``names``) with its weights from ``weights_dir`` (else the shipped
     ones), scored one step ahead on every ``stride``-th selection window; the choice is
-    :func:`best_receivers`' overall winner. Returns (name, that verdict)."""
+    :func:`best_receivers`' overall winner. Returns (name, that verdict).
+
+    Where the split has no selection part of its own (``ds.split.val_is_test``: the built-in
+    data and user data split today), the selection and the reported sessions are the same;
+    callers say so (``teleop --model best`` warns)."""
+    from .datasets.provenance import load_for
     from .estimators import get, resolve
 
-    ests = {n: open_estimator(n, weights_dir, ds, world)[0] for n in resolve(names)}
+    ests = {n: load_for(n, weights_dir, ds, world)[0] for n in resolve(names)}
     w = windows_for(ests.values(), ds.split.val, default_window, stride=stride)
     rows = {n: evaluate(e, w, default_window=default_window) for n, e in ests.items()}
     verdict = best_receivers(rows, {n: get(n).kind for n in rows})

@@ -88,8 +88,9 @@ def run_train(args) -> int:
 
 def run_evaluate(args) -> int:
     from ..datasets import open_dataset
+    from ..datasets.provenance import load_for
     from ..estimators import get, resolve
-    from ..evaluation import best_receivers, evaluate, horizon, open_estimator, windows_for
+    from ..evaluation import best_receivers, evaluate, horizon, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..realtime.cost import latency
@@ -101,7 +102,7 @@ def run_evaluate(args) -> int:
     ds = open_dataset(cfg)
     ests = {}
     for n in names:
-        ests[n], notes = open_estimator(n, args.weights_dir, ds, cfg.data.world)
+        ests[n], notes = load_for(n, args.weights_dir, ds, cfg.data.world)
         for w in notes:
             warn(w)
     L = cfg.data.window            # for the receivers that take any window

@@ -36,13 +36,8 @@ def run_reproduce(args) -> int:
 
 
 def run_experiment(args) -> int:
-    from ..errors import XhapError
-    from ..experiments import EXPERIMENTS
     from ..reproduce import run_all
 
-    known = [e.name for e in EXPERIMENTS]
-    if args.name not in known:
-        raise XhapError(f"unknown experiment {args.name!r} (known: {', '.join(known)})")
     run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
             args.weights_dir, {args.name})
     return 0

@@ -86,37 +86,32 @@ def _backend_arg(p):
                         "wants a core of its own)")
 
 
-def _window(est) -> int:
-    from ..config import DataConfig
+def _window(args, est) -> int:
     from ..estimators import window_of
 
-    return window_of(est, DataConfig().window)
+    return window_of(est, config_from(args).data.window)
 
 
 def _estimator(args, ds=None):
     """The estimator on its backend (weights from --weights-dir when given); a warning when
     its weights were trained on other data than ``ds``."""
-    from pathlib import Path
-
-    from ..datasets import foreign_weights
-    from ..estimators import get
+    from ..datasets.provenance import foreign_weights, weights_path
     from ..realtime.backends import open_estimator
 
+    cfg = config_from(args, **data_override(args))
     if args.model == "best":
         from ..evaluation import select_best
 
-        cfg = config_from(args, **data_override(args))
-        chosen, _ = select_best(ds if ds is not None else _dataset(args), args.weights_dir,
-                                cfg.data.world, cfg.data.window)
-        print(f"--model best: {chosen} (the selection split's choice)", file=sys.stderr)
-        args.model = chosen
-    weights = None
-    if args.weights_dir and get(args.model).has_weights:
-        weights = Path(args.weights_dir) / f"{args.model}.safetensors"
-    est = open_estimator(args.model, args.backend, weights, config_from(args).data.world)
+        sel = ds if ds is not None else _dataset(args)
+        args.model, _ = select_best(sel, args.weights_dir, cfg.data.world, cfg.data.window)
+        print(f"--model best: {args.model} (the selection split's choice)", file=sys.stderr)
+        if sel.split.val_is_test:
+            warn("the selection split is the reported one here (the same held-out sessions)")
+    weights, notes = weights_path(args.model, args.weights_dir)
+    est = open_estimator(args.model, args.backend, weights, cfg.data.world)
     w = foreign_weights(args.model, est, ds) if ds is not None else None
-    if w:
-        warn(w)
+    for line in notes + ([w] if w else []):
+        warn(line)
     return est, est.backend
 
 
@@ -202,7 +197,7 @@ def run_operator(args) -> int:
     tr = _trace(args, ds)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
-    log = operate(s, tr.operator.astype("float32"), est, _window(est), None,
+    log = operate(s, tr.operator.astype("float32"), est, _window(args, est), None,
                   spin=args.spin)
     out = {"backend": backend, **summary(log, tr.force, args.threshold)}
     emit(args, out, [(k, v) for k, v in out.items() if k != "datagrams"]
@@ -217,7 +212,7 @@ def run_demo(args) -> int:
     est, backend = _estimator(args, ds)
     tr = _trace(args, ds)
     drop = _loss_mask(args, len(tr))
-    res = {"backend": backend, **demo(tr, est, _window(est), drop,
+    res = {"backend": backend, **demo(tr, est, _window(args, est), drop,
                                       args.threshold, spin=args.spin)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
     return 0

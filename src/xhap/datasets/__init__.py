@@ -13,7 +13,9 @@ repetition, or by time for an activity with a single session (:mod:`.split`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 from ..config import Config
@@ -24,6 +26,7 @@ from .discover import discover
 from .entry import Entry
 from .manifest import read_manifest
 from .prepared import load_entry
+from .provenance import foreign_weights, load_for, provenance, weights_path
 from .split import split_sessions
 
 BUILTIN = "built-in"
@@ -39,7 +42,7 @@ class Dataset:
     skipped: list[Path] = field(default_factory=list)
     cached: int = 0                        # sessions read from the prepared-array cache
 
-    @property
+    @cached_property
     def fingerprint(self) -> str:
         """What weights trained on this split saw (training and selection sessions)."""
         from ..training.train import fingerprint
@@ -67,13 +70,8 @@ class Dataset:
             return str(p)
 
     def _names(self, part: list[Trace]) -> list[str]:
-        ids = {id(t): i for i, t in enumerate(self.traces)}
-        out = []
-        for t in part:
-            src = t.meta.get("session_index")
-            i = src if src is not None else ids.get(id(t))
-            out.append(self._rel(self.entries[i].path) if i is not None else "?")
-        return out
+        """The sessions behind the (trimmed, possibly time-cut) traces of one split part."""
+        return [self._rel(self.entries[t.meta["session_index"]].path) for t in part]
 
     def index(self) -> dict:
         """The JSON of ``xhap data index``: sessions, activities, splits (paths relative to
@@ -102,8 +100,9 @@ def _builtin(cfg: Config, progress=None) -> Dataset:
         t.meta["session_index"] = i
     split = prepare(traces, d.trim_head, d.trim_tail, d.val_repetitions)
     split.how = {a: "repetition" for a in d.activities}
-    entries = [Entry(Path(session_name(t.activity, int(t.meta.get("repetition", 0)))), (),
-                     "simulated", t.activity, int(t.meta.get("repetition", 0))) for t in traces]
+    reps = [int(t.meta.get("repetition", 0)) for t in traces]
+    entries = [Entry(Path(session_name(t.activity, r)), (), "simulated", t.activity, r)
+               for t, r in zip(traces, reps)]
     return Dataset(f"{BUILTIN} ({d.world} world)", None, entries, traces, split)
 
 
@@ -135,8 +134,6 @@ def open_dataset(cfg: Config, source: str | Path | None = None, progress=None) -
         name = path.resolve().name
     else:
         raise XhapError(f"{path}: a dataset is a folder or a dataset.toml manifest")
-    import dataclasses
-
     entries = [e if (e.trim_head_s or e.trim_tail_s) else dataclasses.replace(
         e, trim_head_s=d.source_trim_head_s, trim_tail_s=d.source_trim_tail_s) for e in entries]
     traces, sessions, cached = [], [], 0
@@ -147,28 +144,10 @@ def open_dataset(cfg: Config, source: str | Path | None = None, progress=None) -
         cached += hit
         tr.meta.update({"activity": e.activity, "repetition": e.repetition, "session_index": i})
         traces.append(tr)
-        trimmed = _trim(tr, e, d.window)
-        trimmed.meta["session_index"] = i
-        sessions.append((trimmed, e.activity, e.repetition, str(e.path)))
+        sessions.append((_trim(tr, e, d.window), e.activity, e.repetition, str(e.path)))
     split = split_sessions(sessions, d.val_repetitions, d.window, d.time_split_fraction)
-    for part in (split.train, split.val):
-        for t in part:
-            t.meta.setdefault("session_index", None)
     return Dataset(name, path, entries, traces, split, skipped, cached)
 
 
 __all__ = ["Dataset", "Entry", "open_dataset", "discover", "read_manifest", "foreign_weights",
-           "BUILTIN"]
-
-
-def foreign_weights(name: str, est, ds: Dataset) -> str | None:
-    """One warning line when ``est``'s weights were trained on other data than ``ds``'s split
-    (their manifest's fingerprint differs); None when they match or it has no weights."""
-    man = getattr(est, "manifest", None) or {}
-    fp = man.get("dataset")
-    if not fp or fp == ds.fingerprint:
-        return None
-    other = man.get("dataset_name") or "another dataset"
-    return (f"{name} weights were trained on {other} (fingerprint {fp}), not on {ds.name} "
-            f"(fingerprint {ds.fingerprint}): expect them to do worse here than on their own "
-            f"data (retrain: xhap train --data ...)")
+           "load_for", "provenance", "weights_path", "BUILTIN"]

@@ -33,10 +33,6 @@ class ReportContext:
     quick: bool = False
 
     @property
-    def target_plr(self) -> float:
-        return self.cfg.search.target_plr
-
-    @property
     def headline_threshold(self) -> float:
         return self.cfg.experiments.headline_threshold
 
@@ -68,8 +64,13 @@ class Experiment:
 def plan(experiments, wanted: set[str]) -> list[Experiment]:
     """The experiments of ``wanted`` (keys or CLI names) and what they need, in list order."""
     by_key = {e.key: e for e in experiments}
-    keys = {by_key[w].key if w in by_key else next(e.key for e in experiments if e.name == w)
-            for w in wanted}
+    by_name = {e.name: e.key for e in experiments}
+    unknown = [w for w in wanted if w not in by_key and w not in by_name]
+    if unknown:
+        from ..errors import XhapError
+
+        raise XhapError(f"unknown experiment {unknown[0]!r} (known: {', '.join(by_name)})")
+    keys = {w if w in by_key else by_name[w] for w in wanted}
     grow = True
     while grow:
         extra = {n for k in keys for n in by_key[k].needs} - keys

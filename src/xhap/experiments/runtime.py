@@ -68,10 +68,10 @@ class Runtime:
         """``name`` with weights from the weights folder (``NAME.safetensors``), else the
         shipped ones; weights trained on other data than this dataset's add a warning."""
         if name not in self._est:
-            from ..evaluation import open_estimator
+            from ..datasets.provenance import load_for
 
-            self._est[name], notes = open_estimator(name, self.spec.weights_dir, self.dataset,
-                                                    self.cfg.data.world)
+            self._est[name], notes = load_for(name, self.spec.weights_dir, self.dataset,
+                                              self.cfg.data.world)
             self.warnings.extend(notes)
         return self._est[name]
 

@@ -47,10 +47,11 @@ class Restorer:
     def best(cls, ds, weights_dir=None, world=None, default_window: int = 20) -> Restorer:
         """A restorer with the estimator that ``ds``'s selection split favours
         (:func:`xhap.evaluation.select_best`)."""
-        from ..evaluation import open_estimator, select_best
+        from ..datasets.provenance import load_for
+        from ..evaluation import select_best
 
         name, _ = select_best(ds, weights_dir, world, default_window)
-        est, _ = open_estimator(name, weights_dir, ds, world)
+        est, _ = load_for(name, weights_dir, ds, world)
         return cls(est, None if est.window else default_window)
 
     def _push(self, buf: np.ndarray, count: int, row) -> None:

@@ -13,28 +13,22 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..config import Config
+from ..datasets.provenance import provenance
 from ..errors import XhapError
 
 
-def provenance(ds) -> dict:
-    ix = ds.index()
-    return {"dataset": ds.fingerprint, "dataset_name": ds.name,
-            "dataset_root": None if ds.root is None else str(ds.root),
-            "splits": ix["splits"], "split_by": ix["split_by"]}
-
-
 def trainable(names=None) -> tuple[str, ...]:
-    """Every learned and fitted estimator (or the given ones, checked)."""
+    """The given models (checked: each must be learned or fitted), or every learned and
+    fitted one."""
     from ..estimators import get, resolve
 
-    chosen = resolve(names) if names else None
-    pool = chosen or resolve(None)
-    out = tuple(n for n in pool if get(n).kind != "fixed")
-    if chosen:
-        fixed = [n for n in chosen if get(n).kind == "fixed"]
-        if fixed:
-            raise XhapError(f"model {fixed[0]!r} has nothing to train")
-    return out
+    if not names:
+        return tuple(n for n in resolve(None) if get(n).kind != "fixed")
+    chosen = resolve(names)
+    for n in chosen:
+        if get(n).kind == "fixed":
+            raise XhapError(f"model {n!r} has nothing to train")
+    return chosen
 
 
 def train_into(name: str, ds, cfg: Config, out: str | Path, epochs: int | None = None,
