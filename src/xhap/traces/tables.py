@@ -81,8 +81,10 @@ def _read_fast(path: Path, comment: str):
     header = None if all(_is_number(f) for f in fields if f != "") else fields
     try:
         names = [f"c{j}" for j in range(len(fields))]
+        # one thread: pyarrow's thread pool can abort the interpreter at exit ("terminate
+        # called without an active exception", seen beside torch); files are parsed one by one
         table = pacsv.read_csv(pa.py_buffer(body), read_options=pacsv.ReadOptions(
-            column_names=names, skip_rows=1 if header else 0),
+            column_names=names, skip_rows=1 if header else 0, use_threads=False),
             parse_options=pacsv.ParseOptions(delimiter=delim),
             convert_options=pacsv.ConvertOptions(column_types={n: pa.float64() for n in names}))
         data = np.column_stack([table.column(n).to_numpy(zero_copy_only=False)
