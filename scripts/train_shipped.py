@@ -1,12 +1,13 @@
-"""Train the shipped weights (xhap, tcn, convlstmtran, ridge) on the default dataset.
+"""Train the shipped weights (xhap, tcn, convlstmtran, ridge, kalman) on a built-in world.
 
-    python scripts/train_shipped.py [--models xhap,tcn,convlstmtran,ridge] [--ablation]
-                                    [--runs runs] [--out src/xhap/weights]
+    python scripts/train_shipped.py [--world virtual] [--models xhap,tcn,...] [--ablation]
+                                    [--budget-min 10] [--threads 1] [--runs runs]
 
-Each learned model has a recipe sized to finish in <= 30 minutes on 2 CPU cores; where it
-departs from the paper (fewer epochs, a subsample of the windows per epoch) the manifest's
-``departures`` says so. ``--ablation`` first trains xhap briefly at several history lengths L
-and prints the validation MSE of each (docs/estimators.md records the result).
+The learned models train with the default (``tuned``) recipe, each within ``--budget-min`` on
+the 2-core reference machine; where that departs from the paper the manifest's
+``departures`` says so. Selection (early stopping, the best epoch) uses the selection split,
+never the reported one. ``--ablation`` first trains xhap briefly at several history lengths L
+(docs/estimators.md); ``scripts/ablate_recipe.py`` is the recipe ablation.
 """
 
 from __future__ import annotations
@@ -24,12 +25,12 @@ from xhap.evaluation import VAL_STRIDE, evaluate, windows_of
 from xhap.io import write_json
 from xhap.training import fit, train
 
-RECIPES = {
-    "xhap": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
-    "tcn": {"epochs": 20, "windows_per_epoch": 50_000, "horizon": 2, "batch_size": 128},
+# per-model departures from the default recipe (config.RECIPES["tuned"])
+OVERRIDES = {
+    "xhap": {},
+    "tcn": {},
     # the Transformer diverges at 3e-3 (and wobbles at 1e-3): 3e-4
-    "convlstmtran": {"epochs": 10, "windows_per_epoch": 20_000, "horizon": 2, "batch_size": 128,
-                     "lr": 3e-4},
+    "convlstmtran": {"lr": 3e-4},
 }
 
 
@@ -44,6 +45,9 @@ def departures(recipe: dict, n_train: int, history: list | None = None,
             f"{recipe['windows_per_epoch']:,} of {n_train:,} training windows drawn per epoch "
             "(the paper uses all)",
             f"rollout horizon H = {recipe['horizon']} for scheduled teacher forcing",
+            f"recipe {recipe['recipe']!r}: loss weights {recipe['lambda_mse']:g} / "
+            f"{recipe['lambda_rel']:g}, output {recipe['output']!r} (paper: 0.5 / 0.5, "
+            "absolute)",
             "trained on the simulated built-in dataset, not the Phantom Omni recordings"]
 
 
@@ -58,7 +62,7 @@ def fix_history(manifest: dict) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--models", default="xhap,tcn,convlstmtran,ridge")
+    ap.add_argument("--models", default="xhap,tcn,convlstmtran,ridge,kalman")
     ap.add_argument("--ablation", action="store_true")
     ap.add_argument("--runs", default="runs")
     ap.add_argument("--out", help="default: src/xhap/weights/WORLD")
@@ -97,11 +101,11 @@ def main() -> None:
             m = evaluate(est, val)
             spec.save(est, out / f"{name}.safetensors", {
                 **prov, "seed": cfg.seed, "metrics": m, "val_stride": VAL_STRIDE,
-                "fit_windows": 200_000})
+                "fit_windows": 200_000, "selection": "val"})
             print(f"{name}: mse {m['mse']:.3e} r@0.05 {m['restoration_005']:.3f}", flush=True)
             continue
-        recipe = RECIPES[name]
-        c = cfg.replace(**{f"train.{k}": v for k, v in recipe.items()})
+        c = cfg.replace(**{f"train.{k}": v for k, v in OVERRIDES[name].items()})
+        recipe = dataclasses.asdict(c.train)
         r = train(name, split, c, Path(a.runs) / a.world / name, progress=False,
                   provenance=prov)
         est = spec.load(Path(a.runs) / a.world / name / "best.safetensors")
@@ -110,6 +114,7 @@ def main() -> None:
         spec.save(est, out / f"{name}.safetensors", {
             **prov, "seed": cfg.seed, "epoch": man["epoch"], "metrics": m,
             "val_stride": VAL_STRIDE, "train": dataclasses.asdict(c.train),
+            "recipe": c.train.recipe, "selection": "val",
             "history": r.history, "train_seconds": r.seconds, "departures":
             departures(recipe, n_train, r.history, a.budget_min)})
         print(f"{name}: best epoch {r.best_epoch + 1}, mse {m['mse']:.3e}, "

@@ -15,7 +15,7 @@ def short_sessions():
     return {a: _one((a, 0, 7, 20.0)) for a in ACTIVITIES}
 
 
-DEV = {"onnxruntime", "onnx", "distributed", "hypothesis"}
+DEV = {"onnxruntime", "onnx", "distributed", "hypothesis", "sionna"}
 
 
 def need(module: str):

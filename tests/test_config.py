@@ -47,3 +47,25 @@ def test_replace_dotted_and_rng_streams():
     a = rng_for(1, "x").random(4)
     assert (a == rng_for(1, "x").random(4)).all()
     assert not (a == rng_for(1, "y").random(4)).all()
+
+
+def test_recipes_expand_under_explicit_keys(tmp_path):
+    """train.recipe sets its keys; keys given beside it win; the defaults are the tuned
+    recipe; an unknown recipe is one clear error."""
+    from xhap.config import RECIPES, TrainConfig, load
+
+    assert all(getattr(TrainConfig(), k) == v for k, v in RECIPES["tuned"].items())
+    p = Config().replace(**{"train.recipe": "paper"}).train
+    assert all(getattr(p, k) == v for k, v in RECIPES["paper"].items())
+    assert (p.lambda_rel, p.output) == (0.5, "absolute")
+    q = Config().replace(**{"train.recipe": "paper", "train.lr": 1e-4}).train
+    assert q.lr == 1e-4 and q.lambda_rel == 0.5
+    f = tmp_path / "c.toml"
+    f.write_text('[train]\nrecipe = "paper"\nhorizon = 5\n')
+    c = load(f).train
+    assert (c.recipe, c.horizon, c.lambda_mse, c.output) == ("paper", 5, 0.5, "absolute")
+    back = Config().replace(**{"train.recipe": "paper"}).replace(**{"train.recipe": "tuned"})
+    assert back.train == TrainConfig()
+    f.write_text('[train]\nrecipe = "fast"\n')
+    with pytest.raises(ConfigError, match="train.recipe"):
+        load(f)

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import need
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -90,3 +91,29 @@ def test_d_max_paper_scale():
     assert d_max(30.82, dataclasses.replace(COV, nlos_model="optional")) == pytest.approx(
         94.5, abs=3)
     assert d_max(19.91, COV) > d_max(30.82, COV)
+
+
+def test_uma_path_loss_and_los_probability_match_sionna():
+    """The TR 38.901 UMa path loss (LOS, NLOS) and LOS probability against the field's library
+    (Sionna's UMaScenario, same heights and frequency; h_E = 1 m for a 1.5 m UT)."""
+    need("sionna")
+    import torch
+    from sionna.phy.channel.tr38901 import PanelArray, UMaScenario
+
+    fc, h_bs, h_ut = 1.8, 25.0, 1.5
+    d = np.array([15.0, 20, 35, 50, 100, 200, 300, 600, 1000, 2000, 4000, 5000])
+    arr = PanelArray(num_rows_per_panel=1, num_cols_per_panel=1, polarization="single",
+                     polarization_type="V", antenna_pattern="omni", carrier_frequency=fc * 1e9)
+    sc = UMaScenario(fc * 1e9, "low", arr, arr, "downlink", enable_shadow_fading=False,
+                     precision="double")
+    n = d.size
+    ut = torch.tensor(np.stack([d, np.zeros(n), np.full(n, h_ut)], -1)[None])
+    bs = torch.tensor([[[0.0, 0.0, h_bs]]], dtype=torch.float64)
+    zeros = torch.zeros(1, n, 3, dtype=torch.float64)
+    for los, ours in ((True, pathloss_los(d, fc, h_bs, h_ut)),
+                      (False, pathloss_nlos(d, fc, h_bs, h_ut, "standard"))):
+        sc.set_topology(ut, bs, zeros, torch.zeros(1, 1, 3, dtype=torch.float64), zeros,
+                        torch.zeros(1, n, dtype=torch.bool), los=los)
+        assert np.allclose(sc.basic_pathloss.numpy().ravel(), ours, atol=1e-6), los
+        assert np.allclose(sc.los_probability.numpy().ravel(), los_probability(d, h_ut),
+                           atol=1e-9)

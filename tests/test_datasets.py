@@ -12,7 +12,9 @@ import pytest
 from xhap.cli.main import main
 from xhap.config import Config
 from xhap.datasets import open_dataset
+from xhap.errors import ConfigError, XhapError
 from xhap.traces.export import write_kinaesthetic, write_tum
+from xhap.traces.schema import Trace
 
 OFFSETS = {1: 2.5, 2: -1.25}
 
@@ -56,22 +58,71 @@ def test_index_finds_sessions_splits_and_offsets(dataset, capsys):
         assert got["rate_hz"] == pytest.approx(1000.0)
     assert ix["splits"]["test"] == ["hold/hold.csv", "push/trial2Client.csv", "tap/tap_2.txt"]
     assert "push/trial1Client.csv" in ix["splits"]["train"]
-    assert ix["split_by"] == {"hold": "time", "push": "repetition", "tap": "repetition"}
-    assert ix["skipped"] == ["notes.txt"] and ix["val_is_test"] is True
+    assert ix["split_by"] == {"hold": "time", "push": "repetition, selection by time",
+                              "tap": "repetition, selection by time"}
+    assert ix["skipped"] == ["notes.txt"] and ix["val_is_test"] is False
+
+
+def _parts(split):
+    """{session index: [(part, first t, last t), ...]} over the three parts of a split."""
+    out = {}
+    for part in ("train", "val", "test"):
+        for t in getattr(split, part):
+            out.setdefault(t.meta["session_index"], []).append((part, t.t[0], t.t[-1], t))
+    return out
+
+
+def _assert_no_leak(split, window):
+    """No session in two parts unless cut by time, and then no window across a cut: the parts
+    of one session are disjoint in time with at least ``window`` samples between them."""
+    assert split.test is not split.val and not split.val_is_test
+    for parts in _parts(split).values():
+        parts.sort(key=lambda p: p[1])
+        for (_, _, end, a), (_, start, _, _) in zip(parts, parts[1:]):
+            dt = 1.0 / a.rate_hz
+            assert start - end >= (window + 1) * dt - 1e-9     # >= a window of samples between
+        if len(parts) > 1:
+            assert len({p[0] for p in parts}) == len(parts)    # each cut piece in its own part
 
 
 def test_split_by_time_keeps_a_window_gap(dataset):
     cfg = Config().replace(**{"data.source": str(dataset)})
     ds = open_dataset(cfg)
-    hold_train = next(t for t in ds.split.train if t.activity == "hold")
-    hold_val = next(t for t in ds.split.val if t.activity == "hold")
+    _assert_no_leak(ds.split, cfg.data.window)
+    hold = {p: next(t for t in getattr(ds.split, p) if t.activity == "hold")
+            for p in ("train", "val", "test")}
     full = next(t for t in ds.traces if t.activity == "hold")
-    start = int(np.flatnonzero(np.all(full.force == hold_val.force[0], axis=1))[0])
-    assert len(hold_train) + cfg.data.window <= start          # a gap of at least a window
-    assert np.array_equal(full.force[: len(hold_train)], hold_train.force)
-    assert len(hold_val) == pytest.approx(0.25 * len(full), abs=2)
-    # no session in two parts (time-split sessions are cut, never shared)
-    assert not {id(t) for t in ds.split.train} & {id(t) for t in ds.split.val}
+    start = int(np.flatnonzero(np.all(full.force == hold["test"].force[0], axis=1))[0])
+    assert len(hold["train"]) + len(hold["val"]) + 2 * cfg.data.window <= start
+    assert np.array_equal(full.force[: len(hold["train"])], hold["train"].force)
+    assert len(hold["test"]) == pytest.approx(0.25 * len(full), abs=2)
+    # the other activities: the last repetition is reported whole, selection is carved
+    push_test = [t for t in ds.split.test if t.activity == "push"]
+    assert len(push_test) == 1 and push_test[0].meta["repetition"] == 2
+
+
+def test_builtin_split_is_three_way_by_repetition():
+    from xhap.activities import ACTIVITIES
+    from xhap.windows import prepare
+
+    trs = []
+    for i, (a, r) in enumerate((a, r) for a in ACTIVITIES[:2] for r in range(4)):
+        n = 400
+        t = np.arange(n) / 1000.0
+        tr = Trace(t, np.zeros((n, 3)), np.zeros((n, 3)), np.full((n, 3), float(i)),
+                   {"activity": a, "repetition": r, "session_index": i})
+        trs.append(tr)
+    sp = prepare(trs, 10, 10, (2,), (3,))
+    assert [t.meta["repetition"] for t in sp.test] == [3, 3]
+    assert [t.meta["repetition"] for t in sp.val] == [2, 2]
+    assert sorted(t.meta["repetition"] for t in sp.train) == [0, 0, 1, 1]
+    _assert_no_leak(sp, 20)
+    ws = {p: {float(t.force[0, 0]) for t in getattr(sp, p)} for p in ("train", "val", "test")}
+    assert not (ws["train"] & ws["val"]) and not (ws["val"] & ws["test"])
+    with pytest.raises(XhapError, match="selection would see"):
+        prepare(trs, 10, 10, (2,), (2,))
+    with pytest.raises(ConfigError, match="also in data.val_repetitions"):
+        Config().replace(**{"data.test_repetitions": [2]})
 
 
 def test_second_load_comes_from_the_cache(dataset):
@@ -229,7 +280,9 @@ def test_manifest_units_axes_and_trims(dataset, tmp_path):
     assert np.allclose(a.pos[:, 0], tr.pos[:, 1], atol=1e-9)
     assert np.allclose(a.pos[:, 1], -tr.pos[:, 0], atol=1e-9)
     assert np.allclose(a.force[:, 1], -tr.force[:, 0], atol=1e-8)
-    assert len(ds.split.train[0]) == len(tr) - 1000                  # 1 s trimmed at 1 kHz
+    # 1 s trimmed at 1 kHz; the selection part carved from its end after a window's gap
+    assert len(ds.split.train[0]) + 20 + len(ds.split.val[0]) == len(tr) - 1000
+    assert ds.split.train[0].t[0] - a.t[0] == pytest.approx(1.0)
 
 
 def dataclasses_replace(tr, **kw):

@@ -168,3 +168,31 @@ def test_kalman_fit_averages_noise_and_tracks_a_ramp():
     ramp = np.arange(11)[None, :, None] * np.array([0.1, -0.2, 0.05])
     k2 = Kalman(11).fit(np.repeat(ramp, 4, 0), None, np.repeat(11 * ramp[:, 1], 4, 0))
     assert np.allclose(k2.predict(ramp, None), 11 * np.array([0.1, -0.2, 0.05]), atol=1e-3)
+
+
+@pytest.mark.parametrize("name", names("learned"))
+def test_delta_output_starts_at_the_hold_and_round_trips(name, tmp_path):
+    """output = "delta": y = f[t-1] + c * delta_std. With the core's last layer zeroed the
+    model is exactly the zero-order hold; saved and loaded it keeps its mode and buffers."""
+    from xhap.config import TrainConfig
+    from xhap.estimators import Normalizer
+
+    est = get(name).build(12, TrainConfig(output="delta"))
+    rng = np.random.default_rng(4)
+    est.module.set_normalizer(Normalizer(rng.normal(size=3), rng.uniform(0.2, 2, 3),
+                                         rng.normal(size=6), rng.uniform(0.1, 1, 6),
+                                         rng.uniform(0.01, 0.1, 3)))
+    f = rng.normal(size=(5, 12, 3)).astype(np.float32)
+    o = rng.normal(size=(5, 12, 6)).astype(np.float32)
+    weight, bias = list(est.module.core.parameters())[-2:]      # the output layer
+    with torch.no_grad():
+        weight.zero_(), bias.zero_()
+        assert np.array_equal(est.predict(f, o), f[:, -1])
+        bias.copy_(torch.tensor([1.0, -2.0, 0.5]))
+    ref = f[:, -1] + np.array([1.0, -2.0, 0.5], np.float32) * est.module.delta_std.numpy()
+    assert np.allclose(est.predict(f, o), ref, atol=1e-6)
+    p = get(name).save(est, tmp_path / f"{name}.safetensors", {})
+    back = load(name, p)
+    assert back.module.output == "delta" and np.allclose(back.predict(f, o), ref, atol=1e-6)
+    absolute = get(name).build(12)                 # the paper's: no delta_std buffer at all
+    assert "delta_std" not in absolute.module.state_dict()

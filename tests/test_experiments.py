@@ -2,6 +2,7 @@
 quick reproduction writes every section and figure."""
 
 import json
+import math
 import re
 
 import numpy as np
@@ -11,7 +12,7 @@ from conftest import need
 from xhap.config import Config
 from xhap.experiments import Executor, Runtime, burst, min_snr
 from xhap.experiments.burst import force_bursts, max_tolerated
-from xhap.experiments.capacity import re_copies
+from xhap.experiments.capacity import admitted, drop_snrs, res_per_copy
 
 SMALL = {"experiments.estimators": ["zoh", "linear"], "experiments.steps": 20_000,
          "experiments.sweep_steps": 20_000, "experiments.seeds": 2,
@@ -66,14 +67,53 @@ def test_force_bursts_and_max_tolerated():
     assert max_tolerated(rows, 0, 1e-5) == 2
 
 
-def test_resource_model():
+def test_capacity_admission_against_a_naive_loop():
+    """Admission = the most users whose copies fit: checked against trying every subset size
+    with the cheapest users, and the copies each user needs by a plain loop."""
     from xhap.config import LinkConfig
 
     link = LinkConfig()
-    per_copy = int(np.ceil(256 / (2 * 0.602)))          # 213 REs
-    assert re_copies(1, 20e6, link) == 3                  # capped at L_div
-    assert re_copies(40, 20e6, link) == 20_000 // (40 * per_copy)
-    assert re_copies(100, 20e6, link) == 0
+    per_copy = res_per_copy(link)
+    assert per_copy == int(np.ceil(256 / (2 * 0.602))) == 213
+    rng = np.random.default_rng(1)
+    req = (55.0, 38.0, 30.0)
+    for _ in range(20):
+        snr = rng.uniform(10, 70, 60)
+        need = []
+        for x in snr:                       # the fewest copies whose requirement x meets
+            c = next((k + 1 for k, r in enumerate(req) if x >= r), None)
+            if c is not None:
+                need.append(c)
+        need.sort()
+        for bw in (1e6, 5e6, 20e6):
+            n, used = 0, 0
+            for c in need:
+                if used + c * per_copy > bw * 1e-3:
+                    break
+                used += c * per_copy
+                n += 1
+            assert admitted(snr, req, bw, per_copy) == n
+    # a lower requirement never admits fewer; an unreachable copy count is never used
+    snr = rng.uniform(10, 70, 200)
+    assert admitted(snr, (50.0, 35.0, 27.0), 20e6, 213) >= admitted(snr, req, 20e6, 213)
+    assert admitted(snr, (math.inf,) * 3, 20e6, 213) == 0
+
+
+def test_capacity_drops_follow_the_link_budget():
+    """Drop SNRs: uniform over the disc's area, and their median at a distance near the
+    budget's (LOS/NLOS mixture): checked through the coverage probability at 0 margin."""
+    from xhap.coverage.budget import coverage_probability
+
+    cfg = Config().replace(**{"experiments.capacity_users": 20000})
+    snr = drop_snrs(cfg, 0)
+    assert snr.shape == (20000,)
+    # share of users above S equals the area average of p_cov(d, S) over the disc
+    r = np.linspace(cfg.coverage.d_min_m, cfg.experiments.capacity_radius_m, 4001)
+    for S in (20.0, 30.0, 40.0):
+        p = coverage_probability(r, S, cfg.coverage)
+        want = np.trapezoid(p * r, r) / np.trapezoid(r, r)
+        assert (snr >= S).mean() == pytest.approx(want, abs=0.015)
+    assert not np.array_equal(snr, drop_snrs(cfg, 1))
 
 
 @pytest.mark.slow
@@ -124,8 +164,15 @@ def _check_values(data):
             by = sorted(p["by_length"].items(), key=lambda kv: int(kv[0]))
             raw = [v["raw_plr"] for _, v in by]
             assert raw == sorted(raw)
-    for name, r in data["capacity"]["models"].items():
+    cap = data["capacity"]["models"]
+    for name, r in cap.items():
         assert r["admitted"] == sorted(r["admitted"]), name
+        assert len(r["ci95"]) == len(r["admitted"])
+    # a receiver that needs no more SNR than none at every copy count admits no fewer users
+    for r in cap.values():
+        need, base = r["min_snr_per_copies_db"], cap["baseline"]["min_snr_per_copies_db"]
+        if all(b is None or (x is not None and x <= b) for x, b in zip(need, base)):
+            assert all(a >= b for a, b in zip(r["admitted"], cap["baseline"]["admitted"]))
     z = data["model_table"]["table"]["zoh"]
     assert 0 < z["mse"] and 0 <= z["restoration_005"] <= z["restoration_01"] <= 1
     assert data["data"]["overall"]["samples"] > 0

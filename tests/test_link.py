@@ -11,7 +11,7 @@ from scipy.stats import binomtest
 
 from xhap.config import Config, FecConfig, LinkConfig, SearchConfig
 from xhap.link import analytic_plr, ber, fec_gain_db, min_snr, per, per_from_snr_db, simulate_plr
-from xhap.link.channel import draw_channel, fading_db, shadowing_ar1
+from xhap.link.channel import draw_channel, fading_db, stream_channel
 from xhap.link.simulate import lost_indices
 
 LINK = LinkConfig()
@@ -53,10 +53,14 @@ def test_fec_gain_shape():
     assert fec_gain_db(0.3, 50.0, f) > fec_gain_db(0.7, 50.0, f)
 
 
+def _branches(seed: int, n: int = 8):
+    return [np.random.default_rng((seed, i)) for i in range(n)]
+
+
 def test_ar1_stationary_std_and_lag1_correlation():
-    rng = np.random.default_rng(3)
     n, rho, sigma = 400_000, 0.95, 4.0
-    s = shadowing_ar1(rng, n, rho, sigma).astype(np.float64)
+    link = dataclasses.replace(LINK, rho=rho, sigma_sh_db=sigma, fading="none")
+    s = draw_channel(link, n, seed=3).offset_db.astype(np.float64)
     # effective sample size of an AR(1): n (1 - rho) / (1 + rho)
     n_eff = n * (1 - rho) / (1 + rho)
     assert abs(s.std() - sigma) < 5 * sigma / math.sqrt(2 * n_eff)
@@ -66,17 +70,15 @@ def test_ar1_stationary_std_and_lag1_correlation():
 
 
 def test_fading_mean_and_diversity_variance():
-    rng = np.random.default_rng(4)
     for L in (1, 3):
-        g = 10 ** (fading_db(rng, 200_000, L).astype(np.float64) / 10)
+        g = 10 ** (fading_db(_branches(4 + L), 200_000, L).astype(np.float64) / 10)
         assert g.mean() == pytest.approx(1.0, abs=0.01)
         assert g.var() == pytest.approx(1.0 / L, rel=0.03)  # variance shrinks by 1/L (Eq. 33)
 
 
 def test_per_packet_diversity_counts():
-    rng = np.random.default_rng(5)
     counts = np.where(np.arange(200_000) % 2 == 0, 1, 3)
-    g = 10 ** (fading_db(rng, 200_000, counts).astype(np.float64) / 10)
+    g = 10 ** (fading_db(_branches(5), 200_000, counts).astype(np.float64) / 10)
     assert g[counts == 1].var() == pytest.approx(1.0, rel=0.04)
     assert g[counts == 3].var() == pytest.approx(1 / 3, rel=0.04)
 
@@ -86,8 +88,7 @@ def loss_variance_inflation(mu: float, link, kmax: int = 600, n_fade: int = 20_0
     covariances of the loss indicator: with g(s) = E_fading[PER(mu + s + F)] and the shadowing
     S ~ N(0, sigma^2) with corr(S_t, S_t+k) = rho^k, cov_k = E[g(S) g(S_k)] - p^2 (2-D
     Gauss-Hermite), and the inflation is 1 + 2 sum_k cov_k / (p (1 - p))."""
-    rng = np.random.default_rng(0)
-    fade = fading_db(rng, n_fade, link.l_div).astype(np.float64)
+    fade = fading_db(_branches(0), n_fade, link.l_div).astype(np.float64)
     grid = np.linspace(-8 * link.sigma_sh_db, 8 * link.sigma_sh_db, 801)
     g_grid = np.array([per_from_snr_db(mu + s + fade, link).mean() for s in grid])
     x, w = np.polynomial.hermite_e.hermegauss(80)
@@ -157,7 +158,7 @@ def test_literal_process_drifts_and_smooths():
     assert snr[0] == pytest.approx(30.0 * 0.95 + float(d.offset_db[0]), abs=1e-4)
     tail = snr[5000:].astype(np.float64)
     # drifted from mu = 30 dB to E[Z] = E[F] (mean of a Gamma(3, 1/3) gain in dB, ~ -0.8 dB)
-    f = fading_db(np.random.default_rng(0), 400_000, 3).astype(np.float64)
+    f = fading_db(_branches(0), 400_000, 3).astype(np.float64)
     assert tail.mean() == pytest.approx(f.mean(), abs=0.3)
     # AR(1) low-pass of i.i.d. Z: std = (1 - rho) / sqrt(1 - rho^2) * std(Z)
     std_z = math.sqrt(link.sigma_sh_db ** 2 + f.var())
@@ -221,3 +222,42 @@ def test_default_fec_gain_is_the_calibrated_one():
     r = subprocess.run([sys.executable, "-m", "xhap", "link", "calibrate", "--json"],
                        capture_output=True, text=True)
     assert r.returncode == 0 and abs(json.loads(r.stdout)["gain_db"] - g0) < 1e-9
+
+
+@pytest.mark.parametrize("process", ["ar1", "literal"])
+@pytest.mark.parametrize("per_step", [False, True])
+def test_streamed_chunks_equal_one_draw_bit_for_bit(process, per_step):
+    link = dataclasses.replace(LINK, snr_process=process)
+    n = 25_013
+    ldiv = np.where(np.arange(n) % 3 == 0, 1, 3) if per_step else None
+    whole = draw_channel(link, n, seed=9, stream="s", l_div=ldiv)
+    for chunk in (1, 997, 10_000):
+        parts = list(stream_channel(link, n, 9, "s", l_div=ldiv, chunk=chunk))
+        assert [s for s, _ in parts] == list(range(0, n, chunk))
+        assert np.array_equal(np.concatenate([d.offset_db for _, d in parts]), whole.offset_db)
+        assert np.array_equal(np.concatenate([d.uniform for _, d in parts]), whole.uniform)
+        if process == "literal":
+            assert np.array_equal(np.concatenate([d.mu_gain for _, d in parts]), whole.mu_gain)
+
+
+def test_streamed_plr_and_search_equal_the_in_memory_ones():
+    """simulate_plr does not depend on the chunk; the streamed search with a tiny candidate
+    cap (so its floor rises many times) lands exactly where a naive in-memory bisection does."""
+    from xhap.numerics import bisect_edge
+
+    a = simulate_plr(LINK, 12.0, 300_000, seed=4, chunk=300_000)
+    b = simulate_plr(LINK, 12.0, 300_000, seed=4, chunk=7_777)
+    assert a.lost == b.lost > 0
+    search = SearchConfig(target_plr=1e-3, steps=200_000, seeds=1, tol_db=0.01)
+    from xhap.link.search import min_snr_single
+
+    got = min_snr_single(LINK, search, seed=5, chunk=9_999, cap=3_000)
+    draws = draw_channel(LINK, search.steps, 5, stream="search0")
+
+    def ok(mu):
+        return lost_indices(draws, mu, LINK).size <= search.target_plr * search.steps
+
+    assert not ok(search.lo_db) and ok(search.hi_db)
+    want = bisect_edge(ok, search.lo_db, search.hi_db, search.tol_db)[1]
+    assert got == want
+    assert min_snr_single(LINK, search, seed=5) == want        # the default: no floor rise

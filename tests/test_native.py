@@ -27,25 +27,28 @@ def _inputs(B, L, seed=1):
     return f, o
 
 
-def _random_xhap(seed=3):
+def _random_xhap(seed=3, output="absolute"):
     """An xhap with random weights and a non-trivial normaliser (not the shipped one)."""
+    from xhap.config import TrainConfig
     from xhap.estimators import Normalizer, get
 
-    est = get("xhap").build(20)
+    est = get("xhap").build(20, TrainConfig(output=output))
     torch.manual_seed(seed)
     with torch.no_grad():
         for p in est.module.core.parameters():
             p.copy_(torch.randn_like(p) * 0.2)
     rng = np.random.default_rng(seed)
     est.module.set_normalizer(Normalizer(rng.normal(size=3), rng.uniform(0.2, 2, 3),
-                                         rng.normal(size=6) * 0.1, rng.uniform(0.01, 1, 6)))
+                                         rng.normal(size=6) * 0.1, rng.uniform(0.01, 1, 6),
+                                         rng.uniform(0.005, 0.05, 3)))
     return est
 
 
-@pytest.mark.parametrize("which", ["shipped", "random"])
+@pytest.mark.parametrize("which", ["shipped", "random", "random-delta"])
 @pytest.mark.parametrize("B,L", [(1, 20), (7, 20), (3, 5), (2, 1), (1, 64)])
 def test_native_equals_torch(which, B, L):
-    est = load("xhap") if which == "shipped" else _random_xhap()
+    est = (load("xhap") if which == "shipped" else
+           _random_xhap(output="delta" if which.endswith("delta") else "absolute"))
     nat = native.NativeXHap.from_estimator(est)
     f, o = _inputs(B, L)
     ref = est.predict(f, o)
@@ -54,8 +57,9 @@ def test_native_equals_torch(which, B, L):
     assert np.abs(got - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
 
 
-def test_split_equals_whole_and_finish_is_repeatable():
-    nat = native.NativeXHap.from_estimator(_random_xhap())
+@pytest.mark.parametrize("output", ["absolute", "delta"])
+def test_split_equals_whole_and_finish_is_repeatable(output):
+    nat = native.NativeXHap.from_estimator(_random_xhap(output=output))
     for L in (1, 2, 20):
         f, o = _inputs(1, L, seed=L)
         whole = nat.predict(f, o)[0]

@@ -62,7 +62,7 @@ def test_toy_estimator_through_evaluate_cli_and_an_experiment(toys, capsys):
     out = res["models"]
     assert res["best"]["overall"] in ("halfhold", "zoh")
     assert out["halfhold"]["horizon"]["steps"] == [1, 2, 5, 10, 20, 50]
-    w = windows_of(default_split(Config()).val, 20, stride=10)
+    w = windows_of(default_split(Config()).test, 20, stride=10)
     ref = {a: float(((0.5 * w.force[w.activity == a, -1].astype(np.float64)
                       - w.target[w.activity == a]) ** 2).mean())
            for a in dict.fromkeys(w.activity.tolist())}

@@ -1,11 +1,12 @@
-"""The shipped weights load and reproduce the validation metrics in their manifests."""
+"""The shipped weights load and reproduce the selection-split metrics in their manifests, and
+were selected without the reported split."""
 
 import json
 
 import pytest
 
 from xhap.config import Config
-from xhap.estimators import WEIGHTS_DIR, load
+from xhap.estimators import WEIGHTS_DIR, get, load
 from xhap.evaluation import default_split, evaluate, windows_of
 from xhap.metrics import TABLE_KEYS
 from xhap.training.train import fingerprint
@@ -18,7 +19,7 @@ def world_split(request):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge"])
+@pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge", "kalman"])
 def test_shipped_weights_reproduce_manifest(name, world_split):
     world, split, fp = world_split
     man = json.loads((WEIGHTS_DIR / world / f"{name}.json").read_text())
@@ -31,7 +32,13 @@ def test_shipped_weights_reproduce_manifest(name, world_split):
         assert got[k] == pytest.approx(want[k], abs=2e-4), k
     for a, m in want["per_activity"].items():
         assert got["per_activity"][a]["mse"] == pytest.approx(m["mse"], rel=1e-4)
-    if name != "ridge":
+    # the three parts are disjoint; selection was on the val sessions, never the test ones
+    parts = man["splits"]
+    assert not set(parts["val"]) & set(parts["test"]) and not set(parts["train"]) & set(
+        parts["test"])
+    if get(name).kind == "learned":
         assert man["departures"] and man["train"]["epochs"] >= 1
+        assert man["output"] == man["train"]["output"] == "delta"
+        assert man["train"]["recipe"] == "tuned"
 
 

@@ -92,7 +92,8 @@ def test_default_dataset_cached_and_identical(tmp_path):
     from xhap.traces.dataset import default_dataset
 
     cfg = Config().replace(**{"data.activities": ["rb_tap", "dyn_tap"], "data.repetitions": 2,
-                              "data.val_repetitions": [1], "data.duration_s": 8.0,
+                              "data.val_repetitions": [1], "data.test_repetitions": [],
+                              "data.duration_s": 8.0,
                               "data.cache_dir": str(tmp_path)})
     a = default_dataset(cfg)
     files = sorted(p.stat().st_mtime_ns for p in tmp_path.rglob("*.npz"))

@@ -117,11 +117,16 @@ class DataConfig:
     world: str = field(default="virtual", metadata=_choice("virtual", "robot"))
     device: str = field(default="omni", metadata=_choice("omni", "falcon"))   # virtual world
     activities: tuple[str, ...] = field(default=ACTIVITIES)
-    repetitions: int = field(default=3, metadata=_range(1, 100))
+    # four per activity: two to train, one to select (early stopping, best epoch, --model
+    # best), one to report (docs/data.md)
+    repetitions: int = field(default=4, metadata=_range(1, 100))
     duration_s: float = field(default=120.0, metadata=_range(1.0, 3600.0))
     trim_head: int = field(default=10_000, metadata=_range(0, 10**8))
     trim_tail: int = field(default=10_000, metadata=_range(0, 10**8))
+    # the selection part (model selection only) and the reported part; test_repetitions
+    # empty: report on the selection repetitions (the pre-issue-13 two-way split, flagged)
     val_repetitions: tuple[int, ...] = field(default=(2,))
+    test_repetitions: tuple[int, ...] = field(default=(3,))
     # a dataset folder or dataset.toml (docs/data.md); empty: the built-in simulated dataset
     source: str = ""
     rate_hz: float = field(default=1000.0, metadata=_range(1.0, 1e6))   # of a source dataset
@@ -141,35 +146,82 @@ class DataConfig:
                                   f"(known: {', '.join(ACTIVITIES)})")
         if not self.activities:
             raise ConfigError(f"{prefix}.activities", "must not be empty")
-        for r in self.val_repetitions:
-            if not 0 <= r < self.repetitions:
-                raise ConfigError(f"{prefix}.val_repetitions",
-                                  f"repetition {r} outside 0..{self.repetitions - 1}")
-        if len(set(self.val_repetitions)) >= self.repetitions:
-            raise ConfigError(f"{prefix}.val_repetitions", "leaves no repetition for training")
+        for key in ("val_repetitions", "test_repetitions"):
+            for r in getattr(self, key):
+                if not 0 <= r < self.repetitions:
+                    raise ConfigError(f"{prefix}.{key}", f"repetition {r} outside 0.."
+                                      f"{self.repetitions - 1} (data.repetitions = "
+                                      f"{self.repetitions})")
+        both = set(self.val_repetitions) & set(self.test_repetitions)
+        if both:
+            raise ConfigError(f"{prefix}.test_repetitions", f"repetition {min(both)} is also "
+                              f"in data.val_repetitions: selection would see the reported data")
+        if len(set(self.val_repetitions) | set(self.test_repetitions)) >= self.repetitions:
+            raise ConfigError(f"{prefix}.val_repetitions", "with data.test_repetitions leaves "
+                              "no repetition for training")
+
+
+# what a learned model's output means (xhap.estimators.base.Normalized)
+OUTPUTS = ("absolute", "delta")
+
+# Named training recipes (docs/estimators.md has the ablation behind "tuned"). A recipe sets
+# these TrainConfig keys; keys given beside it in a config file (or a --set) override it.
+RECIPES: dict[str, dict[str, Any]] = {
+    # the paper's Sec. V-A: composite loss 0.5/0.5, tau 0.01, StepLR 10/0.5, linear scheduled
+    # teacher forcing, absolute-force output (Eq. 26); the unstated E, H, batch, lr and windows
+    # per epoch as this project first chose them
+    "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
+              "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
+              "lambda_rel": 0.5, "tau": 0.01, "output": "absolute"},
+    # the best measured on the selection split at equal CPU time (the default; row H of the
+    # ablation in docs/estimators.md): the paper's optimiser and schedule, MSE loss, the
+    # change from the last force as the output, one-step targets
+    "tuned": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
+              "horizon": 1, "windows_per_epoch": 60_000, "lambda_mse": 1.0,
+              "lambda_rel": 0.0, "tau": 0.01, "output": "delta"},
+}
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Training recipe (paper Sec. V-A; subsampling documented in docs/estimators.md)."""
+    """Training recipe (paper Sec. V-A; docs/estimators.md). The defaults are the ``tuned``
+    recipe of :data:`RECIPES`; ``recipe = "paper"`` selects the paper's."""
 
+    recipe: str = field(default="tuned", metadata=_choice(*RECIPES))
     epochs: int = field(default=20, metadata=_range(1, 10_000))
     batch_size: int = field(default=128, metadata=_range(1, 1 << 20))
     lr: float = field(default=3e-3, metadata=_range(0.0, 1.0, lo_open=True))
     lr_step: int = field(default=10, metadata=_range(1, 10_000))
     lr_gamma: float = field(default=0.5, metadata=_range(0.0, 1.0, lo_open=True))
-    horizon: int = field(default=2, metadata=_range(1, 1000))
-    windows_per_epoch: int = field(default=50_000, metadata=_range(0, 10**9))
+    # rollout length H of scheduled teacher forcing (1: one-step targets; the ablation found
+    # longer rollouts worse at equal CPU time, docs/estimators.md)
+    horizon: int = field(default=1, metadata=_range(1, 1000))
+    windows_per_epoch: int = field(default=60_000, metadata=_range(0, 10**9))
     val_windows: int = field(default=20_000, metadata=_range(0, 10**9))
     patience: int = field(default=4, metadata=_range(1, 10_000))
-    lambda_mse: float = field(default=0.5, metadata=_range(0.0, 1e6))
-    lambda_rel: float = field(default=0.5, metadata=_range(0.0, 1e6))
+    lambda_mse: float = field(default=1.0, metadata=_range(0.0, 1e6))
+    lambda_rel: float = field(default=0.0, metadata=_range(0.0, 1e6))
     tau: float = field(default=0.01, metadata=_range(0.0, 1e3))
+    # what a learned model's output means: "absolute" force (paper, Eq. 26) or "delta", the
+    # change from the last received force (xhap.estimators.base.Normalized)
+    output: str = field(default="delta", metadata=_choice(*OUTPUTS))
     grad_clip: float = field(default=1.0, metadata=_range(0.0, 1e6))
     threads: int = field(default=0, metadata=_range(0, 1024))
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
     # wall-time cap per model (minutes; 0: none): whichever of the epochs and this ends first
     budget_min: float = field(default=0.0, metadata=_range(0.0, 1e6))
+
+
+def with_recipe(raw: dict[str, Any], base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``raw`` (a nested config dict) with its ``train.recipe`` expanded: the recipe's keys
+    under the ones ``raw`` gives explicitly (``base``: the values they replace)."""
+    train = raw.get("train")
+    if not isinstance(train, dict) or "recipe" not in train:
+        return raw
+    preset = RECIPES.get(train["recipe"])
+    if preset is None:
+        return raw                              # the schema names the unknown recipe
+    return {**raw, "train": {**(base or {}), **preset, **train}}
 
 
 @dataclass(frozen=True)
@@ -201,13 +253,16 @@ class ExperimentsConfig:
                                            metadata=_range(1, 10_000))
     burst_snrs_db: tuple[float, ...] = (20.0, 30.0)
     burst_thresholds: tuple[float, ...] = field(default=(0.1, 0.2), metadata=_range(0.0, 100.0))
-    capacity_model: str = field(default="resource-elements", metadata=_choice(
-        "resource-elements"))
+    # users dropped in a UMa cell, each with the fewest diversity copies that meet the target
+    # at its SNR (experiments.capacity; docs/experiments.md)
+    capacity_model: str = field(default="uma-drops", metadata=_choice("uma-drops"))
     capacity_bandwidths_mhz: tuple[float, ...] = field(
         default=(1.0, 2.0, 5.0, 10.0, 15.0, 20.0), metadata=_range(0.01, 1000.0))
-    capacity_steps: int = field(default=200_000, metadata=_range(1000, 10**9))
-    capacity_snr_baseline_db: float = 30.0
-    capacity_snr_restored_db: float = 20.0
+    # the disc of about the area of a hexagonal UMa cell of ISD 500 m (TR 38.901 Table 7.2-1:
+    # equal-area radius 262 m)
+    capacity_radius_m: float = field(default=250.0, metadata=_range(10.0, 1e5))
+    capacity_users: int = field(default=150, metadata=_range(1, 10**6))
+    capacity_drops: int = field(default=20, metadata=_range(1, 10**5))
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
     latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
@@ -243,7 +298,7 @@ QUICK = {
     "experiments.steps": 100_000, "experiments.seeds": 2, "experiments.sweep_steps": 50_000,
     "experiments.thresholds": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
     "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
-    "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_steps": 20_000,
+    "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_drops": 5,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
     "experiments.horizon_stride": 500,
@@ -264,8 +319,12 @@ class Config:
     experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
 
     def replace(self, **changes) -> Config:
-        """Return a validated copy; nested sections accept dotted keys ``"link.rho"``."""
-        return from_dict(_merge(to_dict(self), undot(changes)))
+        """Return a validated copy; nested sections accept dotted keys ``"link.rho"``.
+        A ``train.recipe`` change sets that recipe's keys (under the other changes)."""
+        ch = undot(changes)
+        base = to_dict(self)
+        ch = with_recipe(ch, base["train"])
+        return from_dict(_merge(base, ch))
 
     def to_toml(self) -> str:
         return to_toml(self)
@@ -308,6 +367,6 @@ def load(path: str | Path | None) -> Config:
         raise XhapError(f"config file {path}: invalid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise XhapError(f"config file {path}: cannot read: {exc}") from None
-    return from_dict(raw)
+    return from_dict(with_recipe(raw))
 
 

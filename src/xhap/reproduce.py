@@ -114,7 +114,9 @@ def intro(rt, origin: str) -> str:
              f"{len(s.train)} training, {len(s.val)} selection and {len(s.test)} reported "
              f"session parts"
              + (" (selection and report use the same held-out sessions)" if s.val_is_test
-                else "") + f". Reported sessions: {esc(', '.join(ds.index()['splits']['test']))}. "
+                else "; model selection never saw the reported part")
+             + f". Selection sessions: {esc(', '.join(ds.index()['splits']['val']))}. "
+             f"Reported sessions: {esc(', '.join(ds.index()['splits']['test']))}. "
              f"<b>Weights:</b> {esc(origin)}.</p>"]
     lines += [f"<p><b>Warning:</b> {esc(w)}</p>" for w in rt.warnings]
     return "".join(lines)

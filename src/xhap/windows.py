@@ -66,18 +66,24 @@ class Split:
 
 
 def prepare(traces: list[Trace], trim_head: int, trim_tail: int,
-            val_repetitions) -> Split:
+            val_repetitions, test_repetitions=()) -> Split:
     """Trim activation/shutdown transients, then split by repetition (never inside a session):
-    sessions whose ``meta["repetition"]`` is in ``val_repetitions`` validate, the rest train."""
-    val_reps = set(val_repetitions)
-    train, val = [], []
+    sessions whose ``meta["repetition"]`` is in ``test_repetitions`` are reported, those in
+    ``val_repetitions`` select (early stopping, best epoch), the rest train. No
+    ``test_repetitions``: the selection sessions are also the reported ones (``val_is_test``)."""
+    val_reps, test_reps = set(val_repetitions), set(test_repetitions)
+    if val_reps & test_reps:
+        raise XhapError(f"repetitions {sorted(val_reps & test_reps)} are both selection and "
+                        f"test: selection would see the reported data")
+    train, val, test = [], [], []
     for tr in traces:
         if trim_head + trim_tail >= len(tr):
             raise XhapError(f"data.trim_head + data.trim_tail ({trim_head} + {trim_tail}) "
                             f"removes the whole {len(tr)}-sample session {tr.activity}")
         tt = tr.trimmed(trim_head, trim_tail)
-        (val if int(tr.meta.get("repetition", 0)) in val_reps else train).append(tt)
-    return Split(train, val)
+        rep = int(tr.meta.get("repetition", 0))
+        (test if rep in test_reps else val if rep in val_reps else train).append(tt)
+    return Split(train, val, test if test_reps else None)
 
 
 class WindowSet:

@@ -46,7 +46,14 @@ def positive_int(name: str):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+            try:                    # 1e9: an integer in exponent notation
+                f = float(text)
+            except ValueError:
+                f = float("nan")
+            if not (f == f and abs(f) < 1e18 and f == int(f)):
+                raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") \
+                    from None
+            v = int(f)
         if v <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be positive, got {v}")
         return v

@@ -59,7 +59,8 @@ def run_generate(args) -> int:
     from ..traces.dataset import generate
 
     overrides = {"seed": args.seed, "data.repetitions": args.repetitions,
-                 "data.val_repetitions": [], "data.duration_s": args.duration_s,
+                 "data.val_repetitions": [], "data.test_repetitions": [],
+                 "data.duration_s": args.duration_s,
                  "data.world": args.world, "data.device": args.device}
     if args.activities:
         overrides["data.activities"] = list(args.activities)

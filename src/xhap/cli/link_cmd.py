@@ -56,7 +56,7 @@ def run_plr(args) -> int:
     cfg = _cfg(args, seed=args.seed)
     from ..link import analytic_plr, simulate_plr
 
-    res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed)
+    res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed, progress=True)
     out = res.to_dict()
     if cfg.link.snr_process == "ar1":
         out["analytic_plr"] = analytic_plr(args.snr_db, cfg.link)
@@ -70,7 +70,7 @@ def run_min_snr(args) -> int:
                                         "search.steps": args.steps, "search.seeds": args.seeds})
     from ..link import min_snr
 
-    res = min_snr(cfg.link, cfg.search, cfg.seed)
+    res = min_snr(cfg.link, cfg.search, cfg.seed, progress=True)
     out = res.to_dict()
     out.update(mcs=cfg.link.mcs, code_rate=cfg.link.code_rate)
     rows = [("min_snr_db", out["min_snr_db"]), ("spread_db", out["spread_db"]),

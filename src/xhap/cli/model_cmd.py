@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..config import OUTPUTS, RECIPES
 from ..errors import XhapError
 from .common import (
     add_config_arg,
@@ -35,6 +36,11 @@ def register(sub) -> None:
                         "(default: runs); read them back with --weights-dir DIR")
     p.add_argument("--resume", action="store_true", help="continue from DIR/MODEL/last")
     p.add_argument("--tensorboard", action="store_true", help="log to DIR/MODEL/tb")
+    p.add_argument("--recipe", choices=sorted(RECIPES),
+                   help="training recipe (train.recipe; default tuned, docs/estimators.md)")
+    p.add_argument("--output", choices=OUTPUTS,
+                   help="what a learned model predicts: the absolute force (paper) or the "
+                        "change from the last one (train.output; default delta)")
     add_data_arg(p)
     add_config_arg(p)
     p.set_defaults(func=run_train)
@@ -76,7 +82,9 @@ def run_train(args) -> int:
     if args.budget_min is not None and args.budget_min <= 0:
         raise XhapError(f"--budget-min must be positive, got {args.budget_min:g}")
     names = trainable(None if args.all else [args.model])
-    cfg = config_from(args, **data_override(args), **{"train.budget_min": args.budget_min})
+    cfg = config_from(args, **data_override(args), **{"train.budget_min": args.budget_min,
+                                                      "train.recipe": args.recipe,
+                                                      "train.output": args.output})
     ds = open_dataset(cfg, progress=print)
     print(f"dataset: {ds.describe()}")
     for n in names:

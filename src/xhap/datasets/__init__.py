@@ -8,7 +8,8 @@
 A folder is read by the convention of :mod:`.discover`; a ``dataset.toml`` (the PATH itself,
 or at the folder's root) lists sessions by hand (:mod:`.manifest`). Sessions load through the
 trace loaders, are converted to SI units and cached (:mod:`.prepared`), trimmed, and split by
-repetition, or by time for an activity with a single session (:mod:`.split`).
+into train / select / test by repetition, or by time where there are too few sessions
+(:mod:`.split`).
 """
 
 from __future__ import annotations
@@ -98,7 +99,7 @@ def _builtin(cfg: Config, progress=None) -> Dataset:
     traces = default_dataset(cfg, progress)
     for i, t in enumerate(traces):
         t.meta["session_index"] = i
-    split = prepare(traces, d.trim_head, d.trim_tail, d.val_repetitions)
+    split = prepare(traces, d.trim_head, d.trim_tail, d.val_repetitions, d.test_repetitions)
     split.how = {a: "repetition" for a in d.activities}
     reps = [int(t.meta.get("repetition", 0)) for t in traces]
     entries = [Entry(Path(session_name(t.activity, r)), (), "simulated", t.activity, r)
@@ -145,7 +146,8 @@ def open_dataset(cfg: Config, source: str | Path | None = None, progress=None) -
         tr.meta.update({"activity": e.activity, "repetition": e.repetition, "session_index": i})
         traces.append(tr)
         sessions.append((_trim(tr, e, d.window), e.activity, e.repetition, str(e.path)))
-    split = split_sessions(sessions, d.val_repetitions, d.window, d.time_split_fraction)
+    split = split_sessions(sessions, d.val_repetitions, d.window, d.time_split_fraction,
+                           d.test_repetitions)
     return Dataset(name, path, entries, traces, split, skipped, cached)
 
 

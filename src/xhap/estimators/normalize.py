@@ -19,12 +19,17 @@ class Normalizer:
     force_std: np.ndarray
     op_mean: np.ndarray
     op_std: np.ndarray
+    # RMS of the one-sample force change: the output scale of a model that predicts the
+    # change from the last force (``train.output = "delta"``)
+    delta_std: np.ndarray | None = None
 
     @classmethod
     def fit(cls, traces: list[Trace]) -> Normalizer:
         f = np.concatenate([t.force for t in traces])
         o = np.concatenate([t.operator for t in traces])
-        return cls(f.mean(0), np.maximum(f.std(0), 1e-6), o.mean(0), np.maximum(o.std(0), 1e-9))
+        d = np.concatenate([np.diff(t.force, axis=0) for t in traces])
+        return cls(f.mean(0), np.maximum(f.std(0), 1e-6), o.mean(0), np.maximum(o.std(0), 1e-9),
+                   np.maximum(np.sqrt((d ** 2).mean(0)), 1e-6))
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k).tolist() for k in ("force_mean", "force_std", "op_mean",

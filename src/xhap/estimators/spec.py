@@ -153,23 +153,29 @@ class LearnedSpec(Spec):
     core: Any = None                               # nn.Module class, built from its config
     config_for: Callable[[int], Any] = None        # window -> architecture config dataclass
 
-    def module(self, window: int):
-        """A fresh :class:`Normalized` module for ``window`` and its architecture config."""
+    def module(self, window: int, output: str = "absolute"):
+        """A fresh :class:`Normalized` module for ``window`` (``output``: what the core
+        predicts, :data:`~xhap.estimators.base.OUTPUTS`) and its architecture config."""
         from .base import Normalized
 
         c = self.config_for(window)
-        return Normalized(self.core(c)), c
+        return Normalized(self.core(c), output=output), c
 
     def build(self, window: int, train_cfg=None) -> Estimator:
         from .base import TorchEstimator
 
-        return TorchEstimator(self.name, self.module(window)[0], window)
+        output = getattr(train_cfg, "output", "absolute")
+        return TorchEstimator(self.name, self.module(window, output)[0], window)
 
     def load(self, path=None, world=None) -> Estimator:
+        from ..config import OUTPUTS
         from .base import TorchEstimator
 
         tensors, manifest, p = self._read(path, world)
-        module, _ = self.module(int(manifest["window"]))
+        output = manifest.get("output", "absolute")      # weights from before the option
+        if output not in OUTPUTS:
+            raise XhapError(f"{p}: manifest output {output!r} is not one of {OUTPUTS}")
+        module, _ = self.module(int(manifest["window"]), output)
         W.load_state(module, tensors, p)
         est = TorchEstimator(self.name, module.eval(), int(manifest["window"]))
         est.manifest = manifest
@@ -182,7 +188,7 @@ class LearnedSpec(Spec):
         window = int(getattr(est, "window", None) or manifest["window"])
         c = self.config_for(window)
         return W.save(path, module.state_dict(), {**manifest, "model": self.name,
-                                                  "window": window,
+                                                  "window": window, "output": module.output,
                                                   "config": dataclasses.asdict(c)})
 
     def num_params(self, window: int) -> int:

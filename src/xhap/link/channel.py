@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import LinkConfig, rng_for
+from ..config import LinkConfig, seed_sequence
 
 
 @dataclass
@@ -45,6 +45,9 @@ class ChannelDraws:
     offset_db: np.ndarray
     mu_gain: float | np.ndarray
     uniform: np.ndarray
+    # the steps these draws are of, where they are a subset (the candidates of a streamed
+    # search); None: steps 0 .. n-1
+    index: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -53,53 +56,135 @@ class ChannelDraws:
     def snr_db(self, mu_db: float) -> np.ndarray:
         return self.mu_gain * mu_db + self.offset_db
 
+    def take(self, keep: np.ndarray, start: int = 0) -> ChannelDraws:
+        """The draws at positions ``keep`` (their steps offset by ``start``)."""
+        idx = (np.asarray(keep, np.int64) + start) if self.index is None else self.index[keep]
+        gain = self.mu_gain if np.ndim(self.mu_gain) == 0 else self.mu_gain[keep]
+        return ChannelDraws(self.offset_db[keep], gain, self.uniform[keep], idx)
 
-def shadowing_ar1(rng: np.random.Generator, n: int, rho: float, sigma_db: float) -> np.ndarray:
-    """[n] stationary AR(1) with std ``sigma_db`` and lag-1 correlation ``rho`` (float32)."""
-    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
-
-    w = rng.standard_normal(n, dtype=np.float32)
-    if sigma_db == 0.0:
-        return np.zeros(n, dtype=np.float32)
-    s0 = np.float32(sigma_db) * w[0]
-    b = np.float32(np.sqrt(1.0 - rho * rho) * sigma_db)
-    if n == 1:
-        return np.array([s0], dtype=np.float32)
-    rest, _ = lfilter([b], [1.0, -rho], w[1:], zi=np.array([rho * s0], dtype=np.float32))
-    out = np.empty(n, dtype=np.float32)
-    out[0] = s0
-    out[1:] = rest
-    return out
+    @staticmethod
+    def concat(parts: list[ChannelDraws]) -> ChannelDraws:
+        gain = parts[0].mu_gain if np.ndim(parts[0].mu_gain) == 0 else np.concatenate(
+            [p.mu_gain for p in parts])
+        return ChannelDraws(np.concatenate([p.offset_db for p in parts]), gain,
+                            np.concatenate([p.uniform for p in parts]),
+                            np.concatenate([p.index for p in parts]))
 
 
-def fading_db(rng: np.random.Generator, n: int, l_div: int | np.ndarray,
-              fading: str = "rayleigh") -> np.ndarray:
+class _Streams:
+    """One child generator per random quantity (shadowing normals, each diversity branch's
+    exponentials, the Bernoulli uniforms, the literal reading's normals), so that drawing in
+    chunks consumes each stream in the same order as drawing at once: a chunked run equals
+    the unchunked one bit for bit, for any chunk size."""
+
+    def __init__(self, seed: int, stream: str | int, lmax: int):
+        root = seed_sequence(seed, "channel", stream)
+        kids = root.spawn(3 + lmax)
+        gen = [np.random.Generator(np.random.PCG64(k)) for k in kids]
+        self.shadow, self.uniform, self.normal, self.branch = gen[0], gen[1], gen[2], gen[3:]
+
+
+def fading_db(branches, n: int, l_div: int | np.ndarray, fading: str = "rayleigh",
+              lmax: int | None = None) -> np.ndarray:
     """[n] combined Rayleigh fading gain in dB: 10 log10 of the mean of L Exp(1) branch gains.
 
-    ``l_div`` may be an [n] integer array (a different number of diversity copies per packet);
-    branches beyond a packet's own count are drawn but ignored, so the draws for a given seed do
-    not depend on the counts.
+    ``branches``: one generator per branch (at least ``max(l_div)``). ``l_div`` may be an [n]
+    integer array (a different number of copies per packet); branches beyond a packet's own
+    count are drawn but ignored, so the draws for a given seed do not depend on the counts.
+    ``lmax``: the branches to draw (default ``max(l_div)``; a chunk of a longer run passes the
+    run's, so that every chunk advances every branch's generator).
     """
     if fading == "none":
         return np.zeros(n, dtype=np.float32)
-    lmax = int(np.max(l_div))
-    e = rng.standard_exponential((lmax, n), dtype=np.float32)
-    if np.isscalar(l_div) or np.ndim(l_div) == 0:
-        g = e.sum(axis=0) / np.float32(lmax)
-    else:
-        l_arr = np.asarray(l_div)
-        keep = np.arange(lmax)[:, None] < l_arr[None, :]
-        g = np.where(keep, e, 0).sum(axis=0) / l_arr.astype(np.float32)
+    lmax = int(np.max(l_div)) if lmax is None else int(lmax)
+    g = np.zeros(n, dtype=np.float32)
+    scalar = np.isscalar(l_div) or np.ndim(l_div) == 0
+    for i in range(lmax):
+        e = branches[i].standard_exponential(n, dtype=np.float32)
+        if scalar:
+            if i < int(l_div):
+                g += e
+        else:
+            g += np.where(np.asarray(l_div) > i, e, np.float32(0))
+    g /= np.float32(l_div) if scalar else np.asarray(l_div).astype(np.float32)
     with np.errstate(divide="ignore"):
-        return (10.0 * np.log10(g)).astype(np.float32)
+        return (np.float32(10.0) * np.log10(g)).astype(np.float32)
+
+
+CHUNK = 1 << 20      # packet steps per chunk: ~30 MB of draws at L_div = 3
+
+
+def stream_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "link",
+                   l_div: int | np.ndarray | None = None, chunk: int = CHUNK,
+                   progress: bool = False):
+    """The random part of ``steps`` packet transmissions from ``(seed, stream)``, in chunks.
+
+    Yields ``(start, ChannelDraws)`` for steps ``start .. start + draws.n - 1``; memory is one
+    chunk whatever ``steps`` is. Every state (the AR(1) filter's, the literal reading's, each
+    generator's) carries across chunks, so concatenating the chunks gives exactly
+    :func:`draw_channel`. ``l_div`` as an [steps] array is sliced per chunk. ``progress``: a
+    progress bar on stderr (tqdm) for runs of more than one chunk.
+    """
+    if steps <= 0:
+        raise ValueError("steps must be positive")
+    if chunk <= 0:
+        raise ValueError("chunk must be positive")
+    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
+
+    ldiv = link.l_div if l_div is None else l_div
+    per_step = not (np.isscalar(ldiv) or np.ndim(ldiv) == 0)
+    lmax = max(int(np.max(ldiv)), 1)
+    rng = _Streams(seed, stream, lmax)
+    rho, sig = link.rho, link.sigma_sh_db
+    b = np.float32(np.sqrt(1.0 - rho * rho) * sig)
+    zi = None                                   # the AR(1) / literal filter state
+    bar = None
+    if progress and steps > chunk:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", unit_scale=True, desc="link", leave=False)
+    for start in range(0, steps, chunk):
+        n = min(chunk, steps - start)
+        lc = ldiv[start:start + n] if per_step else ldiv
+        f = fading_db(rng.branch, n, lc, link.fading, lmax)
+        if link.snr_process == "ar1":
+            w = rng.shadow.standard_normal(n, dtype=np.float32)
+            if sig == 0.0:
+                s = np.zeros(n, dtype=np.float32)
+            elif zi is None:                    # S_0 ~ N(0, sigma^2): the stationary start
+                s = np.empty(n, dtype=np.float32)
+                s[0] = np.float32(sig) * w[0]
+                zi = np.array([rho * s[0]], dtype=np.float32)
+                if n > 1:
+                    s[1:], zi = lfilter([b], [1.0, -rho], w[1:], zi=zi)
+            else:
+                s, zi = lfilter([b], [1.0, -rho], w, zi=zi)
+            # (lfilter may hand back float64 from a carried state: round S first, as a
+            # single draw does, so that chunks add in float32 exactly like it)
+            offset = s.astype(np.float32, copy=False) + f
+            gain: float | np.ndarray = 1.0
+        elif link.snr_process == "literal":
+            sh = rng.normal.standard_normal(n, dtype=np.float32) * np.float32(sig)
+            z = (1.0 - rho) * (sh.astype(np.float64) + f)
+            # SNR_t = rho^t mu + sum_k rho^(t-k) (1-rho) Z_k  ->  offset is the filtered Z
+            y, zi = lfilter([1.0], [1.0, -rho], z, zi=np.zeros(1) if zi is None else zi)
+            offset = y.astype(np.float32)
+            gain = np.power(rho, np.arange(start + 1, start + n + 1, dtype=np.float64))
+        else:
+            raise ValueError(f"unknown snr_process {link.snr_process!r}")
+        yield start, ChannelDraws(offset_db=offset, mu_gain=gain, uniform=rng.uniform.random(n))
+        if bar is not None:
+            bar.update(n)
+    if bar is not None:
+        bar.close()
 
 
 BYTES_PER_STEP = 40          # the draws of one step at their peak (fading branches, AR(1), u)
 
 
 def max_steps(l_div: int = 3) -> int:
-    """The most steps one call can draw: half the machine's memory (the draws of a call are
-    held at once)."""
+    """The most steps one in-memory call can draw: half the machine's memory (the streaming
+    paths, :func:`stream_channel`, have no such limit)."""
     import os
 
     try:
@@ -121,28 +206,10 @@ def check_memory(steps: int, l_div) -> None:
 
 def draw_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "link",
                  l_div: int | np.ndarray | None = None) -> ChannelDraws:
-    """Draw the random part of ``steps`` packet transmissions from ``(seed, stream)``."""
+    """Draw the random part of ``steps`` packet transmissions from ``(seed, stream)`` at once
+    (one chunk of :func:`stream_channel`; the experiments that need the whole loss pattern in
+    memory use this)."""
     if steps <= 0:
         raise ValueError("steps must be positive")
     check_memory(steps, link.l_div if l_div is None else l_div)
-    rng = rng_for(seed, "channel", stream)
-    ldiv = link.l_div if l_div is None else l_div
-    if link.snr_process == "ar1":
-        s = shadowing_ar1(rng, steps, link.rho, link.sigma_sh_db)
-        f = fading_db(rng, steps, ldiv, link.fading)
-        offset = s + f
-        gain: float | np.ndarray = 1.0
-    elif link.snr_process == "literal":
-        from scipy.signal import lfilter
-
-        s = rng.standard_normal(steps, dtype=np.float32) * np.float32(link.sigma_sh_db)
-        f = fading_db(rng, steps, ldiv, link.fading)
-        z = (1.0 - link.rho) * (s.astype(np.float64) + f)
-        # SNR_t = rho^t mu + sum_k rho^(t-k) (1-rho) Z_k  ->  offset is the filtered Z
-        offset = lfilter([1.0], [1.0, -link.rho], z).astype(np.float32)
-        t = np.arange(1, steps + 1, dtype=np.float64)
-        gain = np.power(link.rho, t)
-    else:
-        raise ValueError(f"unknown snr_process {link.snr_process!r}")
-    u = rng.random(steps)
-    return ChannelDraws(offset_db=offset, mu_gain=gain, uniform=u)
+    return next(stream_channel(link, steps, seed, stream, l_div, chunk=steps))[1]

@@ -18,8 +18,8 @@ import numpy as np
 from ..config import LinkConfig, SearchConfig
 from ..errors import XhapError
 from ..numerics import bisect_edge
-from .channel import draw_channel
-from .simulate import lost_indices
+from .channel import CHUNK
+from .simulate import CAP, candidates, lost_indices
 
 LossCounter = Callable[[np.ndarray, int], int]
 
@@ -29,14 +29,25 @@ def _count_all(lost: np.ndarray, seed_index: int) -> int:
 
 
 def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index: int = 0,
-                   loss_counter: LossCounter | None = None) -> float:
-    """Smallest mu (within ``search.tol_db``) with effective PLR <= target, for one seed."""
+                   loss_counter: LossCounter | None = None, progress: bool = False,
+                   chunk: int = CHUNK, cap: int = CAP) -> float:
+    """Smallest mu (within ``search.tol_db``) with effective PLR <= target, for one seed.
+
+    The channel is streamed (:func:`~xhap.link.simulate.candidates`): only the packets that
+    can be lost above a floor known to fail are held, so memory stays bounded for any
+    ``search.steps``; below the floor ``ok`` is False without counting, and at or above it the
+    count is the one on the full draws, so the answer equals the in-memory search's."""
     count = loss_counter or _count_all
-    draws = draw_channel(link, search.steps, seed, stream=f"search{seed_index}")
     limit = search.target_plr * search.steps
 
+    def fails(d, mu: float) -> bool:
+        return count(lost_indices(d, mu, link), seed_index) > limit
+
+    draws, floor = candidates(link, search.steps, seed, f"search{seed_index}", search.lo_db,
+                              fails, cap=cap, chunk=chunk, progress=progress)
+
     def ok(mu: float) -> bool:
-        return count(lost_indices(draws, mu, link), seed_index) <= limit
+        return mu >= floor and not fails(draws, mu)
 
     lo, hi = search.lo_db, search.hi_db
     if not ok(hi):
@@ -66,13 +77,14 @@ class MinSnrResult:
 
 
 def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
-            loss_counter: LossCounter | None = None) -> MinSnrResult:
+            loss_counter: LossCounter | None = None, progress: bool = False) -> MinSnrResult:
     """Minimum SNR over ``search.seeds`` independent channel realisations.
 
     ``min_snr_db`` is the mean over seeds and ``spread_db`` their sample standard deviation
     (0 for a single seed).
     """
-    vals = [min_snr_single(link, search, seed, i, loss_counter) for i in range(search.seeds)]
+    vals = [min_snr_single(link, search, seed, i, loss_counter, progress)
+            for i in range(search.seeds)]
     arr = np.asarray(vals)
     spread = float(arr.std(ddof=1)) if arr.size > 1 else 0.0
     return MinSnrResult(min_snr_db=float(arr.mean()), spread_db=spread,

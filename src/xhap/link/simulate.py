@@ -10,11 +10,15 @@ import numpy as np
 from ..config import LinkConfig
 from ..numerics import bisect_edge
 from .ber import per_from_snr_db
-from .channel import ChannelDraws, draw_channel
+from .channel import CHUNK, ChannelDraws, stream_channel
 
 # Packets whose PER is below this are not evaluated: with uniforms on a 2^-53 grid such a packet
 # could only be lost if its uniform were exactly 0 (probability 2^-53 per packet).
 NEGLIGIBLE_PER = 1e-17
+
+
+PER_BLOCK = 1 << 18
+CAP = 1 << 21        # candidates a streamed search holds before it raises its floor (~40 MB)
 
 
 @lru_cache(maxsize=256)
@@ -28,13 +32,18 @@ def per_cutoff_db(link: LinkConfig) -> float:
 
 
 def lost_indices(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
-    """Sorted indices of the packets lost at mean SNR ``mu_db`` (int64 array)."""
+    """Sorted steps of the packets lost at mean SNR ``mu_db`` (int64 array; the steps of
+    ``draws.index`` where the draws are a subset)."""
     snr = draws.snr_db(mu_db)
     cand = np.flatnonzero(snr < per_cutoff_db(link))
-    if cand.size == 0:
-        return cand
-    p = per_from_snr_db(snr[cand], link)
-    return cand[draws.uniform[cand] < p]
+    if cand.size:
+        # PER in blocks: its float64 temporaries stay small however many packets are near
+        lost = np.empty(cand.size, bool)
+        for i in range(0, cand.size, PER_BLOCK):
+            c = cand[i:i + PER_BLOCK]
+            lost[i:i + PER_BLOCK] = draws.uniform[c] < per_from_snr_db(snr[c], link)
+        cand = cand[lost]
+    return cand if draws.index is None else draws.index[cand]
 
 
 def loss_mask(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
@@ -56,8 +65,45 @@ class LinkResult:
 
 
 def simulate_plr(link: LinkConfig, snr_db: float, steps: int, seed: int,
-                 stream: str | int = "plr") -> LinkResult:
-    """Simulate ``steps`` packets at mean SNR ``snr_db``; PLR = lost / steps (Eq. 6)."""
-    draws = draw_channel(link, steps, seed, stream)
-    lost = int(lost_indices(draws, snr_db, link).size)
+                 stream: str | int = "plr", chunk: int = CHUNK,
+                 progress: bool = False) -> LinkResult:
+    """Simulate ``steps`` packets at mean SNR ``snr_db``; PLR = lost / steps (Eq. 6).
+    Streams the channel in chunks (:func:`~xhap.link.channel.stream_channel`): memory is one
+    chunk for any ``steps``, and the answer does not depend on ``chunk``."""
+    lost = 0
+    for _, draws in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress):
+        lost += int(lost_indices(draws, snr_db, link).size)
     return LinkResult(plr=lost / steps, lost=lost, steps=steps, snr_db=float(snr_db))
+
+
+def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_floor: float,
+               fails, cap: int = CAP, chunk: int = CHUNK,
+               progress: bool = False) -> tuple[ChannelDraws, float]:
+    """The draws of the packets that can be lost at some mean SNR >= the returned floor, from
+    a streamed channel: (a subset of the draws with their steps in ``index``, floor).
+
+    Starts at ``mu_floor``; whenever more than ``cap`` candidates are held, the floor rises
+    to the largest SNR at which the steps drawn so far already fail (``fails(draws, mu)``:
+    True when the losses at ``mu`` among ``draws`` exceed the target over *all* ``steps``),
+    which is safe for a count that only grows with more losses: the answer of the search is
+    above it, and packets not lost at or above it can be dropped. At or above the floor,
+    ``lost_indices`` on the subset equals that on the full draws.
+    """
+    cutoff = per_cutoff_db(link)
+    held: list[ChannelDraws] = []
+    size, floor = 0, float(mu_floor)
+    for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress):
+        keep = np.flatnonzero(d.snr_db(floor) < cutoff)
+        held.append(d.take(keep, start))
+        size += keep.size
+        if size > cap:
+            so_far = ChannelDraws.concat(held)
+            lo, hi = floor, floor + 200.0
+            if fails(so_far, lo):
+                while fails(so_far, hi):
+                    hi += 200.0
+                floor = bisect_edge(lambda mu, d=so_far: not fails(d, mu), lo, hi, 1e-3)[0]
+                keep = np.flatnonzero(so_far.snr_db(floor) < cutoff)
+                so_far = so_far.take(keep)
+            held, size = [so_far], so_far.n
+    return ChannelDraws.concat(held) if len(held) > 1 else held[0], floor

@@ -145,7 +145,9 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
 
     ``stop_after`` ends the run after that many epochs of *this call* (to test resume).
     ``train.budget_min`` > 0 caps the wall time of this call (whichever of the epochs and the
-    budget ends first; the last, partial epoch is validated and kept). ``provenance`` (dataset
+    budget ends first; the last, partial epoch is validated and kept); the teacher-forcing
+    probability then decays over whichever is shorter, so a budgeted run still ends on its
+    own estimates. ``provenance`` (dataset
     fingerprint, name, splits) goes into every manifest; default: the split's fingerprint.
     """
     tc = cfg.train
@@ -165,13 +167,14 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     val_idx = np.sort(vrng.choice(len(val_ws), n_val, replace=False))
 
     torch.manual_seed(_torch_seed(cfg.seed, "init", name))
-    module, arch = get(name).module(L)
+    module, arch = get(name).module(L, tc.output)
     module.set_normalizer(norm)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
     prov = provenance or {"dataset": fingerprint(split.train + split.val)}
     deadline = t_start + 60.0 * tc.budget_min if tc.budget_min > 0 else None
-    manifest_base = {"model": name, "window": L, "config": to_dict(arch),
+    manifest_base = {"model": name, "window": L, "output": tc.output, "recipe": tc.recipe,
+                     "config": to_dict(arch),
                      "train": to_dict(tc), "seed": cfg.seed, **prov,
                      "epochs_planned": E}
 
@@ -205,6 +208,9 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         if bad >= tc.patience:
             break
         eps = teacher_forcing_prob(epoch, E)
+        if deadline is not None:        # a budget that ends first: decay over the budget
+            spent = (time.perf_counter() - t_start) / (deadline - t_start)
+            eps = max(0.0, min(eps, 1.0 - spent))
         rng = rng_for(cfg.seed, "train", name, epoch)
         gen = torch.Generator().manual_seed(_torch_seed(cfg.seed, "tf", name, epoch))
         torch.manual_seed(_torch_seed(cfg.seed, "dropout", name, epoch))

@@ -197,6 +197,15 @@ class NativeXHap:
         self.ticket = 0          # bumped by every call that overwrites the prepared state
         self.manifest = manifest or {}
         self.n_params = sum(int(np.asarray(state[k]).size) for k in PARAM_ORDER[4:])
+        # a delta model (docs/estimators.md, output parametrisation): the kernel returns
+        # c * force_std + force_mean; the estimate is f[t-1] + c * delta_std, i.e.
+        # f[t-1] + (out - force_mean) * (delta_std / force_std), three multiply-adds here
+        self._delta = None
+        if "delta_std" in state:
+            a = np.asarray(state["delta_std"], np.float32) / np.asarray(state["force_std"],
+                                                                        np.float32)
+            self._delta = (a, -np.asarray(state["force_mean"], np.float32) * a)
+        self._last = None
 
     @classmethod
     def from_estimator(cls, est, lib=None) -> NativeXHap:
@@ -227,6 +236,8 @@ class NativeXHap:
             out = np.empty((1, self._dt), np.float32)
             self._lib.xhap_forward(self._h, force.ctypes.data, operator.ctypes.data,
                                    force.shape[1], out.ctypes.data)
+            if self._delta is not None:
+                out = force[:, -1] + out * self._delta[0] + self._delta[1]
             return out
         f = self._check(force, self._dt, "force")
         o = self._check(operator, self._dop, "operator")
@@ -238,6 +249,8 @@ class NativeXHap:
         if f.shape[0] and self._lib.xhap_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
                                                        f.shape[0], f.shape[1], out.ctypes.data):
             raise XhapError("native kernel: window out of range")
+        if self._delta is not None:
+            out = f[:, -1] + out * self._delta[0] + self._delta[1]
         return out
 
     # -- split forward for the 1 kHz loop: prepare in the slack, finish at the deadline --------
@@ -255,6 +268,7 @@ class NativeXHap:
             raise XhapError(f"native kernel: prepare needs force [L, {self._dt}] and operator "
                             f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
         self._lib.xhap_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
+        self._last = f[-1].copy()
         self.ticket += 1
         return self.ticket
 
@@ -271,6 +285,8 @@ class NativeXHap:
         out = np.empty(self._dt, np.float32)
         if self._lib.xhap_finish(self._h, o.ctypes.data, out.ctypes.data):
             raise XhapError("native kernel: finish called before prepare")
+        if self._delta is not None:
+            out = self._last + out * self._delta[0] + self._delta[1]
         return out
 
     def kernel_times_ns(self, force: np.ndarray, operator: np.ndarray, calls: int) -> np.ndarray:
