@@ -29,6 +29,22 @@ def table(res: dict) -> str:
     acc = ("One-step accuracy on the reported split (Table II averages), MSE (N^2) / restored "
            "at 0.05 N: " + ", ".join(f"{n} {m['mse']:.2e} / {100 * m['restoration_005']:.2f} %"
                                      for n, m in t.items()) + ".")
+    figs = res["model_table"]["figures"]["models"]
+    burst = [(n, f["horizon"]) for n, f in figs.items() if f.get("horizon")]
+    if burst:
+        acc += ("\n\nIn a burst, the 10th lost sample restored at 0.05 N: " + ", ".join(
+            f"{n} {100 * h['restoration_005'][h['steps'].index(10)]:.1f} %" for n, h in burst)
+            + ".")
+    cap = res.get("capacity", {})
+    if cap.get("models"):
+        w = cap["bandwidths_mhz"][-1]
+        base = cap["models"]["baseline"]["admitted"][-1]
+        acc += (f"\n\nCapacity at {w:g} MHz (users, mean ± 95 % CI over {cap['drops']} drops; "
+                "paper: 89 baseline, +59.6 % with xHAP): " + ", ".join(
+                    f"{n} {m['admitted'][-1]:.1f} ± {m['ci95'][-1]:.1f}"
+                    + (f" ({100 * (m['admitted'][-1] / base - 1):+.1f} %)"
+                       if n != "baseline" and base else "")
+                    for n, m in cap["models"].items()) + ".")
     return "\n".join(lines) + "\n\n" + acc
 
 

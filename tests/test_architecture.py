@@ -75,7 +75,8 @@ def test_experiment_list_is_consistent():
     from xhap.experiments import EXPERIMENTS, plan
 
     keys = [e.key for e in EXPERIMENTS]
-    assert keys == ["data", "model_table", "min_snr", "coverage", "mcs", "burst", "capacity"]
+    assert keys == ["data", "model_table", "min_snr", "coverage", "fec_models", "mcs", "burst",
+                    "capacity"]
     assert len({e.name for e in EXPERIMENTS}) == len(EXPERIMENTS)
     # coverage pulls in what it needs, in list order
     assert [e.key for e in plan(EXPERIMENTS, {"coverage"})] == ["min_snr", "coverage"]

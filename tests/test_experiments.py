@@ -122,13 +122,14 @@ def test_quick_reproduction_report(tmp_path):
 
     res = run_all(Config(), tmp_path, quick=True, progress=lambda m: None)
     data = json.loads((tmp_path / "results.json").read_text())
-    assert {"model_table", "min_snr", "coverage", "mcs", "burst", "capacity", "config",
-            "versions"} <= data.keys()
+    assert {"model_table", "min_snr", "coverage", "fec_models", "mcs", "burst", "capacity",
+            "config", "versions"} <= data.keys()
     q = data["min_snr"]["qpsk:0.602"]["paper"]
     assert {"baseline", "xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"} <= q.keys()
     assert {"threshold", "min_snr_db", "spread_db"} <= q["xhap"][0].keys()
     html = (tmp_path / "report.html").read_text()
     for title in ("Table II", "Minimum SNR", "Coverage", "MCS", "burst", "Network capacity",
+                  "under both FEC models",
                   "Which receiver to use", "Data: the reported sessions"):
         assert title in html
     figs = re.findall(r'alt="([a-z_]+)"', html)
@@ -139,7 +140,7 @@ def test_quick_reproduction_report(tmp_path):
     assert html.count("paper") > 20
     assert res["seconds"] < 600
     _check_values(data)
-    for name in ("model_table", "min_snr", "coverage", "mcs", "burst", "capacity"):
+    for name in ("model_table", "min_snr", "coverage", "fec_models", "mcs", "burst", "capacity"):
         lines = (tmp_path / f"{name}.csv").read_text().splitlines()
         assert len(lines) >= 2 and "," in lines[0]
 
@@ -164,6 +165,10 @@ def _check_values(data):
             by = sorted(p["by_length"].items(), key=lambda kv: int(kv[0]))
             raw = [v["raw_plr"] for _, v in by]
             assert raw == sorted(raw)
+    fec = data["fec_models"]["mcs"]["qpsk:0.602"]
+    for name, r in fec.items():      # restoration never needs more SNR, under either model
+        assert r["nr_ldpc_db"] <= fec["baseline"]["nr_ldpc_db"] + 1e-9, name
+        assert r["nr_ldpc_dmax_m"] >= fec["baseline"]["nr_ldpc_dmax_m"] - 1e-6, name
     cap = data["capacity"]["models"]
     for name, r in cap.items():
         assert r["admitted"] == sorted(r["admitted"]), name

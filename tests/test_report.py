@@ -47,6 +47,17 @@ def test_min_snr_sentence_says_whether_a_gap_exceeds_the_spread():
     assert "0.10 dB less SNR needed (not beyond the combined seed spread" in s
 
 
+def test_min_snr_at_the_raw_loss_floor_is_marked_as_a_bound():
+    curves = (_curve("baseline", 30.0, 0.4), _curve("xhap", 17.50, 0.04),
+              _curve("zoh", 18.2, 0.9))
+    ctx = ReportContext(Config())
+    at = MinSnrResult(curves, raw_floor_db={"qpsk:0.602": 17.52}).section(ctx)
+    assert "≤ 17.50 ± 0.04" in at and "raw-loss floor" in at and "17.52 dB" in at
+    assert "≤ 18.20" not in at                     # above the floor: a measurement
+    below = MinSnrResult(curves, raw_floor_db={"qpsk:0.602": 16.0}).section(ctx)
+    assert "≤" not in below and "raw-loss floor" not in below
+
+
 def test_headline_threshold_comes_from_the_config():
     res = MinSnrResult((_curve("baseline", 30.0, 0.1, T=(0.1, 0.2)),
                         _curve("xhap", 25.0, 0.1, T=(0.1, 0.2))))

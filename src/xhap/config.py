@@ -30,8 +30,11 @@ MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
 
 @dataclass(frozen=True)
 class FecConfig:
-    """Heuristic FEC gain ``G = gain_db * (1 - R) * ramp(SNR)``; see docs/link-model.md."""
+    """The FEC model: ``heuristic`` (the paper's shape, ``G = gain_db * (1 - R) * ramp(SNR)``
+    on top of uncoded BER -> PER) or ``nr-ldpc`` (5G NR LDPC BLER from the shipped Sionna
+    table, xhap.link.nr_ldpc); see docs/link-model.md."""
 
+    model: str = field(default="heuristic", metadata=_choice("heuristic", "nr-ldpc"))
     gain_db: float = field(default=6.93, metadata=_range(0.0, 60.0))
     snr_lo_db: float = field(default=-5.0, metadata=_range(-50.0, 50.0))
     snr_hi_db: float = field(default=5.0, metadata=_range(-50.0, 80.0))

@@ -1,4 +1,4 @@
-"""``xhap link plr``, ``xhap link min-snr`` and ``xhap link calibrate``."""
+"""``xhap link plr``, ``xhap link min-snr``, ``xhap link bler`` and ``xhap link calibrate``."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ def _link_options(p) -> None:
     p.add_argument("--sigma-sh-db", type=finite("--sigma-sh-db"), help="shadowing std (dB)")
     p.add_argument("--l-div", type=positive_int("--l-div"), help="diversity branches")
     p.add_argument("--snr-process", help="ar1 (default) or literal")
+    p.add_argument("--fec", help="FEC model: heuristic (default, the paper's) or nr-ldpc "
+                                 "(5G NR LDPC BLER table from Sionna)")
     add_config_arg(p)
     add_json_arg(p)
 
@@ -19,13 +21,15 @@ def _link_options(p) -> None:
 def _cfg(args, **extra):
     return config_from(args, **{"link.mcs": args.mcs, "link.code_rate": args.code_rate,
                                 "link.rho": args.rho, "link.sigma_sh_db": args.sigma_sh_db,
-                                "link.l_div": args.l_div, "link.snr_process": args.snr_process},
+                                "link.l_div": args.l_div, "link.snr_process": args.snr_process,
+                                "link.fec.model": args.fec},
                        **extra)
 
 
 def register(sub) -> None:
     link = sub.add_parser("link", help="wireless link model (paper Sec. III)")
-    lsub = link.add_subparsers(dest="link_cmd", required=True, metavar="{plr,min-snr,calibrate}")
+    lsub = link.add_subparsers(dest="link_cmd", required=True,
+                               metavar="{plr,min-snr,bler,calibrate}")
 
     p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR")
     p.add_argument("--snr-db", type=finite("--snr-db", *SNR_DB), required=True,
@@ -42,6 +46,12 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int)
     _link_options(p)
     p.set_defaults(func=run_min_snr)
+
+    p = lsub.add_parser("bler", help="the 5G NR LDPC BLER table of one MCS (Sionna, AWGN)")
+    p.add_argument("--snr-db", type=finite("--snr-db", *SNR_DB),
+                   help="the BLER at this Es/N0 (dB) instead of the whole table")
+    _link_options(p)
+    p.set_defaults(func=run_bler)
 
     p = lsub.add_parser("calibrate", help="the FEC gain G0 for which the analytic "
                         "no-restoration minimum SNR equals a target (the 6.93 dB default)")
@@ -82,10 +92,40 @@ def run_min_snr(args) -> int:
     return 0
 
 
+def run_bler(args) -> int:
+    cfg = _cfg(args)
+    from ..errors import XhapError
+    from ..link import nr_ldpc
+
+    if cfg.link.fec.model != "nr-ldpc":
+        raise XhapError("xhap link bler prints the NR-LDPC table: pass --fec nr-ldpc (the "
+                        "heuristic model has no BLER table)")
+    link = cfg.link
+    t = nr_ldpc.table_for(link.mcs, link.code_rate, link.packet_bits)
+    out = nr_ldpc.describe(t)
+    if args.snr_db is not None:
+        out = {"snr_db": args.snr_db, "bler": float(nr_ldpc.bler(t, args.snr_db)),
+               "mcs": t.mcs, "code_rate": t.code_rate, "k": t.k, "n": t.n}
+        emit(args, out, list(out.items()))
+        return 0
+    if getattr(args, "json", False):
+        emit(args, out)
+        return 0
+    print(f"{t.mcs} R = {t.code_rate:g}, K = {t.k}, N = {t.n} (Sionna "
+          f"{nr_ldpc.metadata().get('sionna_version')}, AWGN, Es/N0)")
+    for s_db, b, n, e in zip(out["snr_db"], out["bler"], out["blocks"], out["errors"]):
+        print(f"{s_db:7.2f} dB  {b:.3e}  ({e}/{n})")
+    return 0
+
+
 def run_calibrate(args) -> int:
     cfg = _cfg(args, **{"search.target_plr": args.target_plr})
+    from ..errors import XhapError
     from ..link.calibrate import analytic_min_snr, calibrate_fec_gain
 
+    if cfg.link.fec.model != "heuristic":
+        raise XhapError("xhap link calibrate fits the heuristic FEC gain; the nr-ldpc model "
+                        "has no free parameter")
     g0 = calibrate_fec_gain(cfg.link, args.target_db, cfg.search.target_plr)
     out = {"gain_db": g0, "target_min_snr_db": args.target_db,
            "target_plr": cfg.search.target_plr, "mcs": cfg.link.mcs,

@@ -7,15 +7,15 @@ Result`` and its :class:`Experiment`; :data:`EXPERIMENTS` is the list ``xhap rep
     res.to_json(), res.table(), res.figures(out), res.section(ctx)
 """
 
-from . import burst, capacity, coverage, data_stats, mcs, min_snr, model_table
+from . import burst, capacity, coverage, data_stats, fec_models, mcs, min_snr, model_table
 from .base import BASELINE, Experiment, ReportContext, Result, Table, plan
 from .runtime import Executor, Runtime, RuntimeSpec
 
 EXPERIMENTS: tuple[Experiment, ...] = (data_stats.EXPERIMENT, model_table.EXPERIMENT,
                                        min_snr.EXPERIMENT,
-                                       coverage.EXPERIMENT, mcs.EXPERIMENT, burst.EXPERIMENT,
-                                       capacity.EXPERIMENT)
+                                       coverage.EXPERIMENT, fec_models.EXPERIMENT,
+                                       mcs.EXPERIMENT, burst.EXPERIMENT, capacity.EXPERIMENT)
 
 __all__ = ["EXPERIMENTS", "Experiment", "Result", "ReportContext", "Table", "BASELINE", "plan",
            "Runtime", "RuntimeSpec", "Executor", "model_table", "min_snr", "coverage", "mcs",
-           "burst", "capacity", "data_stats"]
+           "burst", "capacity", "data_stats", "fec_models"]

@@ -6,7 +6,7 @@ snr_vs_threshold): the no-restoration baseline and every estimator, per MCS, in 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -20,6 +20,8 @@ from ..report.figures import color
 from ..report.html import para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table, nearest
 from .runtime import Executor, Runtime, link_for
+
+FLOOR = "_raw_floor"      # a pseudo-model: the SNR where the raw PLR reaches max_raw_plr
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,10 @@ def point(rt: Runtime, name: str, mcs_item: str, mode: str, seed_index: int,
     if name == BASELINE:
         v = min_snr_single(link, search, cfg.seed, seed_index)
         return [v] * len(thresholds)
+    if name == FLOOR:           # where the raw PLR reaches max_raw_plr: no search goes below
+        v = min_snr_single(link, dataclasses.replace(search, target_plr=E.max_raw_plr),
+                           cfg.seed, seed_index)
+        return [v] * len(thresholds)
     r = rt.restorer(name)
     return [min_snr_single(link, search, cfg.seed, seed_index,
                            r.loss_counter(T, mode, E.steps, E.max_raw_plr)) for T in thresholds]
@@ -67,7 +73,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
     for m in E.min_snr_mcs:
         for mode in modes:
             ths = tuple(E.thresholds) if mode == "paper" else tuple(E.deployable_thresholds)
-            for n in [BASELINE, *rt.names] if mode == "paper" else rt.names:
+            for n in [BASELINE, *rt.names, FLOOR] if mode == "paper" else rt.names:
                 for s in range(E.seeds):
                     tasks.append((n, m, mode, s, ths))
                     keys.append((m, mode, n, ths))
@@ -75,15 +81,19 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
     groups: dict = {}
     for k, v in zip(keys, vals):
         groups.setdefault(k, []).append(v)
-    curves = []
+    curves, floors = [], {}
     for (m, mode, n, ths), per_seed in groups.items():
+        if n == FLOOR:
+            floors[m] = float(np.max(np.asarray(per_seed)[:, 0]))
+            continue
         arr = np.asarray(per_seed)                     # [seeds, thresholds]
         sd = arr.std(axis=0, ddof=1) if arr.shape[0] > 1 else np.zeros(arr.shape[1])
         curves.append(Curve(m, mode, n, tuple(float(T) for T in ths),
                             tuple(float(x) for x in arr.mean(axis=0)),
                             tuple(float(x) for x in sd),
                             tuple(tuple(float(x) for x in arr[:, j]) for j in range(len(ths)))))
-    return MinSnrResult(tuple(curves), rt.cfg.search.target_plr)
+    return MinSnrResult(tuple(curves), rt.cfg.search.target_plr, floors, E.max_raw_plr,
+                        E.tol_db)
 
 
 @dataclass(frozen=True)
@@ -92,6 +102,16 @@ class MinSnrResult:
     title: ClassVar[str] = "Minimum SNR versus restoration threshold (fig. snr_vs_threshold)"
     curves: tuple[Curve, ...] = ()
     target_plr: float = 1e-5
+    # per MCS, the largest over seeds of the SNR at which the raw PLR falls to max_raw_plr:
+    # the search counts every SNR below it as failing without restoring (the shortcut of
+    # docs/experiments.md), so a minimum SNR at it is an upper bound, not a measurement
+    raw_floor_db: dict = field(default_factory=dict)
+    max_raw_plr: float = 0.02
+    tol_db: float = 0.1
+
+    def at_floor(self, mcs: str, value_db: float) -> bool:
+        f = self.raw_floor_db.get(mcs)
+        return f is not None and value_db <= f + self.tol_db
 
     @property
     def mcs_list(self) -> list[str]:
@@ -109,6 +129,8 @@ class MinSnrResult:
         out: dict = {}
         for c in self.curves:
             out.setdefault(c.mcs, {}).setdefault(c.mode, {})[c.model] = c.rows()
+        for m, f in self.raw_floor_db.items():
+            out.setdefault(m, {})["raw_floor_db"] = f
         return out
 
     def table(self) -> Table:
@@ -147,7 +169,8 @@ class MinSnrResult:
                 mean, sd = self.curve(mcs, n).at(T)
                 dep = self.curve(mcs, n, "deployable")
                 pv = paper.min_snr(mcs, n, T)
-                rows.append([n, f"{mean:.2f} ± {sd:.2f}",
+                bound = "≤ " if n != BASELINE and self.at_floor(mcs, mean) else ""
+                rows.append([n, f"{bound}{mean:.2f} ± {sd:.2f}",
                              "-" if dep is None else f"{dep.at(T)[0]:.2f}",
                              "-" if pv is None else f"{pv:.2f}",
                              "-" if pv is None else compare.versus(mean, pv, " dB")])
@@ -155,6 +178,17 @@ class MinSnrResult:
                 ["model", "min SNR (dB, paper mode, mean ± std over seeds)",
                  "deployable mode (dB)", "paper (dB)", "difference"], rows))
         parts.append(para(self.summary(T)))
+        floored = [m for m in self.mcs_list if any(
+            self.at_floor(m, self.curve(m, n).at(T)[0]) for n in self.models(m) if n != BASELINE)]
+        if floored:
+            where = ", ".join(f"{m}: {self.raw_floor_db[m]:.2f} dB" for m in floored)
+            parts.append(para(
+                f"≤ marks a minimum SNR at the search's raw-loss floor (where the raw PLR "
+                f"falls to {self.max_raw_plr:g}; {where}): "
+                f"below it the search counts a point as failing without restoring, so those "
+                f"estimators' true minimum SNR is at or below the value shown, and they cannot "
+                f"be ranked against each other there (raise experiments.max_raw_plr to look "
+                f"further, at a higher cost)."))
         return section(self.title, *parts)
 
     def summary(self, T: float) -> str:

@@ -52,8 +52,15 @@ def snr_to_gamma_b(snr_eff_db, mcs: str, snr_definition: str = "es_n0"):
 
 def per_from_snr_db(snr_db, link: LinkConfig):
     """PER of one packet whose post-combining instantaneous SNR is ``snr_db``:
-    SNR -> SNR + G_FEC(R, SNR) -> Eb/N0 -> BER -> PER."""
+    SNR -> SNR + G_FEC(R, SNR) -> Eb/N0 -> BER -> PER (``fec.model = "heuristic"``), or the
+    5G NR LDPC block error rate of the shipped table (``"nr-ldpc"``, Es/N0)."""
     s = np.asarray(snr_db, dtype=np.float64)
+    if link.fec.model == "nr-ldpc":
+        from .nr_ldpc import loss_probability, table_for
+
+        if link.snr_definition == "eb_n0":       # the table is in Es/N0 = Eb/N0 * b R
+            s = s + 10.0 * np.log10(link.spectral_efficiency)
+        return loss_probability(table_for(link.mcs, link.code_rate, link.packet_bits), s)
     eff = s + fec_gain_db(link.code_rate, s, link.fec)
     gb = snr_to_gamma_b(eff, link.mcs, link.snr_definition)
     return per(ber(gb, link.mcs), link.packet_bits)

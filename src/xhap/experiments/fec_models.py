@@ -1,0 +1,141 @@
+"""The minimum SNR and the coverage under both FEC models, side by side with the paper's: the
+heuristic gain of the paper's reading (from :mod:`.min_snr`) and the 5G NR LDPC BLER table
+(``link.fec.model = "nr-ldpc"``, :mod:`xhap.link.nr_ldpc`), for every MCS of ``min_snr_mcs``
+that has a table, at ``coverage_threshold`` (paper mode), mean over the seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..config import parse_mcs
+from ..coverage.budget import d_max
+from ..errors import XhapError
+from ..link import nr_ldpc
+from ..link.search import min_snr_single
+from ..report import compare, paper
+from ..report.html import para, section, table
+from .base import BASELINE, Experiment, ReportContext, Table
+from .runtime import Executor, Runtime, link_for
+
+OTHER = {"heuristic": "nr-ldpc", "nr-ldpc": "heuristic"}
+
+
+def point(rt: Runtime, name: str, mcs_item: str, fec: str, seed_index: int) -> float:
+    cfg, E = rt.cfg, rt.cfg.experiments
+    link = link_for(cfg, *parse_mcs(mcs_item))
+    link = dataclasses.replace(link, fec=dataclasses.replace(link.fec, model=fec))
+    search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
+    counter = None if name == BASELINE else rt.restorer(name).loss_counter(
+        E.coverage_threshold, "paper", E.steps, E.max_raw_plr)
+    return min_snr_single(link, search, cfg.seed, seed_index, counter)
+
+
+def _has_table(mcs_item: str, k: int) -> bool:
+    try:
+        nr_ldpc.table_for(*parse_mcs(mcs_item), k)
+    except XhapError:
+        return False
+    return True
+
+
+def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsResult:
+    cfg, E = rt.cfg, rt.cfg.experiments
+    ex = executor or Executor(1)
+    own, other = cfg.link.fec.model, OTHER[cfg.link.fec.model]
+    ms = done["min_snr"]
+    items = [m for m in E.min_snr_mcs if _has_table(m, cfg.link.packet_bits)]
+    names = [BASELINE, *rt.names]
+    tasks = [(n, m, other, s) for m in items for n in names for s in range(E.seeds)]
+    vals = ex.map(point, rt.spec, tasks)
+    got: dict = {}
+    for (n, m, _f, _s), v in zip(tasks, vals):
+        got.setdefault((m, n), []).append(v)
+    rows = {}
+    for m in items:
+        for n in names:
+            mine = ms.curve(m, n).at(E.coverage_threshold)[0]
+            theirs = float(np.mean(got[(m, n)]))
+            snr = {own: mine, other: theirs}
+            rows[(m, n)] = Row(snr["heuristic"], snr["nr-ldpc"],
+                               d_max(snr["heuristic"], cfg.coverage),
+                               d_max(snr["nr-ldpc"], cfg.coverage))
+    return FecModelsResult(tuple(items), E.coverage_threshold, cfg.search.target_plr, rows)
+
+
+@dataclass(frozen=True)
+class Row:
+    heuristic_db: float
+    nr_ldpc_db: float
+    heuristic_dmax_m: float
+    nr_ldpc_dmax_m: float
+
+
+@dataclass(frozen=True)
+class FecModelsResult:
+    key: ClassVar[str] = "fec_models"
+    title: ClassVar[str] = "Minimum SNR and coverage under both FEC models"
+    mcs_list: tuple[str, ...] = ()
+    threshold: float = 0.1
+    target_plr: float = 1e-5
+    rows: dict = field(default_factory=dict)            # (mcs, model) -> Row
+
+    def to_json(self) -> dict:
+        out: dict = {"threshold": self.threshold, "target_plr": self.target_plr, "mcs": {}}
+        for (m, n), r in self.rows.items():
+            out["mcs"].setdefault(m, {})[n] = dataclasses.asdict(r)
+        return out
+
+    def table(self) -> Table:
+        return Table("fec_models", ("mcs", "model", "heuristic_db", "nr_ldpc_db",
+                                    "heuristic_dmax_m", "nr_ldpc_dmax_m"),
+                     tuple((m, n, r.heuristic_db, r.nr_ldpc_db, r.heuristic_dmax_m,
+                            r.nr_ldpc_dmax_m) for (m, n), r in self.rows.items()))
+
+    def figures(self, out: Path) -> list[Path]:
+        return []
+
+    def section(self, ctx: ReportContext) -> str:
+        if not self.rows:
+            return section(self.title, para("No MCS of experiments.min_snr_mcs has an NR-LDPC "
+                                             "BLER table (scripts/nr_ldpc_bler.py)."))
+        body = []
+        for m in self.mcs_list:
+            rows = []
+            for (mm, n), r in self.rows.items():
+                if mm != m:
+                    continue
+                pv = paper.min_snr(m, n, self.threshold)
+                rows.append([n, f"{r.heuristic_db:.2f}", f"{r.nr_ldpc_db:.2f}",
+                             "-" if pv is None else f"{pv:.2f}", f"{r.heuristic_dmax_m:.0f}",
+                             f"{r.nr_ldpc_dmax_m:.0f}"])
+            body.append(f"<h3>{m}</h3>" + table(
+                ["model", "min SNR, heuristic FEC (dB)", "min SNR, 5G NR LDPC (dB)",
+                 "paper (dB)", "d_max heuristic (m)", "d_max NR LDPC (m)"], rows))
+        return section(self.title, "".join(body), para(self.summary()))
+
+    def summary(self) -> str:
+        m = self.mcs_list[0]
+        base = self.rows[(m, BASELINE)]
+        mine = {n: r for (mm, n), r in self.rows.items() if mm == m and n != BASELINE}
+        if not mine:
+            return ""
+        shift = base.heuristic_db - base.nr_ldpc_db
+        ldpc = {n: r.nr_ldpc_db for n, r in mine.items()}
+        best = compare.leaders(ldpc, lower_is_better=True)
+        heur_gain = base.heuristic_db - min(r.heuristic_db for r in mine.values())
+        return (f"{m}, T = {self.threshold:g} N, effective PLR {self.target_plr:g}: with the 5G "
+                f"NR LDPC code the baseline needs {base.nr_ldpc_db:.2f} dB, "
+                f"{abs(shift):.2f} dB {'less' if shift > 0 else 'more'} than under the "
+                f"heuristic gain ({base.heuristic_db:.2f} dB, calibrated to the paper's "
+                f"30.82 dB). Restoration buys {base.nr_ldpc_db - min(ldpc.values()):.2f} dB at "
+                f"best under NR LDPC ({compare.names_phrase(best)}), "
+                f"{heur_gain:.2f} dB at best under the heuristic.")
+
+
+EXPERIMENT = Experiment("fec-models", "fec_models", "both FEC models", run, ("min_snr",))
