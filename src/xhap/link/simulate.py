@@ -91,12 +91,12 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
     """
     cutoff = per_cutoff_db(link)
     held: list[ChannelDraws] = []
-    size, floor = 0, float(mu_floor)
+    size, floor, check_at = 0, float(mu_floor), cap
     for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress):
         keep = np.flatnonzero(d.snr_db(floor) < cutoff)
         held.append(d.take(keep, start))
         size += keep.size
-        if size > cap:
+        if size > check_at:
             so_far = ChannelDraws.concat(held)
             lo, hi = floor, floor + 200.0
             if fails(so_far, lo):
@@ -106,4 +106,7 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
                 keep = np.flatnonzero(so_far.snr_db(floor) < cutoff)
                 so_far = so_far.take(keep)
             held, size = [so_far], so_far.n
+            # a prefix that does not fail yet: look again only once it has doubled (a target
+            # this loose holds many candidates; checking every chunk would be quadratic)
+            check_at = max(cap, 2 * size)
     return ChannelDraws.concat(held) if len(held) > 1 else held[0], floor
