@@ -106,6 +106,7 @@ def intro(rt, origin: str) -> str:
     from .report.html import esc
 
     ds, s = rt.dataset, rt.split
+    parts = ds.index()["splits"]
     how = ", ".join(f"{a}: by {h}" for a, h in s.how.items())
     world = (f"<p><b>World:</b> the built-in {esc(rt.cfg.data.world)} world"
              f"{' (' + esc(rt.cfg.data.device) + ')' if rt.cfg.data.world == 'virtual' else ''}"
@@ -115,8 +116,8 @@ def intro(rt, origin: str) -> str:
              f"session parts"
              + (" (selection and report use the same held-out sessions)" if s.val_is_test
                 else "; model selection never saw the reported part")
-             + f". Selection sessions: {esc(', '.join(ds.index()['splits']['val']))}. "
-             f"Reported sessions: {esc(', '.join(ds.index()['splits']['test']))}. "
+             + f". Selection sessions: {esc(', '.join(parts['val']))}. "
+             f"Reported sessions: {esc(', '.join(parts['test']))}. "
              f"<b>Weights:</b> {esc(origin)}.</p>"]
     lines += [f"<p><b>Warning:</b> {esc(w)}</p>" for w in rt.warnings]
     return "".join(lines)

@@ -32,12 +32,12 @@ from ..config import rng_for
 from ..coverage.budget import noise_floor_dbm
 from ..coverage.uma import los_probability, pathloss_los, pathloss_nlos
 from ..errors import XhapError
-from ..link.search import min_snr_single
 from ..plotting import save_figure
 from ..report import compare, paper
 from ..report.figures import color
 from ..report.html import para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table
+from .min_snr import search_one
 from .runtime import Executor, Runtime
 
 
@@ -49,15 +49,19 @@ def res_per_copy(link) -> int:
 def requirement(rt: Runtime, name: str, copies: int, seed_index: int) -> float:
     """Minimum mean SNR (dB) of ``name`` (or the baseline) with ``copies`` diversity copies,
     one seed; ``inf`` where the target is not reached below ``search.hi_db``."""
-    cfg, E = rt.cfg, rt.cfg.experiments
-    link = dataclasses.replace(cfg.link, l_div=copies)
-    search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
-    counter = None if name == BASELINE else rt.restorer(name).loss_counter(
-        E.capacity_threshold, "paper", E.steps, E.max_raw_plr)
+    link = dataclasses.replace(rt.cfg.link, l_div=copies)
     try:
-        return min_snr_single(link, search, cfg.seed, seed_index, counter)
+        return search_one(rt, name, link, rt.cfg.experiments.capacity_threshold, "paper",
+                          seed_index)
     except XhapError:                       # not reached even at search.hi_db
         return math.inf
+
+
+def copies_needed(snrs: np.ndarray, req_db) -> np.ndarray:
+    """[users] the fewest copies c whose requirement ``req_db[c-1]`` each SNR meets; 0 for a
+    user no copy count serves (outage)."""
+    ok = snrs[:, None] >= np.asarray(req_db, dtype=np.float64)[None, :]     # [users, copies]
+    return np.where(ok.any(axis=1), ok.argmax(axis=1) + 1, 0)
 
 
 def drop_snrs(cfg, drop: int) -> np.ndarray:
@@ -77,11 +81,8 @@ def drop_snrs(cfg, drop: int) -> np.ndarray:
 def admitted(snrs: np.ndarray, req_db, bandwidth_hz: float, per_copy: int) -> int:
     """The most users of one drop whose copies fit the band: each takes the fewest copies whose
     requirement its SNR meets (``req_db[c-1]`` for c copies), the cheapest admitted first."""
-    req = np.asarray(req_db, dtype=np.float64)
-    ok = snrs[:, None] >= req[None, :]                       # [users, copies]
-    served = ok.any(axis=1)
-    copies = np.where(served, ok.argmax(axis=1) + 1, 0)[served]
-    cost = np.sort(copies) * per_copy
+    copies = copies_needed(snrs, req_db)
+    cost = np.sort(copies[copies > 0]) * per_copy
     return int(np.searchsorted(np.cumsum(cost), bandwidth_hz * 1e-3, side="right"))
 
 
@@ -112,8 +113,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CapacityRes
         req = tuple(float(np.mean(per[(n, c)])) for c in range(1, link.l_div + 1))
         counts = np.array([[admitted(s, req, b * 1e6, per_copy) for b in
                             E.capacity_bandwidths_mhz] for s in drops], dtype=np.float64)
-        served = float(np.mean([np.any(s[:, None] >= np.asarray(req)[None, :], axis=1).mean()
-                                for s in drops]))
+        served = float(np.mean([(copies_needed(s, req) > 0).mean() for s in drops]))
         models[n] = Row(req, tuple(float(x) for x in counts.mean(axis=0)),
                         tuple(interval95(counts[:, j]) for j in range(counts.shape[1])), served)
     return CapacityResult(tuple(E.capacity_bandwidths_mhz), E.capacity_threshold,

@@ -17,23 +17,20 @@ from ..config import parse_mcs
 from ..coverage.budget import d_max
 from ..errors import XhapError
 from ..link import nr_ldpc
-from ..link.search import min_snr_single
 from ..report import compare, paper
 from ..report.html import para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table
+from .min_snr import search_one
 from .runtime import Executor, Runtime, link_for
 
 OTHER = {"heuristic": "nr-ldpc", "nr-ldpc": "heuristic"}
 
 
 def point(rt: Runtime, name: str, mcs_item: str, fec: str, seed_index: int) -> float:
-    cfg, E = rt.cfg, rt.cfg.experiments
-    link = link_for(cfg, *parse_mcs(mcs_item))
+    link = link_for(rt.cfg, *parse_mcs(mcs_item))
     link = dataclasses.replace(link, fec=dataclasses.replace(link.fec, model=fec))
-    search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
-    counter = None if name == BASELINE else rt.restorer(name).loss_counter(
-        E.coverage_threshold, "paper", E.steps, E.max_raw_plr)
-    return min_snr_single(link, search, cfg.seed, seed_index, counter)
+    return search_one(rt, name, link, rt.cfg.experiments.coverage_threshold, "paper",
+                      seed_index)
 
 
 def _has_table(mcs_item: str, k: int) -> bool:

@@ -47,22 +47,30 @@ class Curve:
                                       self.per_seed_db)]
 
 
+def search_one(rt: Runtime, name: str, link, threshold: float, mode: str,
+               seed_index: int) -> float:
+    """Min SNR of ``name`` on ``link`` for one seed: the experiments' search (``E.steps``,
+    ``E.tol_db``) with restoration at ``threshold`` in ``mode``; the baseline restores
+    nothing. Shared by the min-SNR, FEC-model and capacity experiments."""
+    cfg, E = rt.cfg, rt.cfg.experiments
+    search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
+    counter = None if name == BASELINE else rt.restorer(name).loss_counter(
+        threshold, mode, E.steps, E.max_raw_plr)
+    return min_snr_single(link, search, cfg.seed, seed_index, counter)
+
+
 def point(rt: Runtime, name: str, mcs_item: str, mode: str, seed_index: int,
           thresholds: tuple) -> list[float]:
     """Min SNR of one estimator (or the baseline) for one seed, at every threshold."""
     cfg, E = rt.cfg, rt.cfg.experiments
     link = link_for(cfg, *parse_mcs(mcs_item))
-    search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
     if name == BASELINE:
-        v = min_snr_single(link, search, cfg.seed, seed_index)
-        return [v] * len(thresholds)
+        return [search_one(rt, name, link, 0.0, mode, seed_index)] * len(thresholds)
     if name == FLOOR:           # where the raw PLR reaches max_raw_plr: no search goes below
-        v = min_snr_single(link, dataclasses.replace(search, target_plr=E.max_raw_plr),
-                           cfg.seed, seed_index)
-        return [v] * len(thresholds)
-    r = rt.restorer(name)
-    return [min_snr_single(link, search, cfg.seed, seed_index,
-                           r.loss_counter(T, mode, E.steps, E.max_raw_plr)) for T in thresholds]
+        search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db,
+                                     target_plr=E.max_raw_plr)
+        return [min_snr_single(link, search, cfg.seed, seed_index)] * len(thresholds)
+    return [search_one(rt, name, link, T, mode, seed_index) for T in thresholds]
 
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResult:

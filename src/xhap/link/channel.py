@@ -99,14 +99,15 @@ def fading_db(branches, n: int, l_div: int | np.ndarray, fading: str = "rayleigh
     lmax = int(np.max(l_div)) if lmax is None else int(lmax)
     g = np.zeros(n, dtype=np.float32)
     scalar = np.isscalar(l_div) or np.ndim(l_div) == 0
+    counts = int(l_div) if scalar else np.asarray(l_div)
     for i in range(lmax):
-        e = branches[i].standard_exponential(n, dtype=np.float32)
+        e = branches[i].standard_exponential(n, dtype=np.float32)   # drawn whatever counts
         if scalar:
-            if i < int(l_div):
+            if i < counts:
                 g += e
         else:
-            g += np.where(np.asarray(l_div) > i, e, np.float32(0))
-    g /= np.float32(l_div) if scalar else np.asarray(l_div).astype(np.float32)
+            g += np.where(counts > i, e, np.float32(0))
+    g /= np.float32(counts) if scalar else counts.astype(np.float32)
     with np.errstate(divide="ignore"):
         return (np.float32(10.0) * np.log10(g)).astype(np.float32)
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +50,19 @@ class BlerTable:
     @property
     def measured(self) -> tuple[float, float]:
         return float(self.snr_db[0]), float(self.snr_db[-1])
+
+    @cached_property
+    def curve(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(SNR dB, log10 BLER, tail slope in decades per dB) of the loss model, computed once:
+        the points with errors, made non-increasing in SNR (Monte Carlo noise near the end of
+        the table must not make the loss probability rise with SNR: the min-SNR bisection
+        relies on it), and the slope of the last two with >= TAIL_MIN_ERRORS errors."""
+        keep = np.flatnonzero(self.bler[:_last_error(self) + 1] > 0)
+        x = self.snr_db[keep]
+        y = np.minimum.accumulate(np.log10(self.bler[keep]))
+        solid = np.flatnonzero(self.errors[keep] >= TAIL_MIN_ERRORS)
+        a, b = (solid[-2], solid[-1]) if solid.size >= 2 else (len(x) - 2, len(x) - 1)
+        return x, y, min((y[b] - y[a]) / (x[b] - x[a]), -1e-3)
 
 
 def _key(mcs: str, code_rate: float, k: int) -> str:
@@ -121,15 +134,7 @@ def loss_probability(t: BlerTable, snr_db):
     """Packet loss probability at post-combining SNR ``snr_db`` (any shape): interpolated
     inside the table, 1 below it, the last measured log-slope continued above it."""
     s = np.asarray(snr_db, dtype=np.float64)
-    last = _last_error(t)
-    keep = np.flatnonzero(t.bler[:last + 1] > 0)
-    x = t.snr_db[keep]
-    # non-increasing in SNR (Monte Carlo noise near the end of the table must not make the
-    # loss probability rise with SNR: the min-SNR bisection relies on it)
-    y = np.minimum.accumulate(np.log10(t.bler[keep]))
-    solid = np.flatnonzero(t.errors[keep] >= TAIL_MIN_ERRORS)
-    a, b = (solid[-2], solid[-1]) if solid.size >= 2 else (len(x) - 2, len(x) - 1)
-    slope = min((y[b] - y[a]) / (x[b] - x[a]), -1e-3)        # decades per dB, < 0
+    x, y, slope = t.curve
     out = np.interp(s, x, y)
     tail = s > x[-1]
     out = np.where(tail, y[-1] + slope * (s - x[-1]), out)

@@ -236,9 +236,7 @@ class NativeXHap:
             out = np.empty((1, self._dt), np.float32)
             self._lib.xhap_forward(self._h, force.ctypes.data, operator.ctypes.data,
                                    force.shape[1], out.ctypes.data)
-            if self._delta is not None:
-                out = force[:, -1] + out * self._delta[0] + self._delta[1]
-            return out
+            return self._undelta(out, force[:, -1])
         f = self._check(force, self._dt, "force")
         o = self._check(operator, self._dop, "operator")
         if f.shape[:2] != o.shape[:2]:
@@ -249,9 +247,7 @@ class NativeXHap:
         if f.shape[0] and self._lib.xhap_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
                                                        f.shape[0], f.shape[1], out.ctypes.data):
             raise XhapError("native kernel: window out of range")
-        if self._delta is not None:
-            out = f[:, -1] + out * self._delta[0] + self._delta[1]
-        return out
+        return self._undelta(out, f[:, -1])
 
     # -- split forward for the 1 kHz loop: prepare in the slack, finish at the deadline --------
 
@@ -285,8 +281,15 @@ class NativeXHap:
         out = np.empty(self._dt, np.float32)
         if self._lib.xhap_finish(self._h, o.ctypes.data, out.ctypes.data):
             raise XhapError("native kernel: finish called before prepare")
+        return self._undelta(out, self._last)
+
+    def _undelta(self, out: np.ndarray, last: np.ndarray) -> np.ndarray:
+        """The kernel's output as the estimate: unchanged for an absolute model, else (in
+        place) f[t-1] + (out - force_mean) * delta_std / force_std."""
         if self._delta is not None:
-            out = self._last + out * self._delta[0] + self._delta[1]
+            out *= self._delta[0]
+            out += self._delta[1]
+            out += last
         return out
 
     def kernel_times_ns(self, force: np.ndarray, operator: np.ndarray, calls: int) -> np.ndarray:
