@@ -58,6 +58,9 @@ class LinkConfig:
     packet_bits: int = field(default=256, metadata=_range(1, 1_000_000))
     snr_definition: str = field(default="es_n0", metadata=_choice("es_n0", "eb_n0"))
     fec: FecConfig = field(default_factory=FecConfig)
+    # a long run is made of segments of this many steps, each from its own seed and a
+    # stationary start (~9.3 h of packets at 1 kHz): the unit split across workers
+    segment_steps: int = field(default=1 << 25, metadata=_range(1000, 10**12))
 
     @property
     def bits_per_symbol(self) -> int:
@@ -283,6 +286,17 @@ class ExperimentsConfig:
                 parse_mcs(item, f"{prefix}.{key}")
 
 
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """Where ``xhap link plr`` and ``xhap link min-snr`` run the segments of a long run and
+    the seeds of a search: ``workers`` local processes (1: in this process; 0: one per core)
+    or a Dask scheduler (``tcp://HOST:PORT``; needs the ``cluster`` extra). Any choice gives
+    the same numbers. ``xhap reproduce`` uses ``experiments.workers`` and ``--scheduler``."""
+
+    workers: int = field(default=1, metadata=_range(0, 4096))
+    scheduler: str = ""
+
+
 def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
     """'qpsk:0.602' -> ('qpsk', 0.602), validated."""
     try:
@@ -320,6 +334,7 @@ class Config:
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``.

@@ -41,7 +41,7 @@ def finite(name: str, lo: float | None = None, hi: float | None = None,
 SNR_DB = (-100.0, 200.0)     # the range an SNR option accepts (dB)
 
 
-def positive_int(name: str):
+def positive_int(name: str, allow_zero: bool = False):
     def conv(text: str) -> int:
         try:
             v = int(text)
@@ -54,8 +54,9 @@ def positive_int(name: str):
                 raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") \
                     from None
             v = int(f)
-        if v <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {v}")
+        if v < 0 or (v == 0 and not allow_zero):
+            kind = "non-negative" if allow_zero else "positive"
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {v}")
         return v
 
     return conv

@@ -26,6 +26,24 @@ def _cfg(args, **extra):
                        **extra)
 
 
+def _executor_options(p) -> None:
+    p.add_argument("--workers", type=positive_int("--workers", allow_zero=True),
+                   help="processes for the segments and seeds (config executor.workers; "
+                        "0: one per core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run them on a Dask cluster instead (config executor.scheduler)")
+
+
+def _exec_override(args) -> dict:
+    return {"executor.workers": args.workers, "executor.scheduler": args.scheduler}
+
+
+def _executor(cfg):
+    from ..executor import Executor
+
+    return Executor(cfg.executor.workers, cfg.executor.scheduler)
+
+
 def register(sub) -> None:
     link = sub.add_parser("link", help="wireless link model (paper Sec. III)")
     lsub = link.add_subparsers(dest="link_cmd", required=True,
@@ -36,6 +54,7 @@ def register(sub) -> None:
                    help="mean SNR (dB)")
     p.add_argument("--steps", type=positive_int("--steps"), default=1_000_000)
     p.add_argument("--seed", type=int, help="root seed (default: config seed)")
+    _executor_options(p)
     _link_options(p)
     p.set_defaults(func=run_plr)
 
@@ -44,6 +63,7 @@ def register(sub) -> None:
     p.add_argument("--steps", type=positive_int("--steps"))
     p.add_argument("--seeds", type=positive_int("--seeds"))
     p.add_argument("--seed", type=int)
+    _executor_options(p)
     _link_options(p)
     p.set_defaults(func=run_min_snr)
 
@@ -63,10 +83,12 @@ def register(sub) -> None:
 
 
 def run_plr(args) -> int:
-    cfg = _cfg(args, seed=args.seed)
+    cfg = _cfg(args, seed=args.seed, **_exec_override(args))
     from ..link import analytic_plr, simulate_plr
 
-    res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed, progress=True)
+    with _executor(cfg) as ex:
+        res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed, progress=True,
+                           executor=ex)
     out = res.to_dict()
     if cfg.link.snr_process == "ar1":
         out["analytic_plr"] = analytic_plr(args.snr_db, cfg.link)
@@ -77,10 +99,12 @@ def run_plr(args) -> int:
 
 def run_min_snr(args) -> int:
     cfg = _cfg(args, seed=args.seed, **{"search.target_plr": args.target_plr,
-                                        "search.steps": args.steps, "search.seeds": args.seeds})
+                                        "search.steps": args.steps, "search.seeds": args.seeds},
+               **_exec_override(args))
     from ..link import min_snr
 
-    res = min_snr(cfg.link, cfg.search, cfg.seed, progress=True)
+    with _executor(cfg) as ex:
+        res = min_snr(cfg.link, cfg.search, cfg.seed, progress=True, executor=ex)
     out = res.to_dict()
     out.update(mcs=cfg.link.mcs, code_rate=cfg.link.code_rate)
     rows = [("min_snr_db", out["min_snr_db"]), ("spread_db", out["spread_db"]),

@@ -53,15 +53,15 @@ def _loss_mask(args, n):
     import numpy as np
 
     from ..config import rng_for
-    from ..link.channel import draw_channel
     from ..link.gilbert_elliott import gilbert_elliott
-    from ..link.simulate import loss_mask
+    from ..link.simulate import lost_steps
 
     cfg = config_from(args)
     if args.loss == "gilbert-elliott":
         return gilbert_elliott(n, rng_for(cfg.seed, "gilbert-elliott"))
-    draws = draw_channel(cfg.link, n, cfg.seed, "teleop")
-    return np.asarray(loss_mask(draws, args.snr_db, cfg.link))
+    mask = np.zeros(n, dtype=bool)          # streamed: a long session holds only its mask
+    mask[lost_steps(cfg.link, args.snr_db, n, cfg.seed, "teleop")] = True
+    return mask
 
 
 def _common(p, trace=True):

@@ -12,8 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..link.channel import draw_channel
-from ..link.simulate import lost_indices
+from ..link.simulate import lost_steps
 from ..plotting import save_figure
 from ..report import paper
 from ..report.figures import FLOOR, color
@@ -34,8 +33,7 @@ def force_bursts(lost: np.ndarray, b: int, steps: int) -> np.ndarray:
 
 def point(rt: Runtime, name: str, snr_db: float, mode: str) -> dict:
     cfg, E = rt.cfg, rt.cfg.experiments
-    draws = draw_channel(cfg.link, E.sweep_steps, cfg.seed, stream="burst")
-    onsets = lost_indices(draws, snr_db, cfg.link)
+    onsets = lost_steps(cfg.link, snr_db, E.sweep_steps, cfg.seed, "burst")   # streamed
     rows = {}
     for b in E.burst_lengths:
         lost = force_bursts(onsets, b, E.sweep_steps)

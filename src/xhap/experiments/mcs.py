@@ -9,8 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..config import parse_mcs
-from ..link.channel import draw_channel
-from ..link.simulate import lost_indices
+from ..link.simulate import lost_steps
 from ..plotting import save_figure
 from ..report import paper
 from ..report.figures import FLOOR, color
@@ -32,8 +31,7 @@ class Point:
 def point(rt: Runtime, name: str, mcs_item: str, snr_db: float, mode: str) -> dict:
     cfg, E = rt.cfg, rt.cfg.experiments
     link = link_for(cfg, *parse_mcs(mcs_item))
-    draws = draw_channel(link, E.sweep_steps, cfg.seed, stream="mcs")
-    lost = lost_indices(draws, snr_db, link)
+    lost = lost_steps(link, snr_db, E.sweep_steps, cfg.seed, "mcs")   # streamed
     raw = lost.size / E.sweep_steps
     if name == BASELINE:
         return {"raw_plr": raw, "effective_plr": [raw] * len(E.mcs_thresholds)}

@@ -15,12 +15,12 @@ receivers that take any window use ``data.window``).
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass
 from functools import lru_cache
 
 from ..config import Config, from_dict, to_dict
 from ..estimators import resolve, window_of
+from ..executor import Executor as BaseExecutor
 from ..restoration import Stream, StreamRestorer
 
 BASELINE = "baseline"
@@ -101,56 +101,12 @@ def call(fn, spec: RuntimeSpec, args: tuple):
     return fn(worker_runtime(spec), *args)
 
 
-class Executor:
-    """map(fn, list of args) over a process pool, a Dask cluster, or serially (workers=1)."""
-
-    def __init__(self, workers: int = 0, scheduler: str | None = None):
-        self.scheduler = scheduler
-        self.workers = workers or (os.cpu_count() or 1)
-        self._pool = None
-        self._client = None
+class Executor(BaseExecutor):
+    """The experiments' executor: ``map(fn, spec, tasks)`` runs ``fn(runtime, *task)`` with
+    the runtime of ``spec`` rebuilt once per worker process."""
 
     def map(self, fn, spec: RuntimeSpec, tasks: list[tuple]) -> list:
-        if not tasks:
-            return []
-        if self.scheduler:
-            client = self._dask()
-            futures = client.map(call, [fn] * len(tasks), [spec] * len(tasks), tasks,
-                                 pure=False)
-            return client.gather(futures)
-        if self.workers <= 1:
-            return [call(fn, spec, t) for t in tasks]
-        pool = self._process_pool()
-        return list(pool.map(call, [fn] * len(tasks), [spec] * len(tasks), tasks))
-
-    def _process_pool(self):
-        if self._pool is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            # spawn, not fork: forking a process that has run torch's thread pools can hang
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
-        return self._pool
-
-    def _dask(self):
-        if self._client is None:
-            try:
-                from dask.distributed import Client
-            except ImportError:
-                from ..errors import XhapError
-
-                raise XhapError("--scheduler needs dask[distributed] "
-                                "(pip install 'xhap[cluster]')") from None
-            self._client = Client(self.scheduler)
-        return self._client
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
-        if self._client is not None:
-            self._client.close()
-            self._client = None
+        return self.starmap(call, [(fn, spec, t) for t in tasks])
 
 
 def link_for(cfg: Config, mcs: str, rate: float):

@@ -66,22 +66,39 @@ class ChannelDraws:
     def concat(parts: list[ChannelDraws]) -> ChannelDraws:
         gain = parts[0].mu_gain if np.ndim(parts[0].mu_gain) == 0 else np.concatenate(
             [p.mu_gain for p in parts])
+        index = None if all(p.index is None for p in parts) else np.concatenate(
+            [p.index for p in parts])       # None: consecutive pieces from step 0
         return ChannelDraws(np.concatenate([p.offset_db for p in parts]), gain,
-                            np.concatenate([p.uniform for p in parts]),
-                            np.concatenate([p.index for p in parts]))
+                            np.concatenate([p.uniform for p in parts]), index)
 
 
 class _Streams:
     """One child generator per random quantity (shadowing normals, each diversity branch's
     exponentials, the Bernoulli uniforms, the literal reading's normals), so that drawing in
     chunks consumes each stream in the same order as drawing at once: a chunked run equals
-    the unchunked one bit for bit, for any chunk size."""
+    the unchunked one bit for bit, for any chunk size.
 
-    def __init__(self, seed: int, stream: str | int, lmax: int):
-        root = seed_sequence(seed, "channel", stream)
+    Segment 0 of a run draws from ``(seed, "channel", stream)``; segment ``j > 0`` from its own
+    child ``(seed, "channel", stream, "segment", j)``, so any segment can be drawn without the
+    ones before it (the unit a run is split into across workers)."""
+
+    def __init__(self, seed: int, stream: str | int, lmax: int, segment: int = 0):
+        root = (seed_sequence(seed, "channel", stream) if segment == 0 else
+                seed_sequence(seed, "channel", stream, "segment", int(segment)))
         kids = root.spawn(3 + lmax)
         gen = [np.random.Generator(np.random.PCG64(k)) for k in kids]
         self.shadow, self.uniform, self.normal, self.branch = gen[0], gen[1], gen[2], gen[3:]
+
+
+def segments(begin: int, steps: int, size: int) -> list[tuple[int, int]]:
+    """The (first step, steps) of the segment pieces that cover ``begin .. begin+steps-1``
+    for segments of ``size`` steps (pieces of one segment: its first and last may be cut)."""
+    out, t, end = [], int(begin), int(begin) + int(steps)
+    while t < end:
+        n = min(end, (t // size + 1) * size) - t
+        out.append((t, n))
+        t += n
+    return out
 
 
 def fading_db(branches, n: int, l_div: int | np.ndarray, fading: str = "rayleigh",
@@ -117,67 +134,84 @@ CHUNK = 1 << 20      # packet steps per chunk: ~30 MB of draws at L_div = 3
 
 def stream_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "link",
                    l_div: int | np.ndarray | None = None, chunk: int = CHUNK,
-                   progress: bool = False):
+                   progress: bool = False, begin: int = 0):
     """The random part of ``steps`` packet transmissions from ``(seed, stream)``, in chunks.
 
     Yields ``(start, ChannelDraws)`` for steps ``start .. start + draws.n - 1``; memory is one
-    chunk whatever ``steps`` is. Every state (the AR(1) filter's, the literal reading's, each
-    generator's) carries across chunks, so concatenating the chunks gives exactly
-    :func:`draw_channel`. ``l_div`` as an [steps] array is sliced per chunk. ``progress``: a
-    progress bar on stderr (tqdm) for runs of more than one chunk.
+    chunk whatever ``steps`` is. Within a segment (``link.segment_steps`` steps) every state
+    (the AR(1) filter's, the literal reading's, each generator's) carries across chunks, so
+    concatenating the chunks gives exactly :func:`draw_channel`, for any ``chunk``. A segment
+    starts afresh from its own seed (the stationary start S_0 ~ N(0, sigma^2); the literal
+    reading from SNR_0 = mu): the pieces of a run can be drawn apart, on several workers, and
+    equal the whole. ``begin``: the first step (a segment boundary). ``l_div`` as a [steps]
+    array (for steps ``begin ..``) is sliced per chunk. ``progress``: a progress bar on stderr
+    (tqdm) for runs of more than one chunk.
     """
     if steps <= 0:
         raise ValueError("steps must be positive")
     if chunk <= 0:
         raise ValueError("chunk must be positive")
-    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
-
+    if begin % link.segment_steps:
+        raise ValueError(f"begin ({begin}) must be a multiple of link.segment_steps")
     ldiv = link.l_div if l_div is None else l_div
     per_step = not (np.isscalar(ldiv) or np.ndim(ldiv) == 0)
     lmax = max(int(np.max(ldiv)), 1)
-    rng = _Streams(seed, stream, lmax)
-    rho, sig = link.rho, link.sigma_sh_db
-    b = np.float32(np.sqrt(1.0 - rho * rho) * sig)
-    zi = None                                   # the AR(1) / literal filter state
     bar = None
     if progress and steps > chunk:
         from tqdm import tqdm
 
         bar = tqdm(total=steps, unit="step", unit_scale=True, desc="link", leave=False)
-    for start in range(0, steps, chunk):
-        n = min(chunk, steps - start)
-        lc = ldiv[start:start + n] if per_step else ldiv
-        f = fading_db(rng.branch, n, lc, link.fading, lmax)
-        if link.snr_process == "ar1":
-            w = rng.shadow.standard_normal(n, dtype=np.float32)
-            if sig == 0.0:
-                s = np.zeros(n, dtype=np.float32)
-            elif zi is None:                    # S_0 ~ N(0, sigma^2): the stationary start
-                s = np.empty(n, dtype=np.float32)
-                s[0] = np.float32(sig) * w[0]
-                zi = np.array([rho * s[0]], dtype=np.float32)
-                if n > 1:
-                    s[1:], zi = lfilter([b], [1.0, -rho], w[1:], zi=zi)
-            else:
-                s, zi = lfilter([b], [1.0, -rho], w, zi=zi)
-            # (lfilter may hand back float64 from a carried state: round S first, as a
-            # single draw does, so that chunks add in float32 exactly like it)
-            offset = s.astype(np.float32, copy=False) + f
-            gain: float | np.ndarray = 1.0
-        elif link.snr_process == "literal":
-            sh = rng.normal.standard_normal(n, dtype=np.float32) * np.float32(sig)
-            z = (1.0 - rho) * (sh.astype(np.float64) + f)
-            # SNR_t = rho^t mu + sum_k rho^(t-k) (1-rho) Z_k  ->  offset is the filtered Z
-            y, zi = lfilter([1.0], [1.0, -rho], z, zi=np.zeros(1) if zi is None else zi)
-            offset = y.astype(np.float32)
-            gain = np.power(rho, np.arange(start + 1, start + n + 1, dtype=np.float64))
-        else:
-            raise ValueError(f"unknown snr_process {link.snr_process!r}")
-        yield start, ChannelDraws(offset_db=offset, mu_gain=gain, uniform=rng.uniform.random(n))
-        if bar is not None:
-            bar.update(n)
+    for first, n_seg in segments(begin, steps, link.segment_steps):
+        rng = _Streams(seed, stream, lmax, first // link.segment_steps)
+        state: list = [None]                    # the AR(1) / literal filter state
+        for local in range(0, n_seg, chunk):
+            n = min(chunk, n_seg - local)
+            a = first + local - begin
+            lc = ldiv[a:a + n] if per_step else ldiv
+            yield first + local, _chunk(link, rng, state, local, n, lc, lmax)
+            if bar is not None:
+                bar.update(n)
     if bar is not None:
         bar.close()
+
+
+def _chunk(link: LinkConfig, rng: _Streams, state: list, local: int, n: int, lc,
+           lmax: int) -> ChannelDraws:
+    """The draws of steps ``local .. local+n-1`` of a segment; ``state[0]`` carries the
+    filter state from the previous chunk (None at the segment's start)."""
+    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
+
+    rho, sig = link.rho, link.sigma_sh_db
+    zi = state[0]
+    f = fading_db(rng.branch, n, lc, link.fading, lmax)
+    if link.snr_process == "ar1":
+        b = np.float32(np.sqrt(1.0 - rho * rho) * sig)
+        w = rng.shadow.standard_normal(n, dtype=np.float32)
+        if sig == 0.0:
+            s = np.zeros(n, dtype=np.float32)
+        elif zi is None:                        # S_0 ~ N(0, sigma^2): the stationary start
+            s = np.empty(n, dtype=np.float32)
+            s[0] = np.float32(sig) * w[0]
+            zi = np.array([rho * s[0]], dtype=np.float32)
+            if n > 1:
+                s[1:], zi = lfilter([b], [1.0, -rho], w[1:], zi=zi)
+        else:
+            s, zi = lfilter([b], [1.0, -rho], w, zi=zi)
+        # (lfilter may hand back float64 from a carried state: round S first, as a
+        # single draw does, so that chunks add in float32 exactly like it)
+        offset = s.astype(np.float32, copy=False) + f
+        gain: float | np.ndarray = 1.0
+    elif link.snr_process == "literal":
+        sh = rng.normal.standard_normal(n, dtype=np.float32) * np.float32(sig)
+        z = (1.0 - rho) * (sh.astype(np.float64) + f)
+        # SNR_t = rho^t mu + sum_k rho^(t-k) (1-rho) Z_k  ->  offset is the filtered Z
+        y, zi = lfilter([1.0], [1.0, -rho], z, zi=np.zeros(1) if zi is None else zi)
+        offset = y.astype(np.float32)
+        gain = np.power(rho, np.arange(local + 1, local + n + 1, dtype=np.float64))
+    else:
+        raise ValueError(f"unknown snr_process {link.snr_process!r}")
+    state[0] = zi
+    return ChannelDraws(offset_db=offset, mu_gain=gain, uniform=rng.uniform.random(n))
 
 
 BYTES_PER_STEP = 40          # the draws of one step at their peak (fading branches, AR(1), u)
@@ -213,4 +247,5 @@ def draw_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = "l
     if steps <= 0:
         raise ValueError("steps must be positive")
     check_memory(steps, link.l_div if l_div is None else l_div)
-    return next(stream_channel(link, steps, seed, stream, l_div, chunk=steps))[1]
+    parts = [d for _, d in stream_channel(link, steps, seed, stream, l_div, chunk=steps)]
+    return parts[0] if len(parts) == 1 else ChannelDraws.concat(parts)

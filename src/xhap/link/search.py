@@ -18,8 +18,8 @@ import numpy as np
 from ..config import LinkConfig, SearchConfig
 from ..errors import XhapError
 from ..numerics import bisect_edge
-from .channel import CHUNK
-from .simulate import CAP, candidates, lost_indices
+from .channel import CHUNK, segments
+from .simulate import CAP, RawFails, candidates, lost_indices, merge_candidates
 
 LossCounter = Callable[[np.ndarray, int], int]
 
@@ -30,22 +30,37 @@ def _count_all(lost: np.ndarray, seed_index: int) -> int:
 
 def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index: int = 0,
                    loss_counter: LossCounter | None = None, progress: bool = False,
-                   chunk: int = CHUNK, cap: int = CAP) -> float:
+                   chunk: int = CHUNK, cap: int = CAP, executor=None) -> float:
     """Smallest mu (within ``search.tol_db``) with effective PLR <= target, for one seed.
 
     The channel is streamed (:func:`~xhap.link.simulate.candidates`): only the packets that
     can be lost above a floor known to fail are held, so memory stays bounded for any
     ``search.steps``; below the floor ``ok`` is False without counting, and at or above it the
-    count is the one on the full draws, so the answer equals the in-memory search's."""
-    count = loss_counter or _count_all
-    limit = search.target_plr * search.steps
-
-    def fails(d, mu: float) -> bool:
-        return count(lost_indices(d, mu, link), seed_index) > limit
-
+    count is the one on the full draws, so the answer equals the in-memory search's. A
+    parallel ``executor`` collects the candidates of each segment on its workers (raw counts
+    only: a restoring ``loss_counter`` runs in one process) with the same answer."""
+    fails = _fails(link, search, seed_index, loss_counter)
+    if loss_counter is None and executor is not None and executor.parallel:
+        return min_snr_parallel(link, search, seed, [seed_index], executor, progress,
+                                chunk, cap)[0]
     draws, floor = candidates(link, search.steps, seed, f"search{seed_index}", search.lo_db,
                               fails, cap=cap, chunk=chunk, progress=progress)
+    return _bisect(draws, floor, fails, search)
 
+
+def _fails(link: LinkConfig, search: SearchConfig, seed_index: int,
+           loss_counter: LossCounter | None):
+    limit = search.target_plr * search.steps
+    if loss_counter is None:
+        return RawFails(link, limit)
+
+    def fails(d, mu: float) -> bool:
+        return loss_counter(lost_indices(d, mu, link), seed_index) > limit
+
+    return fails
+
+
+def _bisect(draws, floor: float, fails, search: SearchConfig) -> float:
     def ok(mu: float) -> bool:
         return mu >= floor and not fails(draws, mu)
 
@@ -56,6 +71,30 @@ def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index
     if ok(lo):
         return lo
     return bisect_edge(ok, lo, hi, search.tol_db)[1]
+
+
+def _candidates_task(link, steps, seed, stream, lo_db, limit, cap, chunk, begin):
+    return candidates(link, steps, seed, stream, lo_db, RawFails(link, limit), cap=cap,
+                      chunk=chunk, begin=begin)
+
+
+def min_snr_parallel(link: LinkConfig, search: SearchConfig, seed: int, seed_indices,
+                     executor, progress: bool = False, chunk: int = CHUNK,
+                     cap: int = CAP) -> list[float]:
+    """The raw-count min SNR of each seed index, every (seed, segment) piece one task of
+    ``executor``: each piece's candidates above its own floor are merged per seed
+    (:func:`~xhap.link.simulate.merge_candidates`), then bisected here."""
+    limit = search.target_plr * search.steps
+    pieces = segments(0, search.steps, link.segment_steps)
+    tasks = [(link, n, seed, f"search{i}", search.lo_db, limit, cap, chunk, a)
+             for i in seed_indices for a, n in pieces]
+    parts = executor.starmap(_candidates_task, tasks, "segments" if progress else None)
+    out = []
+    for j in range(len(seed_indices)):
+        mine = parts[j * len(pieces):(j + 1) * len(pieces)]
+        draws, floor = merge_candidates(mine, link)
+        out.append(_bisect(draws, floor, RawFails(link, limit), search))
+    return out
 
 
 @dataclass
@@ -77,14 +116,20 @@ class MinSnrResult:
 
 
 def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
-            loss_counter: LossCounter | None = None, progress: bool = False) -> MinSnrResult:
+            loss_counter: LossCounter | None = None, progress: bool = False,
+            executor=None) -> MinSnrResult:
     """Minimum SNR over ``search.seeds`` independent channel realisations.
 
     ``min_snr_db`` is the mean over seeds and ``spread_db`` their sample standard deviation
-    (0 for a single seed).
+    (0 for a single seed). A parallel ``executor`` spreads the seeds and the segments of each
+    seed's run over its workers (raw counts; the same answer as serially).
     """
-    vals = [min_snr_single(link, search, seed, i, loss_counter, progress)
-            for i in range(search.seeds)]
+    if loss_counter is None and executor is not None and executor.parallel:
+        vals = min_snr_parallel(link, search, seed, list(range(search.seeds)), executor,
+                                progress)
+    else:
+        vals = [min_snr_single(link, search, seed, i, loss_counter, progress)
+                for i in range(search.seeds)]
     arr = np.asarray(vals)
     spread = float(arr.std(ddof=1)) if arr.size > 1 else 0.0
     return MinSnrResult(min_snr_db=float(arr.mean()), spread_db=spread,

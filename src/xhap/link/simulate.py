@@ -10,7 +10,7 @@ import numpy as np
 from ..config import LinkConfig
 from ..numerics import bisect_edge
 from .ber import per_from_snr_db
-from .channel import CHUNK, ChannelDraws, stream_channel
+from .channel import CHUNK, ChannelDraws, segments, stream_channel
 
 # Packets whose PER is below this are not evaluated: with uniforms on a 2^-53 grid such a packet
 # could only be lost if its uniform were exactly 0 (probability 2^-53 per packet).
@@ -66,19 +66,54 @@ class LinkResult:
 
 def simulate_plr(link: LinkConfig, snr_db: float, steps: int, seed: int,
                  stream: str | int = "plr", chunk: int = CHUNK,
-                 progress: bool = False) -> LinkResult:
+                 progress: bool = False, executor=None) -> LinkResult:
     """Simulate ``steps`` packets at mean SNR ``snr_db``; PLR = lost / steps (Eq. 6).
+
     Streams the channel in chunks (:func:`~xhap.link.channel.stream_channel`): memory is one
-    chunk for any ``steps``, and the answer does not depend on ``chunk``."""
-    lost = 0
-    for _, draws in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress):
-        lost += int(lost_indices(draws, snr_db, link).size)
+    chunk for any ``steps``, and the answer does not depend on ``chunk``. With a parallel
+    ``executor`` (:class:`xhap.executor.Executor`) the segments of the run
+    (``link.segment_steps``) are counted on its workers: the same answer, since a segment's
+    draws depend only on the seed and its index."""
+    pieces = segments(0, steps, link.segment_steps)
+    if executor is not None and executor.parallel and len(pieces) > 1:
+        tasks = [(link, snr_db, seed, stream, a, n, chunk) for a, n in pieces]
+        lost = sum(executor.starmap(lost_in, tasks, "segments" if progress else None))
+    else:
+        lost = lost_in(link, snr_db, seed, stream, 0, steps, chunk, progress)
     return LinkResult(plr=lost / steps, lost=lost, steps=steps, snr_db=float(snr_db))
 
 
+def lost_in(link: LinkConfig, snr_db: float, seed: int, stream: str | int, begin: int,
+            steps: int, chunk: int = CHUNK, progress: bool = False) -> int:
+    """Packets lost at ``snr_db`` among steps ``begin .. begin+steps-1`` (a task)."""
+    return sum(int(lost_indices(d, snr_db, link).size) for _, d in
+               stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress,
+                              begin=begin))
+
+
+def lost_steps(link: LinkConfig, snr_db: float, steps: int, seed: int, stream: str | int,
+               chunk: int = CHUNK) -> np.ndarray:
+    """The sorted steps lost at ``snr_db`` over ``steps`` steps, streamed (memory: one chunk
+    and the lost steps). Equal to ``lost_indices(draw_channel(...), snr_db, link)``."""
+    parts = [start + lost_indices(d, snr_db, link) for start, d in
+             stream_channel(link, steps, seed, stream, chunk=chunk)]
+    return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+class RawFails:
+    """``fails(draws, mu)`` for the raw loss count: more than ``limit`` packets lost (a
+    picklable stand-in for a closure, so that a worker can use it)."""
+
+    def __init__(self, link: LinkConfig, limit: float):
+        self.link, self.limit = link, limit
+
+    def __call__(self, draws: ChannelDraws, mu: float) -> bool:
+        return int(lost_indices(draws, mu, self.link).size) > self.limit
+
+
 def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_floor: float,
-               fails, cap: int = CAP, chunk: int = CHUNK,
-               progress: bool = False) -> tuple[ChannelDraws, float]:
+               fails, cap: int = CAP, chunk: int = CHUNK, progress: bool = False,
+               begin: int = 0) -> tuple[ChannelDraws, float]:
     """The draws of the packets that can be lost at some mean SNR >= the returned floor, from
     a streamed channel: (a subset of the draws with their steps in ``index``, floor).
 
@@ -87,12 +122,14 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
     True when the losses at ``mu`` among ``draws`` exceed the target over *all* ``steps``),
     which is safe for a count that only grows with more losses: the answer of the search is
     above it, and packets not lost at or above it can be dropped. At or above the floor,
-    ``lost_indices`` on the subset equals that on the full draws.
+    ``lost_indices`` on the subset equals that on the full draws. ``begin``: the first
+    step (a segment boundary; a worker's share of a run, see :func:`merge_candidates`).
     """
     cutoff = per_cutoff_db(link)
     held: list[ChannelDraws] = []
     size, floor, check_at = 0, float(mu_floor), cap
-    for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress):
+    for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress,
+                                   begin=begin):
         keep = np.flatnonzero(d.snr_db(floor) < cutoff)
         held.append(d.take(keep, start))
         size += keep.size
@@ -110,3 +147,16 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
             # this loose holds many candidates; checking every chunk would be quadratic)
             check_at = max(cap, 2 * size)
     return ChannelDraws.concat(held) if len(held) > 1 else held[0], floor
+
+
+def merge_candidates(parts: list[tuple[ChannelDraws, float]],
+                     link: LinkConfig) -> tuple[ChannelDraws, float]:
+    """The candidates of a whole run from those of its pieces (each from :func:`candidates`
+    on its own steps, its floor raised on its own losses). Each piece holds every packet
+    lossable at or above its floor, and a floor one piece already fails the whole run fails
+    too (a count that only grows with more losses), so the highest floor is safe and every
+    piece's packets lossable above it are all the run's."""
+    floor = max(f for _, f in parts)
+    cutoff = per_cutoff_db(link)
+    kept = [d.take(np.flatnonzero(d.snr_db(floor) < cutoff)) for d, _ in parts]
+    return ChannelDraws.concat(kept), floor
