@@ -2,9 +2,12 @@
 ``xhap link plr`` and ``xhap link min-snr`` at growing step counts, each in its own process.
 
     OMP_NUM_THREADS=1 python benchmarks/bench_link_stream.py [--max-steps 1000000000]
+                                                             [--workers 2]
 
 The peak RSS is the child's ``ru_maxrss`` (it includes the interpreter and numpy/scipy, about
-130 MB); the issue's bound is 500 MB.
+130 MB; with workers, the largest process's); the issue's bound is 500 MB. ``--workers W``
+adds rows for runs of more than one segment (``link.segment_steps``) split over W processes,
+beside the one-process row of the same run.
 """
 
 from __future__ import annotations
@@ -32,7 +35,11 @@ def run(args: list[str]) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--max-steps", type=int, default=1_000_000_000)
+    ap.add_argument("--workers", type=int, default=0, help="also split long runs over W")
     a = ap.parse_args()
+    from xhap.config import LinkConfig
+
+    segment = LinkConfig().segment_steps
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}")
     steps = 1_000_000
@@ -42,9 +49,12 @@ def main() -> None:
                            ("link min-snr --seeds 1", ["link", "min-snr", "--seeds", "1"])):
             if name.startswith("link min-snr") and steps > 100_000_000:
                 continue
-            dt, rss = run([*args, "--steps", str(steps)])
-            print(f"| {name} | {steps:.0e} | {dt:.1f} | {steps / dt / 1e6:.1f} | {rss:.0f} |",
-                  flush=True)
+            ways = [1] + ([a.workers] if a.workers > 1 and steps > segment else [])
+            for w in ways:
+                dt, rss = run([*args, "--steps", str(steps), "--workers", str(w)])
+                label = name + (f" --workers {w}" if w > 1 else "")
+                print(f"| {label} | {steps:.0e} | {dt:.1f} | {steps / dt / 1e6:.1f} | "
+                      f"{rss:.0f} |", flush=True)
         steps *= 10
 
 
