@@ -105,3 +105,22 @@ def test_serial_executor_runs_in_process_in_order():
     assert not ex.parallel
     assert ex.starmap(divmod, [(7, 2), (9, 4)]) == [(3, 1), (2, 1)]
     assert ex.starmap(divmod, []) == []
+
+
+@pytest.mark.slow
+def test_dask_cluster_splits_a_run_like_the_pool():
+    from conftest import need
+
+    distributed = need("distributed")
+    link = dataclasses.replace(LINK, segment_steps=40_000)
+    search = SearchConfig(target_plr=1e-3, steps=100_000, seeds=2, tol_db=0.01)
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    try:
+        with Executor(scheduler=cluster.scheduler_address) as ex:
+            plr = simulate_plr(link, 12.0, 100_000, seed=4, executor=ex, progress=True)
+            res = min_snr(link, search, 5, executor=ex, progress=True)
+    finally:
+        cluster.close()
+    assert plr == simulate_plr(link, 12.0, 100_000, seed=4)
+    assert res == min_snr(link, search, 5)
