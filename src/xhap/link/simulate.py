@@ -34,6 +34,12 @@ def per_cutoff_db(link: LinkConfig) -> float:
 def lost_indices(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
     """Sorted steps of the packets lost at mean SNR ``mu_db`` (int64 array; the steps of
     ``draws.index`` where the draws are a subset)."""
+    cand = lost_positions(draws, mu_db, link)
+    return cand if draws.index is None else draws.index[cand]
+
+
+def lost_positions(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
+    """Positions in ``draws`` of the packets lost at mean SNR ``mu_db`` (sorted int64)."""
     snr = draws.snr_db(mu_db)
     cand = np.flatnonzero(snr < per_cutoff_db(link))
     if cand.size:
@@ -43,7 +49,7 @@ def lost_indices(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndar
             c = cand[i:i + PER_BLOCK]
             lost[i:i + PER_BLOCK] = draws.uniform[c] < per_from_snr_db(snr[c], link)
         cand = cand[lost]
-    return cand if draws.index is None else draws.index[cand]
+    return cand
 
 
 def loss_mask(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
@@ -114,23 +120,23 @@ class RawFails:
 def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_floor: float,
                fails, cap: int = CAP, chunk: int = CHUNK, progress: bool = False,
                begin: int = 0) -> tuple[ChannelDraws, float]:
-    """The draws of the packets that can be lost at some mean SNR >= the returned floor, from
-    a streamed channel: (a subset of the draws with their steps in ``index``, floor).
+    """The draws of the packets lost at the returned floor (with common random numbers, every
+    packet lost at some mean SNR >= the floor is among them), from a streamed channel: (a
+    subset of the draws with their steps in ``index``, floor).
 
     Starts at ``mu_floor``; whenever more than ``cap`` candidates are held, the floor rises
     to the largest SNR at which the steps drawn so far already fail (``fails(draws, mu)``:
     True when the losses at ``mu`` among ``draws`` exceed the target over *all* ``steps``),
     which is safe for a count that only grows with more losses: the answer of the search is
-    above it, and packets not lost at or above it can be dropped. At or above the floor,
+    above it, and packets not lost at it can be dropped. At or above the floor,
     ``lost_indices`` on the subset equals that on the full draws. ``begin``: the first
     step (a segment boundary; a worker's share of a run, see :func:`merge_candidates`).
     """
-    cutoff = per_cutoff_db(link)
     held: list[ChannelDraws] = []
     size, floor, check_at = 0, float(mu_floor), cap
     for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress,
                                    begin=begin):
-        keep = np.flatnonzero(d.snr_db(floor) < cutoff)
+        keep = lost_positions(d, floor, link)
         held.append(d.take(keep, start))
         size += keep.size
         if size > check_at:
@@ -140,8 +146,7 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
                 while fails(so_far, hi):
                     hi += 200.0
                 floor = bisect_edge(lambda mu, d=so_far: not fails(d, mu), lo, hi, 1e-3)[0]
-                keep = np.flatnonzero(so_far.snr_db(floor) < cutoff)
-                so_far = so_far.take(keep)
+                so_far = so_far.take(lost_positions(so_far, floor, link))
             held, size = [so_far], so_far.n
             # a prefix that does not fail yet: look again only once it has doubled (a target
             # this loose holds many candidates; checking every chunk would be quadratic)
@@ -155,8 +160,8 @@ def merge_candidates(parts: list[tuple[ChannelDraws, float]],
     on its own steps, its floor raised on its own losses). Each piece holds every packet
     lossable at or above its floor, and a floor one piece already fails the whole run fails
     too (a count that only grows with more losses), so the highest floor is safe and every
-    piece's packets lossable above it are all the run's."""
+    piece's packets lost at it are all the run's (and a packet lost at some mu is lost at
+    every lower one)."""
     floor = max(f for _, f in parts)
-    cutoff = per_cutoff_db(link)
-    kept = [d.take(np.flatnonzero(d.snr_db(floor) < cutoff)) for d, _ in parts]
+    kept = [d.take(lost_positions(d, floor, link)) for d, _ in parts]
     return ChannelDraws.concat(kept), floor
