@@ -132,6 +132,7 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                      (["--snr-db", "x"], "must be a number"),
                      (["--snr-db", "20", "--workers=-1"], "must be non-negative")],
         "link min-snr": [(["--workers", "x"], "must be an integer"),
+                         (["--scheduler", "foo", "--seeds", "2"], "--scheduler 'foo'"),
                          (["--target-plr", "0"], "must be >"),
                          (["--target-plr", "2"], "must be <="),
                          (["--steps", "1e99", "--seeds", "1"], "must be an integer"),

@@ -41,11 +41,15 @@ def test_segmented_run_chunks_and_pieces_equal_the_whole(process):
         assert all(s // 1000 == (s + d.n - 1) // 1000 for s, d in parts)
         assert np.array_equal(_cat(parts, "offset_db"), whole.offset_db)
         assert np.array_equal(_cat(parts, "uniform"), whole.uniform)
+        if process == "literal":
+            assert np.array_equal(_cat(parts, "mu_gain"), whole.mu_gain)
     for a, m in segments(0, n, 1000):           # any piece drawn on its own, from its begin
         (s, d), = stream_channel(link, m, 9, "s", chunk=m, begin=a)
         assert s == a
         assert np.array_equal(d.offset_db, whole.offset_db[a:a + m])
         assert np.array_equal(d.uniform, whole.uniform[a:a + m])
+        if process == "literal":
+            assert np.array_equal(d.mu_gain, whole.mu_gain[a:a + m])
     # segment 0 is the unsegmented run's start; segment 1 is not its continuation
     long = dataclasses.replace(link, segment_steps=10**6)
     one = draw_channel(long, 2000, 9, "s")
@@ -53,13 +57,19 @@ def test_segmented_run_chunks_and_pieces_equal_the_whole(process):
     assert not np.array_equal(one.offset_db[1000:2000], whole.offset_db[1000:2000])
     if process == "literal":                    # each segment starts from SNR_0 = mu
         assert whole.mu_gain[1000] == pytest.approx(link.rho)
+    ldiv = np.where(np.arange(n) % 3 == 0, 1, 3)     # per-packet copies: sliced per piece
+    whole_l = draw_channel(link, n, 9, "s", l_div=ldiv)
+    for a, m in segments(0, n, 1000):
+        (_, d), = stream_channel(link, m, 9, "s", l_div=ldiv[a:a + m], chunk=m, begin=a)
+        assert np.array_equal(d.offset_db, whole_l.offset_db[a:a + m])
     with pytest.raises(ValueError, match="multiple of link.segment_steps"):
         next(stream_channel(link, 10, 9, "s", begin=500))
 
 
 def test_every_segment_starts_stationary():
-    """The shadowing at each segment's first step is N(0, sigma^2) (not 0, not the previous
-    segment's end) and lag-1 correlation rho holds inside segments."""
+    """The shadowing at each segment's first step is N(0, sigma^2) and independent of the
+    previous segment's last (a fresh start, not a continuation), and lag-1 correlation rho
+    holds inside segments."""
     link = dataclasses.replace(SEG, fading="none")
     d = draw_channel(link, 400 * 1000, 3, "stat")
     starts = d.offset_db[::1000].astype(np.float64)
@@ -68,6 +78,9 @@ def test_every_segment_starts_stationary():
     s = d.offset_db.astype(np.float64).reshape(400, 1000)
     r = np.mean(s[:, 1:] * s[:, :-1]) / np.mean(s * s)
     assert abs(r - link.rho) < 0.01
+    # across a boundary: 399 pairs, correlation ~ N(0, 1/399) if independent, rho if carried
+    across = np.corrcoef(s[:-1, -1], s[1:, 0])[0, 1]
+    assert abs(across) < 4 / np.sqrt(399)
 
 
 def test_lost_steps_streamed_equal_the_in_memory_ones():
@@ -98,6 +111,36 @@ def test_parallel_plr_and_search_equal_the_serial_ones():
         return lost_indices(draws, mu, link).size <= search.target_plr * search.steps
 
     assert bisect_edge(ok, search.lo_db, search.hi_db, search.tol_db)[1] == serial.per_seed_db[0]
+
+
+def test_search_that_fails_at_its_ceiling_ends_with_one_error():
+    """The literal reading decays from mu, so losses barely depend on mu: once the streamed
+    prefix fails at search.hi_db the search stops with an error (it used to loop)."""
+    from xhap.errors import XhapError
+
+    link = dataclasses.replace(LINK, snr_process="literal")
+    with pytest.raises(XhapError, match="not reached even at 60 dB"):
+        min_snr_single(link, SearchConfig(steps=11_000, seeds=1), 1, cap=200)
+
+
+def test_cli_workers_give_the_serial_numbers(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "seg.toml"
+    cfg.write_text("[link]\nsegment_steps = 2000\n")
+    base = [sys.executable, "-m", "xhap", "link"]
+    out = {}
+    for w in ("1", "2"):
+        for cmd in (["plr", "--snr-db", "12", "--steps", "9000"],
+                    ["min-snr", "--target-plr", "1e-2", "--steps", "9000", "--seeds", "2"]):
+            r = subprocess.run([*base, *cmd, "--workers", w, "--config", str(cfg), "--json"],
+                               capture_output=True, text=True)
+            assert r.returncode == 0, r.stderr
+            out[(cmd[0], w)] = json.loads(r.stdout)
+    assert out[("plr", "1")] == out[("plr", "2")] and out[("plr", "1")]["lost"] > 0
+    assert out[("min-snr", "1")] == out[("min-snr", "2")]
 
 
 def test_serial_executor_runs_in_process_in_order():

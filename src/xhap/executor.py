@@ -2,7 +2,8 @@
 
 A task is a top-level function and a tuple of arguments (seeds included), so every backend
 gives the same numbers as a serial run. The link commands hand it the segments of a long run
-(:mod:`xhap.link.parallel`), the experiments the points of a sweep
+(:func:`xhap.link.simulate.simulate_plr`, :func:`xhap.link.search.min_snr_parallel`), the
+experiments the points of a sweep
 (:class:`xhap.experiments.runtime.Executor`, which adds the runtime each point needs).
 """
 
@@ -30,6 +31,8 @@ class Executor:
         tasks = list(tasks)
         if not tasks:
             return []
+        if self.scheduler:
+            self._dask()                # a bad address fails before any bar is drawn
         bar = None
         if progress and len(tasks) > 1:
             from tqdm import tqdm
@@ -56,10 +59,15 @@ class Executor:
         pool = self._process_pool()
         futures = {pool.submit(fn, *t): i for i, t in enumerate(tasks)}
         out: list = [None] * len(tasks)
-        for f in as_completed(futures):
-            out[futures[f]] = f.result()
-            if bar is not None:
-                bar.update(1)
+        try:
+            for f in as_completed(futures):
+                out[futures[f]] = f.result()
+                if bar is not None:
+                    bar.update(1)
+        except BaseException:
+            for f in futures:           # one failed (or ^C): do not run the rest
+                f.cancel()
+            raise
         return out
 
     def _dask_map(self, fn, tasks, bar) -> list:
@@ -90,12 +98,17 @@ class Executor:
 
                 raise XhapError("--scheduler needs dask[distributed] "
                                 "(pip install 'xhap[cluster]')") from None
-            self._client = Client(self.scheduler)
+            try:
+                self._client = Client(self.scheduler)
+            except (ValueError, TypeError) as exc:     # a malformed address
+                from .errors import XhapError
+
+                raise XhapError(f"--scheduler {self.scheduler!r}: {exc}") from None
         return self._client
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.shutdown(cancel_futures=True)
             self._pool = None
         if self._client is not None:
             self._client.close()

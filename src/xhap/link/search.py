@@ -44,7 +44,8 @@ def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index
         return min_snr_parallel(link, search, seed, [seed_index], executor, progress,
                                 chunk, cap)[0]
     draws, floor = candidates(link, search.steps, seed, f"search{seed_index}", search.lo_db,
-                              fails, cap=cap, chunk=chunk, progress=progress)
+                              fails, cap=cap, chunk=chunk, progress=progress,
+                              mu_ceiling=search.hi_db)
     return _bisect(draws, floor, fails, search)
 
 
@@ -73,9 +74,9 @@ def _bisect(draws, floor: float, fails, search: SearchConfig) -> float:
     return bisect_edge(ok, lo, hi, search.tol_db)[1]
 
 
-def _candidates_task(link, steps, seed, stream, lo_db, limit, cap, chunk, begin):
+def _candidates_task(link, steps, seed, stream, lo_db, hi_db, limit, cap, chunk, begin):
     return candidates(link, steps, seed, stream, lo_db, RawFails(link, limit), cap=cap,
-                      chunk=chunk, begin=begin)
+                      chunk=chunk, begin=begin, mu_ceiling=hi_db)
 
 
 def min_snr_parallel(link: LinkConfig, search: SearchConfig, seed: int, seed_indices,
@@ -86,7 +87,7 @@ def min_snr_parallel(link: LinkConfig, search: SearchConfig, seed: int, seed_ind
     (:func:`~xhap.link.simulate.merge_candidates`), then bisected here."""
     limit = search.target_plr * search.steps
     pieces = segments(0, search.steps, link.segment_steps)
-    tasks = [(link, n, seed, f"search{i}", search.lo_db, limit, cap, chunk, a)
+    tasks = [(link, n, seed, f"search{i}", search.lo_db, search.hi_db, limit, cap, chunk, a)
              for i in seed_indices for a, n in pieces]
     parts = executor.starmap(_candidates_task, tasks, "segments" if progress else None)
     out = []

@@ -8,6 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..config import LinkConfig
+from ..errors import XhapError
 from ..numerics import bisect_edge
 from .ber import per_from_snr_db
 from .channel import CHUNK, ChannelDraws, segments, stream_channel
@@ -119,7 +120,7 @@ class RawFails:
 
 def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_floor: float,
                fails, cap: int = CAP, chunk: int = CHUNK, progress: bool = False,
-               begin: int = 0) -> tuple[ChannelDraws, float]:
+               begin: int = 0, mu_ceiling: float = 150.0) -> tuple[ChannelDraws, float]:
     """The draws of the packets lost at the returned floor (with common random numbers, every
     packet lost at some mean SNR >= the floor is among them), from a streamed channel: (a
     subset of the draws with their steps in ``index``, floor).
@@ -131,6 +132,8 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
     above it, and packets not lost at it can be dropped. At or above the floor,
     ``lost_indices`` on the subset equals that on the full draws. ``begin``: the first
     step (a segment boundary; a worker's share of a run, see :func:`merge_candidates`).
+    ``mu_ceiling``: the search's upper end; steps that already fail there end the search
+    with one error line (the target cannot be met).
     """
     held: list[ChannelDraws] = []
     size, floor, check_at = 0, float(mu_floor), cap
@@ -141,10 +144,11 @@ def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_fl
         size += keep.size
         if size > check_at:
             so_far = ChannelDraws.concat(held)
-            lo, hi = floor, floor + 200.0
+            lo, hi = floor, max(floor, mu_ceiling)
             if fails(so_far, lo):
-                while fails(so_far, hi):
-                    hi += 200.0
+                if fails(so_far, hi):
+                    raise XhapError(f"the target PLR is not reached even at {hi:g} dB mean "
+                                    f"SNR (raise search.hi_db)")
                 floor = bisect_edge(lambda mu, d=so_far: not fails(d, mu), lo, hi, 1e-3)[0]
                 so_far = so_far.take(lost_positions(so_far, floor, link))
             held, size = [so_far], so_far.n
