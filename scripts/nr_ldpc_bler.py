@@ -15,10 +15,11 @@ extra (``pip install -e ".[sionna]"``); the runtime does not.
 Speed: every block first goes through a 10-iteration decoder (``--quick-iterations``); only the
 blocks it gets wrong are decoded again by the 20-iteration one, about twice the blocks per
 second at low BLER. A block the short pass decodes correctly is counted correct; the run checks
-that assumption on ``--check-blocks`` blocks per MCS (both decoders on every block) and records
-the count of "short right, full wrong" blocks in the table. ``--extend`` keeps an existing
-table's points that reached ``--min-errors`` and goes on from the first that did not, with the
-new budget (how the tail below 1e-4 was added).
+that assumption on ``--check-blocks`` blocks per MCS (both decoders on every block; where
+``--extend`` resumes, else at the sweep's last point with errors) and records the SNR and the
+count of "short right, full wrong" blocks in the entry (``quick_check``). ``--extend`` keeps
+an existing table's points before the first one short of ``--min-errors`` and goes on from
+there with the new budget.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def simulate_point(parts, k: int, esno_db: float, batch: int, max_blocks: int,
     through the full decoder (from the same LLRs, so their outcome is the full decoder's).
     A block the short decoder gets right counts as right: it could only differ if the full
     decoder moved away from the transmitted codeword after reaching it, which
-    :func:`quick_check` measures (none in the table's check)."""
+    :func:`quick_check` counts."""
     import torch
 
     src, enc, mapper, demapper, channel, dec = parts
@@ -114,13 +115,13 @@ def quick_decoder(parts, iterations: int):
 
 
 def kept_rows(old: dict | None, min_errors: int) -> list[tuple]:
-    """The rows of an earlier entry up to its last one that reached ``min_errors`` errors
-    (``--extend`` re-simulates from the first one that did not)."""
+    """The rows of an earlier entry before the first one short of ``min_errors`` errors
+    (``--extend`` re-simulates from that one)."""
     if not old:
         return []
     rows = list(zip(old["snr_db"], old["bler"], old["blocks"], old["errors"]))
-    ok = [i for i, r in enumerate(rows) if r[3] >= min_errors]
-    return rows[:ok[-1] + 1] if ok and ok[0] == 0 else []
+    short = [i for i, r in enumerate(rows) if r[3] < min_errors]
+    return rows[:short[0]] if short else rows
 
 
 def run_mcs(item: str, k: int, a, old: dict | None = None) -> dict:
@@ -138,7 +139,7 @@ def run_mcs(item: str, k: int, a, old: dict | None = None) -> dict:
         while simulate_point(parts, k, s, 200, 200, 200)[1] < 200:
             s -= 1.0
     check = None
-    if quick is not None and a.check_blocks:
+    if quick is not None and a.check_blocks and rows:     # where --extend resumes
         check = quick_check(parts, quick, k, s, a.check_blocks, a.batch)
         print(f"{item}: quick check {check}", flush=True)
     while True:
@@ -150,6 +151,11 @@ def run_mcs(item: str, k: int, a, old: dict | None = None) -> dict:
         if errors == 0 or errors / blocks < a.target:
             break
         s = round(s + a.step_db, 4)
+    if quick is not None and a.check_blocks and check is None:
+        # a fresh sweep: check at its last point with errors (the lowest BLER measured)
+        last = next(r for r in reversed(rows) if r[3] > 0)
+        check = quick_check(parts, quick, k, last[0], a.check_blocks, a.batch)
+        print(f"{item}: quick check {check}", flush=True)
     e = {"mcs": mcs, "code_rate": rate, "k": k, "n": n, "snr_db": [r[0] for r in rows],
          "bler": [r[1] for r in rows], "blocks": [r[2] for r in rows],
          "errors": [r[3] for r in rows]}
