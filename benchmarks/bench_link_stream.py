@@ -47,8 +47,6 @@ def main() -> None:
     while steps <= a.max_steps:
         for name, args in (("link plr --snr-db 25", ["link", "plr", "--snr-db", "25"]),
                            ("link min-snr --seeds 1", ["link", "min-snr", "--seeds", "1"])):
-            if name.startswith("link min-snr") and steps > 100_000_000:
-                continue
             ways = [1] + ([a.workers] if a.workers > 1 and steps > segment else [])
             for w in ways:
                 dt, rss = run([*args, "--steps", str(steps), "--workers", str(w)])

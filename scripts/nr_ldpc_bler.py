@@ -131,8 +131,10 @@ def run_mcs(item: str, k: int, a, old: dict | None = None) -> dict:
     parts = build(item, k, a)
     quick = quick_decoder(parts, a.quick_iterations)
     rows = kept_rows(old, a.min_errors) if a.extend else []
+    first_new = 0
     if rows:
         s = round(rows[-1][0] + a.step_db, 4)
+        first_new = len(rows)
     else:
         # start where a quick probe fails every block, from the capacity-ish guess downwards
         s = round((10 * np.log10(2 ** (b * rate) - 1) - 2.0) / a.step_db) * a.step_db
@@ -160,7 +162,10 @@ def run_mcs(item: str, k: int, a, old: dict | None = None) -> dict:
          "bler": [r[1] for r in rows], "blocks": [r[2] for r in rows],
          "errors": [r[3] for r in rows]}
     if quick is not None:
+        # the points from quick_from_db on were decoded with the first pass (the earlier
+        # ones of an extended entry keep how they were decoded)
         e["quick_iterations"] = a.quick_iterations
+        e["quick_from_db"] = rows[first_new][0]
         if check is not None:
             e["quick_check"] = check
     return e
