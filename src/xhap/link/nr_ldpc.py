@@ -5,6 +5,10 @@ Gray QAM, AWGN, exact-LLR demapping, belief-propagation decoding), the BLER of o
 K = ``link.packet_bits`` information bits rate-matched to N = K / R coded bits, for every MCS
 of the config, and writes ``tables/nr_ldpc_bler.json`` (the Sionna version, the decoder
 settings and the blocks and errors of every point). The runtime needs only that table.
+The low-BLER points of each entry (from its ``quick_from_db`` on) were decoded with a
+10-iteration first pass and the full 20 iterations only for the blocks it got wrong, i.e. a
+decoder that stops early once the block is decoded (``quick_check`` in the entry counts the
+blocks where a decoder without that stop would have failed later).
 
 The link model maps each packet's post-combining SNR (Es/N0, dB) to a loss probability:
 
