@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -215,6 +216,8 @@ def main() -> None:
                                        "schedule": "flooding", "demapping": "app"},
                            "max_blocks": max(a.max_blocks, old_meta.get("max_blocks", 0)),
                            "min_errors": a.min_errors,
+                           # every run that wrote into this table, oldest first
+                           "runs": old_meta.get("runs", []) + [" ".join(sys.argv[1:])],
                            "seed": a.seed, "entries": list(old.values())})
 
 
