@@ -24,10 +24,6 @@ from .simulate import CAP, RawFails, candidates, lost_indices, merge_candidates
 LossCounter = Callable[[np.ndarray, int], int]
 
 
-def _count_all(lost: np.ndarray, seed_index: int) -> int:
-    return int(lost.size)
-
-
 def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index: int = 0,
                    loss_counter: LossCounter | None = None, progress: bool = False,
                    chunk: int = CHUNK, cap: int = CAP, executor=None) -> float:
@@ -39,14 +35,20 @@ def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index
     count is the one on the full draws, so the answer equals the in-memory search's. A
     parallel ``executor`` collects the candidates of each segment on its workers (raw counts
     only: a restoring ``loss_counter`` runs in one process) with the same answer."""
-    fails = _fails(link, search, seed_index, loss_counter)
-    if loss_counter is None and executor is not None and executor.parallel:
+    if _split(executor, loss_counter):
         return min_snr_parallel(link, search, seed, [seed_index], executor, progress,
                                 chunk, cap)[0]
+    fails = _fails(link, search, seed_index, loss_counter)
     draws, floor = candidates(link, search.steps, seed, f"search{seed_index}", search.lo_db,
                               fails, cap=cap, chunk=chunk, progress=progress,
                               mu_ceiling=search.hi_db)
     return _bisect(draws, floor, fails, search)
+
+
+def _split(executor, loss_counter: LossCounter | None) -> bool:
+    """Whether a search goes to the executor's workers: raw counts only (a restoring
+    counter needs the estimator and the traces in one process)."""
+    return loss_counter is None and executor is not None and executor.parallel
 
 
 def _fails(link: LinkConfig, search: SearchConfig, seed_index: int,
@@ -125,7 +127,7 @@ def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
     (0 for a single seed). A parallel ``executor`` spreads the seeds and the segments of each
     seed's run over its workers (raw counts; the same answer as serially).
     """
-    if loss_counter is None and executor is not None and executor.parallel:
+    if _split(executor, loss_counter):
         vals = min_snr_parallel(link, search, seed, list(range(search.seeds)), executor,
                                 progress)
     else:

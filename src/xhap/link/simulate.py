@@ -53,13 +53,6 @@ def lost_positions(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.nd
     return cand
 
 
-def loss_mask(draws: ChannelDraws, mu_db: float, link: LinkConfig) -> np.ndarray:
-    """[n] bool, True where the packet is lost."""
-    mask = np.zeros(draws.n, dtype=bool)
-    mask[lost_indices(draws, mu_db, link)] = True
-    return mask
-
-
 @dataclass
 class LinkResult:
     plr: float
