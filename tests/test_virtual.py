@@ -2,6 +2,7 @@
 k x the proxy's penetration, friction stays inside the cone, the box obeys static friction, the
 device saturates, and the onset slope is k x approach speed."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -102,8 +103,8 @@ def test_generate_and_inspect_show_the_rendered_regime(tmp_path):
     import sys
 
     r = subprocess.run([sys.executable, "-m", "xhap", "data", "generate", "--world", "virtual",
-                        "--out", str(tmp_path), "--activities", "rb_tap", "--repetitions", "1"],
-                       capture_output=True, text=True)
+                        "--profile", "light-contact", "--out", str(tmp_path), "--activities",
+                        "rb_tap", "--repetitions", "1"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     r = subprocess.run([sys.executable, "-m", "xhap", "data", "inspect",
                         str(tmp_path / "rb_tap_rep0.npz"), "--json"], capture_output=True,
@@ -113,3 +114,70 @@ def test_generate_and_inspect_show_the_rendered_regime(tmp_path):
     assert 0.20 <= s["regime"]["contact_share"] <= 0.35             # real tapping: 20-35 %
     assert s["regime"]["df_share_above_005"] > 0.01
     assert s["regime"]["free_force_p50_n"] == 0.0
+
+
+# ------------------------------------------------------------- the stiff-contact profile
+ACTS = ("dyn_push", "dyn_tap", "rb_inter", "rb_push_hold", "rb_tap")
+
+
+@pytest.fixture(scope="module")
+def both_profiles():
+    from xhap.features import regime
+
+    base = base_params(30.0)
+    out = {}
+    for prof in ("stiff-contact", "light-contact"):
+        out[prof] = {a: regime([simulate_virtual(a, 0, 11, base, profile=prof).slice(3000, 27000)])
+                     for a in ACTS}
+    return out
+
+
+def test_stiff_contact_is_smooth_fast_and_in_contact_longer(both_profiles):
+    """The paper's regime (Sec. IV-C): in contact the force moves fast and smoothly (jerk well
+    below the rate: no encoder steps; a raw encoder gives jerk ~ rate or more), under the
+    paper's jerk bound x 1.5 (0.006 N/step^2), faster than the light profile, within the
+    Omni's 3.3 N, and with more of each session in contact."""
+    stiff, light = both_profiles["stiff-contact"], both_profiles["light-contact"]
+    for a in ACTS:
+        s, g = stiff[a], light[a]
+        assert s["jerk_contact"] < 0.3 * s["rate_contact"], a
+        assert g["jerk_contact"] > 0.7 * g["rate_contact"], a     # raw encoder steps
+        assert s["jerk_contact"] < 0.006, a
+        assert s["rate_contact"] > 1.3 * g["rate_contact"], a
+        assert s["peak_force_n"] <= 3.3 + 1e-12, a
+        assert s["zero_share"] < g["zero_share"], a
+    # a hold restores fewer isolated losses at 0.05 N than in the light world, in some
+    # activity by at least 3 points
+    assert max(g["zoh_restored_005"] - stiff[a]["zoh_restored_005"]
+               for a, g in light.items()) > 0.03
+
+
+def test_datasheet_stiffness_is_rendered_per_axis():
+    from xhap.traces.virtual import SCENE_PROFILES, stiffness_of
+
+    r = SCENE_PROFILES["stiff-contact"]
+    sc = _Scene(P, r, PROFILES["omni"], [0.0, 0.0, 0.0], has_box=False)
+    assert sc.k == (1260.0, 1020.0, 2310.0)          # Omni X, Z, Y (N/m) in our x, y, z
+    assert stiffness_of(PROFILES["falcon"], r) == (3000.0,) * 3   # no per-axis datasheet
+    # with the filter at rest, a 0.1 mm press straight down gives k_z x 0.1 mm
+    sc = _Scene(P, dataclasses.replace(r, position_filter_hz=0.0), PROFILES["omni"],
+                [0.0, 0.0, P.surface_z_m + 0.01], has_box=False)
+    sc.render([0.0, 0.0, P.surface_z_m + 0.001], [0.0] * 3, True)
+    f, c = sc.render([0.0, 0.0, P.surface_z_m - 1e-4], [0.0] * 3, True)
+    assert c == SURFACE and math.isclose(f[2], 2310.0 * 1e-4, rel_tol=1e-9)
+
+
+def test_position_filter_is_a_butterworth_low_pass():
+    """The server's position filter against scipy's lfilter from the same initial state."""
+    from scipy.signal import butter, lfilter, lfilter_zi
+
+    from xhap.traces.virtual import _Lowpass2
+
+    rng = np.random.default_rng(0)
+    x = np.cumsum(rng.standard_normal((500, 3)), axis=0) * 1e-4
+    lp = _Lowpass2(60.0, 1000.0, x[0])
+    ours = np.array([lp(row) for row in x])
+    b, a = butter(2, 60.0, fs=1000.0)
+    zi = lfilter_zi(b, a)
+    ref = np.stack([lfilter(b, a, x[:, j], zi=zi * x[0, j])[0] for j in range(3)], axis=1)
+    assert np.allclose(ours, ref, atol=1e-15, rtol=1e-10)

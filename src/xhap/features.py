@@ -68,20 +68,36 @@ def regime(traces: list[Trace]) -> dict:
       at one step under the paper's criterion (mean absolute error over the axes <= T);
     * ``free_force_p50_n``: |F| at rest in free space (median out of contact: 0 when rendered,
       sensor noise and offset when sensed);
-    * ``peak_force_n``: the largest |F|.
+    * ``peak_force_n``: the largest |F|;
+    * ``zero_share``: samples whose force is exactly zero on every axis;
+    * ``rate_mean``, ``jerk_mean`` (and ``rate_contact``, ``jerk_contact`` over samples in
+      contact): mean over axes of |first| and |second difference| (N/step, N/step^2), the
+      definition of Sec. IV-C and :func:`xhap.metrics.easy_hard`; ``rate_p50``, ``rate_p99``:
+      percentiles of that one-step change.
     """
     df, dmean, mags, free, contact = [], [], [], [], []
+    jerk, c1, c2, zero = [], [], [], []
     for t in traces:
         d = np.diff(t.force, axis=0)
         df.append(np.linalg.norm(d, axis=1))
         dmean.append(np.abs(d).mean(axis=1))
+        jerk.append(np.abs(np.diff(t.force, n=2, axis=0)).mean(axis=1))
+        zero.append(~np.any(t.force != 0.0, axis=1))
         mag = np.linalg.norm(t.force, axis=1)
         mags.append(mag)
         c = t.contact > 0 if t.contact is not None else mag > CONTACT_FORCE_N
         contact.append(c)
+        c1.append(c[1:])
+        c2.append(c[2:])
         free.append(mag[~c])
     df, dmean, mag, c = (np.concatenate(x) for x in (df, dmean, mags, contact))
+    jerk, c1, c2, zero = (np.concatenate(x) for x in (jerk, c1, c2, zero))
     free = np.concatenate(free)
+
+    def mean(x, m=None):
+        x = x if m is None else x[m]
+        return float(x.mean()) if x.size else 0.0
+
     return {"samples": int(mag.size), "contact_share": float(c.mean()),
             "df_p50_n": float(np.percentile(df, 50)), "df_p99_n": float(np.percentile(df, 99)),
             "df_share_above_005": float((df > 0.05).mean()),
@@ -89,7 +105,11 @@ def regime(traces: list[Trace]) -> dict:
             "zoh_restored_005": float((dmean <= 0.05).mean()),
             "zoh_restored_01": float((dmean <= 0.1).mean()),
             "free_force_p50_n": float(np.median(free)) if free.size else 0.0,
-            "peak_force_n": float(mag.max())}
+            "peak_force_n": float(mag.max()), "zero_share": float(zero.mean()),
+            "rate_mean": mean(dmean), "jerk_mean": mean(jerk),
+            "rate_contact": mean(dmean, c1), "jerk_contact": mean(jerk, c2),
+            "rate_p50": float(np.percentile(dmean, 50)),
+            "rate_p99": float(np.percentile(dmean, 99))}
 
 
 def regime_by_activity(traces: list[Trace]) -> dict[str, dict]:

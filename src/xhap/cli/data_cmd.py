@@ -31,6 +31,9 @@ def register(sub) -> None:
     add_world_arg(p)
     p.add_argument("--device", choices=["omni", "falcon"],
                    help="the virtual world's device profile (data.device; default omni)")
+    p.add_argument("--profile", choices=["stiff-contact", "light-contact"],
+                   help="the virtual world's scene profile (data.profile; default "
+                        "stiff-contact)")
     add_config_arg(p)
     p.set_defaults(func=run_generate)
 
@@ -61,7 +64,8 @@ def run_generate(args) -> int:
     overrides = {"seed": args.seed, "data.repetitions": args.repetitions,
                  "data.val_repetitions": [], "data.test_repetitions": [],
                  "data.duration_s": args.duration_s,
-                 "data.world": args.world, "data.device": args.device}
+                 "data.world": args.world, "data.device": args.device,
+                 "data.profile": args.profile}
     if args.activities:
         overrides["data.activities"] = list(args.activities)
     cfg = config_from(args, **overrides)
@@ -70,7 +74,7 @@ def run_generate(args) -> int:
     if out.exists() and not out.is_dir():
         raise XhapError(f"{out}: exists and is not a folder")
     paths = generate(out, d.activities, d.repetitions, cfg.seed, d.duration_s, world=d.world,
-                     device=d.device)
+                     device=d.device, profile=d.profile)
     if args.format == "csv":
         new = []
         for p in paths:

@@ -164,9 +164,37 @@ class ModelTableResult:
              "GPU MB"], cost))
         parts.append(para(f"Peak RSS of the whole reproduction process: {self.peak_rss_mb:.0f} "
                           f"MB (paper, per model: {pk['ram_mb']['xhap']} MB for xHAP)."))
+        parts.append(self.easy_hard_section())
         parts.append(para(self.summary(ctx)))
         parts.append(para(self.horizon_summary()))
         return section(self.title, *parts)
+
+    def easy_hard_section(self) -> str:
+        """Sec. IV-C: force rate and jerk of each model's easy and hard regions (the
+        dynamic pushing sessions), beside the paper's."""
+        eh = {n: f["easy_hard"] for n, f in self.figure_data.items() if "easy_hard" in f}
+        if not eh:
+            return ""
+        pe = paper.EASY_HARD
+        rows = [[n, f"{100 * v['hard']['fraction']:.1f}",
+                 f"{v['easy']['force_rate']:.4f}", f"{v['easy']['force_jerk']:.5f}",
+                 f"{v['hard']['force_rate']:.4f}", f"{v['hard']['force_jerk']:.5f}"]
+                for n, v in eh.items()]
+        rows.append(["paper (xHAP, TCN)", "-", f"~{pe['easy']['force_rate']}",
+                     f"< {pe['easy']['force_jerk_below']}", f"~{pe['hard']['force_rate']}",
+                     f"< {pe['hard']['force_jerk_below']}"])
+        ours = eh.get("xhap") or next(iter(eh.values()))
+        who = "xhap" if "xhap" in eh else next(iter(eh))
+        ratio = {k: ours[k]["force_rate"] / pe[k]["force_rate"] for k in ("easy", "hard")}
+        s = (f"{who}'s regions (hard: the 5-sample mean error above 0.05 N) have force rates "
+             f"{ratio['easy']:.2f}x (easy) and {ratio['hard']:.2f}x (hard) the paper's; its "
+             f"jerk is {'within' if ours['easy']['force_jerk'] < pe['easy']['force_jerk_below'] else 'above'} "
+             f"the paper's easy bound and "
+             f"{'within' if ours['hard']['force_jerk'] < pe['hard']['force_jerk_below'] else 'above'} "
+             f"its hard bound.")
+        return ("<h3>Easy and hard regions (Sec. IV-C, Dyn. Push)</h3>" + table(
+            ["model", "hard share (%)", "easy rate (N/step)", "easy jerk (N/step^2)",
+             "hard rate (N/step)", "hard jerk (N/step^2)"], rows) + para(s))
 
     def best(self) -> dict:
         from ..estimators import REGISTRY

@@ -49,6 +49,11 @@ MCS_THRESHOLD = {(20.0, "qpsk:0.602"): {"xhap": 0.1, "tcn": 0.5, "convlstmtran":
 BURST_MAX = {  # longest burst meeting 1e-5 with xHAP: (SNR dB, T_thr) -> length
     (20, 0.1): 1, (20, 0.2): 4, (30, 0.1): 2, (30, 0.2): 5}
 CAPACITY = {"baseline_30db_users": 89, "xhap_gain": 0.596}
+# Sec. IV-C: mean force rate (N/step) and jerk (N/step^2) of xHAP's easy and hard regions
+# ("approximately 0.05 ... nearly double that of easy regions (~0.025)"; jerk "below 0.004"
+# in hard regions, "< 0.002" in easy ones)
+EASY_HARD = {"easy": {"force_rate": 0.025, "force_jerk_below": 0.002},
+             "hard": {"force_rate": 0.05, "force_jerk_below": 0.004}}
 
 
 def min_snr(mcs: str, model: str, threshold: float) -> float | None:

@@ -47,6 +47,7 @@ class Human:
         self.top = p.surface_z_m + p.object_height_m
         # the stiffness the human's force regulation expects (the follower's, or the rendered)
         self.k_contact = p.robot_kp_nm
+        self.k_side = p.robot_kp_nm         # the same along x (a movable object's faces)
         # tapping: the height range above the surface a tap starts from, and the stand-off from
         # an object's face (m); the virtual world taps from higher, i.e. faster
         self.tap_lift = (0.003, 0.006)
@@ -80,7 +81,7 @@ class Human:
         p = self.p
         n = max(1, int(round(T / self.dt)))
         # the felt force grows with the command's penetration through the follower's stiffness
-        k_eff = self.k_contact
+        k_eff = self.k_contact if axis == 2 else self.k_side
         gain = 2 * math.pi * p.regulation_hz / k_eff
         vmax = 0.015 * self.dt          # guarded approach: at most 15 mm/s of pressing depth
         ramp = self.rng.uniform(0.2, 0.5)
@@ -114,7 +115,7 @@ class Human:
         """One tap toward a face at ``contact_coord`` (normal ``sign`` along ``axis``)."""
         p = self.p
         start = list(self.pos)
-        depth = 0.0005 + f_peak / self.k_contact
+        depth = 0.0005 + f_peak / (self.k_contact if axis == 2 else self.k_side)
         target = list(start)
         target[axis] = contact_coord - sign * depth
         t_down = period * self.rng.uniform(0.4, 0.55)

@@ -35,10 +35,10 @@ def dataset_key(seed: int, data: DataConfig) -> str:
     base = base_params(data.duration_s)
     spec = {"v": SIMULATOR_VERSION, "seed": seed, "params": base.to_dict()}
     if data.world != "robot":
-        from .virtual import VIRTUAL_VERSION, RenderParams
+        from .virtual import VIRTUAL_VERSION, render_params
 
         spec.update(world=data.world, device=data.device, vv=VIRTUAL_VERSION,
-                    render=dataclasses.asdict(RenderParams()))
+                    profile=data.profile, render=dataclasses.asdict(render_params(data.profile)))
     blob = json.dumps(spec, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -52,14 +52,15 @@ def base_params(duration_s: float) -> SimParams:
 
 
 def _one(args) -> Trace:
-    """One simulated session: (activity, repetition, seed, duration_s[, world, device])."""
+    """One simulated session: (activity, repetition, seed, duration_s[, world, device,
+    profile])."""
     activity, rep, seed, duration, *rest = args
-    world, device = (rest + ["robot", "omni"][len(rest):])[:2]
+    world, device, profile = (rest + ["robot", "omni", "stiff-contact"][len(rest):])[:3]
     params = sample_params(rng_for(seed, "params", activity, rep), base_params(duration))
     if world == "virtual":
         from .virtual import simulate_virtual
 
-        return simulate_virtual(activity, rep, seed, params, device)
+        return simulate_virtual(activity, rep, seed, params, device, profile)
     from .simulator import simulate
 
     return simulate(activity, rep, seed, params)
@@ -71,10 +72,10 @@ def session_name(activity: str, rep: int) -> str:
 
 def generate(out: str | Path, activities, repetitions: int, seed: int,
              duration_s: float = 120.0, workers: int | None = None, world: str = "robot",
-             device: str = "omni") -> list[Path]:
+             device: str = "omni", profile: str = "stiff-contact") -> list[Path]:
     """Simulate every (activity, repetition) of ``world`` into ``out`` as NPZ, in parallel."""
     out = Path(out)
-    jobs = [(a, r, seed, duration_s, world, device) for a in activities
+    jobs = [(a, r, seed, duration_s, world, device, profile) for a in activities
             for r in range(repetitions)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     paths = []
@@ -101,5 +102,5 @@ def default_dataset(cfg: Config | None = None, progress=None) -> list[Trace]:
             progress(f"simulating {len(missing)} sessions into {root}")
         acts = sorted({a for a, _ in missing})
         generate(root, acts, d.repetitions, cfg.seed, d.duration_s, world=d.world,
-                 device=d.device)
+                 device=d.device, profile=d.profile)
     return [load_npz(root / session_name(a, r)) for a, r in want]

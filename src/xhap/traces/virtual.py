@@ -29,8 +29,9 @@ from .behaviour import Human, Sense
 from .params import SimParams, sample_params
 from .schema import ACTIVITIES, FREE, OBJECT, SURFACE, Trace
 from .simulator import G, _Device, _tremor, run_loop
+from .sustained import SustainedHuman
 
-VIRTUAL_VERSION = 2        # bump when the rendering changes: the cache key includes it
+VIRTUAL_VERSION = 3        # bump when the rendering changes: the cache key includes it
 
 
 @dataclass(frozen=True)
@@ -42,10 +43,15 @@ class DeviceProfile:
     max_stiffness_nm: float       # the stable rendering stiffness
     max_damping_nsm: float
     resolution_m: float
+    # the manufacturer's per-axis stiffness in our frame (x lateral, y depth, z up); None: the
+    # stable maximum on every axis
+    datasheet_stiffness_nm: tuple | None = None
 
 
 PROFILES = {
-    "omni": DeviceProfile("omni", 3.3, 700.0, 5.0, 5.5e-5),      # [S] CPhantomDevices.cpp
+    # [S] CPhantomDevices.cpp; per-axis stiffness: the Omni specification (X > 1.26, Y > 2.31,
+    # Z > 1.02 N/mm in the device frame, Y up and Z toward the user: our x, z, y)
+    "omni": DeviceProfile("omni", 3.3, 700.0, 5.0, 5.5e-5, (1260.0, 1020.0, 2310.0)),
     "falcon": DeviceProfile("falcon", 8.0, 3000.0, 20.0, 6e-5),  # [S] CDeltaDevices.cpp;
 }                                                                 # resolution [GK]
 
@@ -64,6 +70,71 @@ class RenderParams:
     tap_standoff_m: float = 0.012
     tap_dwell_s: tuple = (0.008, 0.02)  # the reflex after the peak force, as in the robot world
     tap_hold_s: tuple = (0.1, 0.25)     # a stylus tap rests on the surface briefly [GK]
+    # "stable": k = stiffness_fraction x the device's stable maximum on every axis (CHAI3D);
+    # "datasheet": the device's per-axis specification (DeviceProfile.datasheet_stiffness_nm)
+    stiffness: str = "stable"
+    # the server's second-order low-pass of the received device position (Hz; 0: none) [D]
+    position_filter_hz: float = 0.0
+    # the human's activity plans: "light" (brief contacts) or "sustained" (contact for most
+    # of the session, as the activity names say); see .sustained
+    behaviour: str = "light"
+
+
+# The virtual world's profiles (``data.profile``; docs/data.md, "Profiles").
+SCENE_PROFILES = {
+    # CHAI3D's stable 700 N/m with a fifth of the maximum damping, raw encoder positions,
+    # brief contacts: one-step prediction is easy (a hold restores ~99.9 % at 0.05 N)
+    "light-contact": RenderParams(),
+    # the paper's regime (Sec. IV-C): the device's specified per-axis stiffness rendered as a
+    # pure spring over a 2 + 2 ms loop, so a held stylus rings near the contact resonance
+    # (~10 Hz, in the tremor band) just inside the passivity limit; the server smooths the
+    # positions it receives (the paper's force jerk rules out raw encoder steps, which at
+    # 2.31 N/mm are 0.13 N each); contact for most of every session
+    "stiff-contact": RenderParams(damping_fraction=0.0, stiffness="datasheet",
+                                  position_filter_hz=60.0, behaviour="sustained",
+                                  tap_lift_m=(0.004, 0.01)),
+}
+DEFAULT_PROFILE = "stiff-contact"
+
+
+def render_params(profile: str) -> RenderParams:
+    if profile not in SCENE_PROFILES:
+        raise ValueError(f"unknown virtual-world profile {profile!r} "
+                         f"(known: {', '.join(SCENE_PROFILES)})")
+    return SCENE_PROFILES[profile]
+
+
+def stiffness_of(prof: DeviceProfile, r: RenderParams) -> tuple[float, float, float]:
+    """Rendering stiffness per axis (N/m)."""
+    if r.stiffness == "datasheet" and prof.datasheet_stiffness_nm is not None:
+        return tuple(float(k) for k in prof.datasheet_stiffness_nm)
+    k = prof.max_stiffness_nm * r.stiffness_fraction
+    return (k, k, k)
+
+
+class _Lowpass2:
+    """Second-order Butterworth low-pass per axis (direct form II transposed), starting at
+    rest at ``start``: what the rendering server does to the device positions it receives."""
+
+    def __init__(self, cutoff_hz: float, rate_hz: float, start):
+        from scipy.signal import butter
+
+        b, a = butter(2, cutoff_hz, fs=rate_hz)
+        self.b, self.a = [float(x) for x in b], [float(x) for x in a]
+        # steady state for a constant input x: z1 = (b1 + b2 - a1 - a2) x, z2 = (b2 - a2) x
+        self.z1 = [(self.b[1] + self.b[2] - self.a[1] - self.a[2]) * x for x in start]
+        self.z2 = [(self.b[2] - self.a[2]) * x for x in start]
+
+    def __call__(self, x):
+        b0, b1, b2 = self.b
+        _, a1, a2 = self.a
+        y = []
+        for j in range(3):
+            yj = b0 * x[j] + self.z1[j]
+            self.z1[j] = b1 * x[j] - a1 * yj + self.z2[j]
+            self.z2[j] = b2 * x[j] - a2 * yj
+            y.append(yj)
+        return y
 
 
 class _Proxy:
@@ -142,7 +213,7 @@ class _Proxy:
         if pen <= 0.0:                             # left through the contact face's plane
             self.pos, self.face, self.stuck = list(q), None, True
             return
-        fn = self.k * pen
+        fn = self.k[ax] * pen
         on_box_side = self.face in ("left", "right")
         mu_s = self.r.box_face_mu_s if on_box_side else self.r.surface_mu_s
         mu_d = self.r.box_face_mu_d if on_box_side else self.r.surface_mu_d
@@ -150,14 +221,15 @@ class _Proxy:
         prox = list(self.pos)
         prox[ax] = c
         dt = [q[j] - prox[j] for j in tang]
-        dist = math.hypot(*dt)
-        if dist * self.k > (mu_s if self.stuck else mu_d) * fn:
-            keep = mu_d * fn / self.k               # slide: stay on the dynamic cone's edge
+        # the tangential spring force (per-axis stiffness)
+        ft = math.hypot(*(self.k[j] * dj for j, dj in zip(tang, dt)))
+        if ft > (mu_s if self.stuck else mu_d) * fn:
+            keep = mu_d * fn / ft                   # slide: stay on the dynamic cone's edge
             for j, dj in zip(tang, dt):
-                prox[j] = q[j] - dj / dist * keep
+                prox[j] = q[j] - dj * keep
             self.stuck = False
         else:
-            self.stuck = dist * self.k <= mu_d * fn
+            self.stuck = ft <= mu_d * fn
         self.pos = prox
 
 
@@ -166,8 +238,10 @@ class _Scene:
 
     def __init__(self, p: SimParams, r: RenderParams, prof: DeviceProfile, start, has_box):
         self.p = p
-        self.k = prof.max_stiffness_nm * r.stiffness_fraction
+        self.k = stiffness_of(prof, r)
         self.b = prof.max_damping_nsm * r.damping_fraction
+        self.lowpass = _Lowpass2(r.position_filter_hz, p.rate_hz, start) \
+            if r.position_filter_hz > 0 else None
         self.fmax = prof.max_force_n
         self.proxy = _Proxy(p, r, self.k, start, has_box)
         self.has_box = has_box
@@ -176,6 +250,8 @@ class _Scene:
 
     def render(self, q, v, enabled: bool):
         """(force [3] on the device, contact flag) for device position q and velocity v."""
+        if self.lowpass is not None:
+            q = self.lowpass(q)
         if not enabled:
             self.proxy.update(q, self.xb)     # the scene runs; the motors are off
             return (0.0, 0.0, 0.0), FREE
@@ -184,7 +260,7 @@ class _Scene:
         if pr.face is None:
             self._box(0.0, 0.0)
             return (0.0, 0.0, 0.0), FREE
-        f = [self.k * (pr.pos[j] - q[j]) for j in range(3)]
+        f = [self.k[j] * (pr.pos[j] - q[j]) for j in range(3)]
         ax, sign = pr.normal()
         vn = v[ax] * sign if pr.face in ("floor", "top") else (v[ax] - self.vb) * sign
         fn = max(f[ax] * sign - self.b * vn, 0.0)    # damping along the normal, never pulling
@@ -233,8 +309,9 @@ class _Scene:
 
 def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
                      params: SimParams | None = None, device: str = "omni",
-                     render: RenderParams = RenderParams()) -> Trace:
-    """One session of the virtual world; the same arguments give the same trace."""
+                     profile: str = DEFAULT_PROFILE, render: RenderParams | None = None) -> Trace:
+    """One session of the virtual world in ``profile`` (``SCENE_PROFILES``; ``render``
+    overrides its rendering parameters); the same arguments give the same trace."""
     if activity not in ACTIVITIES:
         raise ValueError(f"unknown activity {activity!r} (known: {', '.join(ACTIVITIES)})")
     prof = PROFILES[device]
@@ -248,9 +325,12 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
     t_on = p.start_s * rng.uniform(0.1, 0.2)
     t_off = p.duration_s - rng.uniform(1.0, 2.5)
     sense = Sense()
-    human = Human(p, rng, sense, activity)
+    render = render if render is not None else render_params(profile)
+    human = (SustainedHuman if render.behaviour == "sustained" else Human)(p, rng, sense,
+                                                                          activity)
     scene = _Scene(p, render, prof, human.pos, activity.startswith("dyn_"))
-    human.k_contact = scene.k             # the human regulates against the rendered stiffness
+    # the human regulates against the rendered stiffness: the floor's (z) and the box faces' (x)
+    human.k_contact, human.k_side = scene.k[2], scene.k[0]
     human.tap_lift, human.tap_standoff = render.tap_lift_m, render.tap_standoff_m
     human.tap_dwell, human.tap_hold = render.tap_dwell_s, render.tap_hold_s
     dev = _Device(p, human.pos)
@@ -265,6 +345,7 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "world": "virtual", "device": device,
             "rate_hz": p.rate_hz, "params": p.to_dict(), "render": dataclasses.asdict(render),
-            "stiffness_nm": scene.k, "damping_nsm": scene.b, "t_on_s": t_on, "t_off_s": t_off,
+            "profile": profile if render == SCENE_PROFILES.get(profile) else "custom",
+            "stiffness_nm": list(scene.k), "damping_nsm": scene.b, "t_on_s": t_on, "t_off_s": t_off,
             "units": {"t": "s", "pos": "m", "vel": "m/s", "force": "N"}}
     return Trace(np.arange(n) * dt, pos, vel, force, meta, contact)
