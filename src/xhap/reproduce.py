@@ -108,8 +108,9 @@ def intro(rt, origin: str) -> str:
     ds, s = rt.dataset, rt.split
     parts = ds.index()["splits"]
     how = ", ".join(f"{a}: by {h}" for a, h in s.how.items())
-    world = (f"<p><b>World:</b> the built-in {esc(rt.cfg.data.world)} world"
-             f"{' (' + esc(rt.cfg.data.device) + ', ' + esc(rt.cfg.data.profile) + ')' if rt.cfg.data.world == 'virtual' else ''}"
+    d = rt.cfg.data
+    profile = f" ({esc(d.device)}, {esc(d.profile)} profile)" if d.world == "virtual" else ""
+    world = (f"<p><b>World:</b> the built-in {esc(d.world)} world{profile}"
              f" (docs/data.md).</p>" if ds.root is None else "")
     lines = [world + f"<p><b>Dataset:</b> {esc(ds.describe())}. Split ({esc(how)}): "
              f"{len(s.train)} training, {len(s.val)} selection and {len(s.test)} reported "

@@ -11,20 +11,23 @@ from typing import ClassVar
 
 from ..activities import ACTIVITY_LABELS
 from ..features import regime, regime_by_activity
-from ..report import compare
+from ..report import compare, paper
 from ..report.html import esc, para, section, table
 from .base import Experiment, ReportContext, Table
 from .runtime import Runtime
 
-COLUMNS = ("contact_share", "df_p99_n", "df_share_above_005", "df_share_above_01",
+COLUMNS = ("contact_share", "zero_share", "rate_mean", "jerk_mean", "rate_contact",
+           "jerk_contact", "rate_p50", "rate_p99", "df_share_above_005", "df_share_above_01",
            "zoh_restored_005", "free_force_p50_n", "peak_force_n")
 
 
 def run(rt: Runtime, executor=None, done=None) -> DataResult:
     ds = rt.dataset
     test = rt.split.test
-    return DataResult(ds.name, "" if ds.root is not None else rt.cfg.data.world,
-                      rt.cfg.data.device, regime_by_activity(test), regime(test))
+    d = rt.cfg.data
+    return DataResult(ds.name, "" if ds.root is not None else d.world,
+                      d.device + (f", {d.profile}" if d.world == "virtual" else ""),
+                      regime_by_activity(test), regime(test))
 
 
 @dataclass(frozen=True)
@@ -53,20 +56,33 @@ class DataResult:
         rows = []
         for a, m in [*self.by_activity.items(), ("overall", self.overall)]:
             rows.append([ACTIVITY_LABELS.get(a, a), f"{100 * m['contact_share']:.1f}",
-                         f"{m['df_p99_n']:.3f}", f"{100 * m['df_share_above_005']:.2f}",
-                         f"{100 * m['df_share_above_01']:.2f}",
+                         f"{100 * m.get('zero_share', 0.0):.1f}",
+                         f"{m.get('rate_mean', 0.0):.4f}", f"{m.get('jerk_mean', 0.0):.4f}",
+                         f"{m.get('rate_contact', 0.0):.4f}", f"{m.get('jerk_contact', 0.0):.4f}",
+                         f"{m.get('rate_p50', 0.0):.4f} / {m.get('rate_p99', 0.0):.4f}",
+                         f"{100 * m['df_share_above_005']:.2f}",
                          f"{100 * m['zoh_restored_005']:.2f}", f"{m['free_force_p50_n']:.4f}",
                          f"{m['peak_force_n']:.2f}"])
+        pe = paper.EASY_HARD
+        rows.append(["paper (Sec. IV-C, xHAP's easy / hard regions)", "-", "-",
+                     f"~{pe['easy']['force_rate']} / ~{pe['hard']['force_rate']}",
+                     f"< {pe['easy']['force_jerk_below']} / < {pe['hard']['force_jerk_below']}",
+                     "-", "-", "-", "-", "-", "-", "≤ 3.3 (Omni)"])
         return section(self.title, table(
-            ["activity", "contact (%)", "|dF| p99 (N)", "|dF| > 0.05 N (%)", "|dF| > 0.1 N (%)",
+            ["activity", "contact (%)", "exactly 0 N (%)", "rate (N/step)", "jerk (N/step^2)",
+             "rate in contact", "jerk in contact", "rate p50 / p99", "|dF| > 0.05 N (%)",
              "zero-order hold restores at 0.05 N (%)", "|F| at rest in free space (N)",
-             "peak |F| (N)"], rows), para(self.summary()))
+             "peak |F| (N)"], rows),
+            para("Rate and jerk: the mean over the axes of |F[t] - F[t-1]| and "
+                 "|F[t] - 2 F[t-1] + F[t-2]|, as the paper's Sec. IV-C and the easy/hard "
+                 "table of the model section; the paper states them for its models' easy and "
+                 "hard regions only."), para(self.summary()))
 
     def summary(self) -> str:
         if not self.by_activity:
             return ""
         what = (f"the built-in <b>{esc(self.world)}</b> world" + (
-            f" ({esc(self.device)} device profile)" if self.world == "virtual" else "")
+            f" ({esc(self.device)} profile)" if self.world == "virtual" else "")
             if self.world else f"the dataset <b>{esc(self.dataset)}</b>")
         zoh = {a: m["zoh_restored_005"] for a, m in self.by_activity.items()}
         hard = compare.best(zoh)

@@ -186,12 +186,12 @@ class ModelTableResult:
         ours = eh.get("xhap") or next(iter(eh.values()))
         who = "xhap" if "xhap" in eh else next(iter(eh))
         ratio = {k: ours[k]["force_rate"] / pe[k]["force_rate"] for k in ("easy", "hard")}
+        within = {k: "within" if ours[k]["force_jerk"] < pe[k]["force_jerk_below"] else "above"
+                  for k in ("easy", "hard")}
         s = (f"{who}'s regions (hard: the 5-sample mean error above 0.05 N) have force rates "
              f"{ratio['easy']:.2f}x (easy) and {ratio['hard']:.2f}x (hard) the paper's; its "
-             f"jerk is {'within' if ours['easy']['force_jerk'] < pe['easy']['force_jerk_below'] else 'above'} "
-             f"the paper's easy bound and "
-             f"{'within' if ours['hard']['force_jerk'] < pe['hard']['force_jerk_below'] else 'above'} "
-             f"its hard bound.")
+             f"jerk is {within['easy']} the paper's easy bound and {within['hard']} its hard "
+             f"bound.")
         return ("<h3>Easy and hard regions (Sec. IV-C, Dyn. Push)</h3>" + table(
             ["model", "hard share (%)", "easy rate (N/step)", "easy jerk (N/step^2)",
              "hard rate (N/step)", "hard jerk (N/step^2)"], rows) + para(s))

@@ -48,6 +48,7 @@ class Human:
         # the stiffness the human's force regulation expects (the follower's, or the rendered)
         self.k_contact = p.robot_kp_nm
         self.k_side = p.robot_kp_nm         # the same along x (a movable object's faces)
+        self.backoff_m = 0.002              # pressing depth given up per sample near saturation
         # tapping: the height range above the surface a tap starts from, and the stand-off from
         # an object's face (m); the virtual world taps from higher, i.e. faster
         self.tap_lift = (0.003, 0.006)
@@ -97,7 +98,7 @@ class Human:
                                                                               + ph))
             felt = sign * (self.s.fx, self.s.fy, self.s.fz)[axis]
             if felt > 0.95 * p.device_max_force_n:       # reflex: back off near saturation
-                depth -= 0.002
+                depth -= self.backoff_m
             depth += min(vmax, max(-vmax, self.dt * gain * (f_des - felt)))
             depth = min(max(depth, -0.01), 0.03)
             pos = list(self.pos)

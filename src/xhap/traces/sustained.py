@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 
 from .behaviour import Human, min_jerk
-
+from .simulator import G
 
 # the light force of a hand resting the stylus on a surface between taps (hold 0.5-2 N [GK])
-REST_FORCE_N = (0.5, 1.0)
+REST_FORCE_N = (0.8, 1.5)
 
 
 class SustainedHuman(Human):
@@ -32,6 +32,9 @@ class SustainedHuman(Human):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.touching = False           # the stylus rests on the surface or the object
+        # near the device's peak force the hand eases off (50 mm/s), not jumps away: holding a
+        # stylus on a ringing wall, a person relaxes the push rather than lifting [GK]
+        self.backoff_m = 5e-5
 
     # ------------------------------------------------------------ primitives
     def _k_felt(self, axis: int) -> float:
@@ -81,7 +84,7 @@ class SustainedHuman(Human):
                 break
             yield
         # back to a light rest on the face (the hand relaxes after the reflex), held there
-        f_rest = rng.uniform(*REST_FORCE_N)
+        f_rest = rng.uniform(*REST_FORCE_N) if axis == 2 else self._face_rest()
         back = list(self.pos)
         back[axis] = contact_coord - sign * f_rest / self._k_felt(axis)
         t_back = rng.uniform(0.02, 0.04)
@@ -89,8 +92,8 @@ class SustainedHuman(Human):
         rest = max(0.05, period - t_up - t_down - t_back)
         if axis == 2:                # a fixed surface: the hand just rests there
             yield from self.pause(rest, grip=p.grip_gain)
-        else:                        # a movable object's face: keep a light force on it
-            yield from self.press(f_rest, rest, axis=axis, sign=sign, wander=0.1)
+        else:                        # a movable object's face: stay on it as it slides
+            yield from self._rest_on_face(-sign, f_rest, rest)
 
     # ------------------------------------------------------------ activities
     def _rb_push_hold(self):
@@ -137,6 +140,22 @@ class SustainedHuman(Human):
         yield from self.press(rng.uniform(*REST_FORCE_N), max(0.4, dist / rng.uniform(0.03, 0.08)),
                               slide=[x, y, 0.0])
 
+    def _rest_on_face(self, d: float, f: float, T: float, tau: float = 0.03):
+        """Rest on the object's face (pushing direction ``d``) under about ``f`` for T s,
+        following the face as the object slides (the hand tracks what it sees within ~30 ms)."""
+        self.grip = self.p.grip_gain
+        a = min(1.0, self.dt / tau)
+        for _ in range(max(1, int(round(T / self.dt)))):
+            target = self._face(d) + d * f / self._k_felt(0)
+            self.pos = [self.pos[0] + a * (target - self.pos[0]), self.pos[1], self.pos[2]]
+            yield
+
+    def _face_rest(self) -> float:
+        """A resting force on the object's face that does not push it: 30-80 % of its
+        ground friction (the hand feels where it starts to slide)."""
+        p = self.p
+        return self.rng.uniform(0.3, 0.8) * p.object_mu_s * p.object_mass_kg * G
+
     def _face(self, direction: float) -> float:
         return self.s.box_x if direction > 0 else self.s.box_x + self.p.object_width_m
 
@@ -148,7 +167,7 @@ class SustainedHuman(Human):
         yield from self.move([self._face(d) + d * 0.001, self.pos[1], self.pos[2]],
                              T=rng.uniform(0.3, 0.6))
         # strokes until the object nears the workspace edge, held against it in between
-        for _ in range(int(rng.integers(2, 6))):
+        for _ in range(int(rng.integers(3, 9))):
             cx = self.s.box_x + self.p.object_width_m / 2
             if cx * d > 0.04:
                 break
@@ -156,8 +175,7 @@ class SustainedHuman(Human):
             lead = rng.uniform(0.002, 0.005)
             yield from self.move([self._face(d) + d * (dist + lead), self.pos[1], self.pos[2]],
                                  T=dist / rng.uniform(0.02, 0.06), grip=self.p.grip_gain)
-            yield from self.press(rng.uniform(0.3, 0.8), rng.uniform(0.5, 2.0), axis=0,
-                                  sign=-d, wander=0.15)
+            yield from self._rest_on_face(d, self._face_rest(), rng.uniform(0.8, 2.5))
 
     def _dyn_tap(self):
         rng = self.rng
@@ -165,16 +183,11 @@ class SustainedHuman(Human):
         yield from self._go_to_face(d)
         yield from self.move([self._face(d) + d * 0.0005, self.pos[1], self.pos[2]],
                              T=rng.uniform(0.3, 0.5))
-        yield from self.press(rng.uniform(*REST_FORCE_N), rng.uniform(0.3, 0.6), axis=0, sign=-d)
+        yield from self._rest_on_face(d, self._face_rest(), rng.uniform(0.3, 0.6))
         for _ in range(int(rng.integers(6, 16))):
             cx = self.s.box_x + self.p.object_width_m / 2
             if cx * d > 0.045:
                 break
-            face = self._face(d)
-            if abs(self.pos[0] - face) > 0.0005:     # the object slid away: rest on it again
-                rest = face - (-d) * rng.uniform(*REST_FORCE_N) / self._k_felt(0)
-                yield from self.move([rest, self.pos[1], self.pos[2]], T=0.15,
-                                     grip=self.p.grip_gain)
             period = 1.0 / (self.p.tap_rate_hz * rng.uniform(0.85, 1.15))
             f = max(self.p.tap_peak_n * rng.uniform(0.6, 1.1), REST_FORCE_N[1] + 0.3)
             yield from self.strike(0, -d, self._face(d), f, period)

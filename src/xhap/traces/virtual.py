@@ -31,7 +31,7 @@ from .schema import ACTIVITIES, FREE, OBJECT, SURFACE, Trace
 from .simulator import G, _Device, _tremor, run_loop
 from .sustained import SustainedHuman
 
-VIRTUAL_VERSION = 3        # bump when the rendering changes: the cache key includes it
+VIRTUAL_VERSION = 4        # bump when the rendering changes: the cache key includes it
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,10 @@ class RenderParams:
     # the human's activity plans: "light" (brief contacts) or "sustained" (contact for most
     # of the session, as the activity names say); see .sustained
     behaviour: str = "light"
+    # the hand's grip in contact (the arm impedance's gain, SimParams.grip_gain; None: that
+    # value): a stylus held on a stiff wall is gripped harder (impedance rises with grip [S]
+    # van Beek 2015, qualitative; x2.5 [GK])
+    grip_gain: float | None = None
 
 
 # The virtual world's profiles (``data.profile``; docs/data.md, "Profiles").
@@ -92,7 +96,7 @@ SCENE_PROFILES = {
     # 2.31 N/mm are 0.13 N each); contact for most of every session
     "stiff-contact": RenderParams(damping_fraction=0.0, stiffness="datasheet",
                                   position_filter_hz=60.0, behaviour="sustained",
-                                  tap_lift_m=(0.004, 0.01)),
+                                  tap_lift_m=(0.004, 0.01), grip_gain=2.5),
 }
 DEFAULT_PROFILE = "stiff-contact"
 
@@ -326,6 +330,8 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
     t_off = p.duration_s - rng.uniform(1.0, 2.5)
     sense = Sense()
     render = render if render is not None else render_params(profile)
+    if render.grip_gain is not None:
+        p = dataclasses.replace(p, grip_gain=render.grip_gain)
     human = (SustainedHuman if render.behaviour == "sustained" else Human)(p, rng, sense,
                                                                           activity)
     scene = _Scene(p, render, prof, human.pos, activity.startswith("dyn_"))
