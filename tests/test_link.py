@@ -194,7 +194,8 @@ def test_min_snr_loss_counter_hook():
     base = min_snr(cfg.link, search, cfg.seed).min_snr_db
     # a receiver that restores every other loss needs a lower SNR
     half = min_snr(cfg.link, search, cfg.seed,
-                   loss_counter=lambda lost, i: int(lost.size - lost.size // 2)).min_snr_db
+                   loss_counter=lambda lost, i, limit: int(lost.size - lost.size // 2)
+                   ).min_snr_db
     assert half < base
 
 

@@ -47,15 +47,26 @@ def test_min_snr_sentence_says_whether_a_gap_exceeds_the_spread():
     assert "0.10 dB less SNR needed (not beyond the combined seed spread" in s
 
 
-def test_min_snr_at_the_raw_loss_floor_is_marked_as_a_bound():
-    curves = (_curve("baseline", 30.0, 0.4), _curve("xhap", 17.50, 0.04),
-              _curve("zoh", 18.2, 0.9))
+def test_min_snr_at_the_search_lower_end_is_marked_as_a_bound():
+    """≤ and its reason appear for a value flagged at search.lo_db, and only there; the gain
+    sentence says "at least" for it; there is no raw-loss floor any more."""
     ctx = ReportContext(Config())
-    at = MinSnrResult(curves, raw_floor_db={"qpsk:0.602": 17.52}).section(ctx)
-    assert "≤ 17.50 ± 0.04" in at and "raw-loss floor" in at and "17.52 dB" in at
-    assert "≤ 18.20" not in at                     # above the floor: a measurement
-    below = MinSnrResult(curves, raw_floor_db={"qpsk:0.602": 16.0}).section(ctx)
-    assert "≤" not in below and "raw-loss floor" not in below
+    free = MinSnrResult((_curve("baseline", 30.0, 0.4), _curve("xhap", 12.3, 0.5),
+                         _curve("zoh", 18.2, 0.9)), lo_db=-10.0)
+    html = free.section(ctx)
+    assert "≤" not in html and "lo_db" not in html and "floor" not in html
+    assert "Largest gain over the baseline at 0.1 N: <b>xhap</b>, 17.70 dB less SNR" in html
+    at_lo = dataclasses.replace(_curve("xhap", 15.0, 0.0), at_lo_bound=(True,))
+    res = MinSnrResult((_curve("baseline", 30.0, 0.4), at_lo, _curve("zoh", 18.2, 0.9)),
+                       lo_db=15.0)
+    html = res.section(ctx)
+    assert "≤ 15.00 ± 0.00" in html and "≤ 18.20" not in html
+    assert "search.lo_db reached: the target is met at the lower end of the search" in html
+    assert "<b>xhap</b>, at least 15.00 dB less SNR" in html
+    assert "xHAP gains at least 15.00 dB" in html
+    rows = res.to_json()["qpsk:0.602"]["paper"]
+    assert rows["xhap"][0]["at_lo_bound"] and "lower search.lo_db" in rows["xhap"][0]["bound"]
+    assert rows["zoh"][0]["at_lo_bound"] is False and "bound" not in rows["zoh"][0]
 
 
 def test_headline_threshold_comes_from_the_config():
@@ -109,3 +120,23 @@ def test_best_receiver_spread_uses_the_window_count():
     se = 2 * ((0.995 * 0.005 + 0.99 * 0.01) / 50_000) ** 0.5
     assert b["overall"] == "xhap" and abs(b["spread"] - se) < 1e-12
     assert b["learned_beats_classical"] is True               # 0.5 points > 0.11 points
+
+
+def test_fec_models_marks_values_at_the_search_lower_end():
+    from xhap.experiments.fec_models import FecModelsResult
+    from xhap.experiments.fec_models import Row as FecRow
+
+    m = "qpsk:0.602"
+    rows = {(m, "baseline"): FecRow(30.5, 26.1, 300.0, 400.0),
+            (m, "xhap"): FecRow(14.0, 10.0, 900.0, 1100.0, nr_ldpc_at_lo_bound=True),
+            (m, "zoh"): FecRow(18.0, 14.0, 700.0, 800.0)}
+    res = FecModelsResult((m,), 0.1, 1e-5, rows)
+    html = res.section(ReportContext(Config()))
+    assert "≤ 10.00" in html and "≥ 1100" in html and "≤ 14.00" not in html
+    assert "search.lo_db reached" in html
+    assert "Restoration buys at least 16.10 dB at best under NR LDPC (xhap)" in html
+    assert "16.50 dB at best under the heuristic" in html and "at least 16.50" not in html
+    assert "lower search.lo_db" in res.to_json()["bound"]
+    free = FecModelsResult((m,), 0.1, 1e-5, {k: dataclasses.replace(
+        r, nr_ldpc_at_lo_bound=False) for k, r in rows.items()})
+    assert "≤" not in free.section(ReportContext(Config())) and "bound" not in free.to_json()

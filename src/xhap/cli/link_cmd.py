@@ -112,6 +112,8 @@ def run_min_snr(args) -> int:
                                                                out["per_seed_db"])),
             ("target_plr", out["target_plr"]), ("steps", out["steps"]),
             ("mcs", out["mcs"]), ("code_rate", out["code_rate"])]
+    if res.at_lo_bound:
+        rows.append(("bound", out["bound"]))
     emit(args, out, rows)
     return 0
 

@@ -17,6 +17,7 @@ from ..config import parse_mcs
 from ..coverage.budget import d_max
 from ..errors import XhapError
 from ..link import nr_ldpc
+from ..link.search import LO_BOUND_REASON, at_lo_bound
 from ..report import compare, paper
 from ..report.html import para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table
@@ -59,9 +60,13 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsRe
             mine = ms.curve(m, n).at(E.coverage_threshold)[0]
             theirs = float(np.mean(got[(m, n)]))
             snr = {own: mine, other: theirs}
+            # a value at search.lo_db is a bound (the target is met at the search's lower end)
+            bound = {own: ms.bounded(m, n, E.coverage_threshold),
+                     other: any(at_lo_bound(v, cfg.search) for v in got[(m, n)])}
             rows[(m, n)] = Row(snr["heuristic"], snr["nr-ldpc"],
                                d_max(snr["heuristic"], cfg.coverage),
-                               d_max(snr["nr-ldpc"], cfg.coverage))
+                               d_max(snr["nr-ldpc"], cfg.coverage),
+                               bound["heuristic"], bound["nr-ldpc"])
     return FecModelsResult(tuple(items), E.coverage_threshold, cfg.search.target_plr, rows)
 
 
@@ -71,6 +76,13 @@ class Row:
     nr_ldpc_db: float
     heuristic_dmax_m: float
     nr_ldpc_dmax_m: float
+    # the min SNR is search.lo_db (an upper bound; d_max then a lower bound)
+    heuristic_at_lo_bound: bool = False
+    nr_ldpc_at_lo_bound: bool = False
+
+    @property
+    def bounded(self) -> bool:
+        return self.heuristic_at_lo_bound or self.nr_ldpc_at_lo_bound
 
 
 @dataclass(frozen=True)
@@ -86,6 +98,8 @@ class FecModelsResult:
         out: dict = {"threshold": self.threshold, "target_plr": self.target_plr, "mcs": {}}
         for (m, n), r in self.rows.items():
             out["mcs"].setdefault(m, {})[n] = dataclasses.asdict(r)
+        if any(r.bounded for r in self.rows.values()):
+            out["bound"] = LO_BOUND_REASON
         return out
 
     def table(self) -> Table:
@@ -108,13 +122,21 @@ class FecModelsResult:
                 if mm != m:
                     continue
                 pv = paper.min_snr(m, n, self.threshold)
-                rows.append([n, f"{r.heuristic_db:.2f}", f"{r.nr_ldpc_db:.2f}",
-                             "-" if pv is None else f"{pv:.2f}", f"{r.heuristic_dmax_m:.0f}",
-                             f"{r.nr_ldpc_dmax_m:.0f}"])
+                le_h, le_n = ("≤ " if b else "" for b in (r.heuristic_at_lo_bound,
+                                                          r.nr_ldpc_at_lo_bound))
+                ge_h, ge_n = ("≥ " if b else "" for b in (r.heuristic_at_lo_bound,
+                                                          r.nr_ldpc_at_lo_bound))
+                rows.append([n, f"{le_h}{r.heuristic_db:.2f}", f"{le_n}{r.nr_ldpc_db:.2f}",
+                             "-" if pv is None else f"{pv:.2f}",
+                             f"{ge_h}{r.heuristic_dmax_m:.0f}", f"{ge_n}{r.nr_ldpc_dmax_m:.0f}"])
             body.append(f"<h3>{m}</h3>" + table(
                 ["model", "min SNR, heuristic FEC (dB)", "min SNR, 5G NR LDPC (dB)",
                  "paper (dB)", "d_max heuristic (m)", "d_max NR LDPC (m)"], rows))
-        return section(self.title, "".join(body), para(self.summary()))
+        parts = [para(self.summary())]
+        if any(r.bounded for r in self.rows.values()):
+            parts.append(para(f"≤ (and ≥ for d_max): {LO_BOUND_REASON}. There the true "
+                              f"minimum SNR is at or below the value shown."))
+        return section(self.title, "".join(body), *parts)
 
     def summary(self) -> str:
         m = self.mcs_list[0]
@@ -125,14 +147,19 @@ class FecModelsResult:
         shift = base.heuristic_db - base.nr_ldpc_db
         ldpc = {n: r.nr_ldpc_db for n, r in mine.items()}
         best = compare.leaders(ldpc, lower_is_better=True)
-        heur_gain = base.heuristic_db - min(r.heuristic_db for r in mine.values())
+        heur = {n: r.heuristic_db for n, r in mine.items()}
+        heur_gain = base.heuristic_db - min(heur.values())
+        ldpc_least = "at least " if any(mine[n].nr_ldpc_at_lo_bound for n in best) else ""
+        heur_least = "at least " if any(mine[n].heuristic_at_lo_bound for n in
+                                        compare.leaders(heur, lower_is_better=True)) else ""
         return (f"{m}, T = {self.threshold:g} N, effective PLR {self.target_plr:g}: with the 5G "
                 f"NR LDPC code the baseline needs {base.nr_ldpc_db:.2f} dB, "
                 f"{abs(shift):.2f} dB {'less' if shift > 0 else 'more'} than under the "
                 f"heuristic gain ({base.heuristic_db:.2f} dB, calibrated to the paper's "
-                f"30.82 dB). Restoration buys {base.nr_ldpc_db - min(ldpc.values()):.2f} dB at "
-                f"best under NR LDPC ({compare.names_phrase(best)}), "
-                f"{heur_gain:.2f} dB at best under the heuristic.")
+                f"30.82 dB). Restoration buys {ldpc_least}"
+                f"{base.nr_ldpc_db - min(ldpc.values()):.2f} dB at best under NR LDPC "
+                f"({compare.names_phrase(best)}), {heur_least}{heur_gain:.2f} dB at best under "
+                f"the heuristic.")
 
 
 EXPERIMENT = Experiment("fec-models", "fec_models", "both FEC models", run, ("min_snr",))

@@ -1,27 +1,29 @@
 """Minimum SNR versus restoration threshold for the target effective PLR (fig.
 snr_vs_threshold): the no-restoration baseline and every estimator, per MCS, in paper mode and
 (optionally) deployable mode, as the mean and spread over seeds.
+
+The search restores the losses at every trial SNR, whatever the raw PLR (the restorer's count
+stops once the limit is exceeded, :meth:`xhap.restoration.StreamRestorer.unrestored`); the only
+bound is the search's lower end ``search.lo_db``, flagged per threshold (``at_lo_bound``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
 from ..config import parse_mcs
-from ..link.search import min_snr_single
+from ..link.search import LO_BOUND_REASON, at_lo_bound, min_snr_single
 from ..plotting import save_figure
 from ..report import compare, paper
 from ..report.figures import color
 from ..report.html import para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table, nearest
 from .runtime import Executor, Runtime, link_for
-
-FLOOR = "_raw_floor"      # a pseudo-model: the SNR where the raw PLR reaches max_raw_plr
 
 
 @dataclass(frozen=True)
@@ -35,41 +37,57 @@ class Curve:
     mean_db: tuple[float, ...]
     spread_db: tuple[float, ...]     # std over seeds (0 with one seed)
     per_seed_db: tuple[tuple[float, ...], ...]   # [threshold][seed]
+    # [threshold]: some seed's search stopped at search.lo_db (the target is met there), so
+    # the mean is an upper bound, not a measurement; () for none
+    at_lo_bound: tuple[bool, ...] = ()
+
+    def _j(self, T: float) -> int:
+        return nearest(range(len(self.thresholds)), T, key=lambda j: self.thresholds[j])
 
     def at(self, T: float) -> tuple[float, float]:
         """(mean, spread) at the threshold nearest ``T``."""
-        j = nearest(range(len(self.thresholds)), T, key=lambda j: self.thresholds[j])
+        j = self._j(T)
         return self.mean_db[j], self.spread_db[j]
 
+    def bound(self, j: int) -> bool:
+        return bool(self.at_lo_bound[j]) if j < len(self.at_lo_bound) else False
+
+    def bound_at(self, T: float) -> bool:
+        """Whether the value at the threshold nearest ``T`` is the search's lower end."""
+        return self.bound(self._j(T))
+
     def rows(self) -> list[dict]:
-        return [{"threshold": T, "min_snr_db": m, "spread_db": s, "per_seed_db": list(p)}
-                for T, m, s, p in zip(self.thresholds, self.mean_db, self.spread_db,
-                                      self.per_seed_db)]
+        out = []
+        for j, (T, m, s, p) in enumerate(zip(self.thresholds, self.mean_db, self.spread_db,
+                                             self.per_seed_db)):
+            r = {"threshold": T, "min_snr_db": m, "spread_db": s, "per_seed_db": list(p),
+                 "at_lo_bound": self.bound(j)}
+            if self.bound(j):
+                r["bound"] = LO_BOUND_REASON
+            out.append(r)
+        return out
 
 
 def search_one(rt: Runtime, name: str, link, threshold: float, mode: str,
                seed_index: int) -> float:
     """Min SNR of ``name`` on ``link`` for one seed: the experiments' search (``E.steps``,
     ``E.tol_db``) with restoration at ``threshold`` in ``mode``; the baseline restores
-    nothing. Shared by the min-SNR, FEC-model and capacity experiments."""
+    nothing. Every trial SNR is restored, at any raw PLR; a value equal to ``search.lo_db``
+    is a bound (:func:`xhap.link.search.at_lo_bound` with ``rt.cfg.search``). Shared by the
+    min-SNR, FEC-model and capacity experiments."""
     cfg, E = rt.cfg, rt.cfg.experiments
     search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db)
-    counter = None if name == BASELINE else rt.restorer(name).loss_counter(
-        threshold, mode, E.steps, E.max_raw_plr)
+    counter = None if name == BASELINE else rt.restorer(name).loss_counter(threshold, mode)
     return min_snr_single(link, search, cfg.seed, seed_index, counter)
 
 
 def point(rt: Runtime, name: str, mcs_item: str, mode: str, seed_index: int,
           thresholds: tuple) -> list[float]:
     """Min SNR of one estimator (or the baseline) for one seed, at every threshold."""
-    cfg, E = rt.cfg, rt.cfg.experiments
+    cfg = rt.cfg
     link = link_for(cfg, *parse_mcs(mcs_item))
     if name == BASELINE:
         return [search_one(rt, name, link, 0.0, mode, seed_index)] * len(thresholds)
-    if name == FLOOR:           # where the raw PLR reaches max_raw_plr: no search goes below
-        search = dataclasses.replace(cfg.search, steps=E.steps, seeds=1, tol_db=E.tol_db,
-                                     target_plr=E.max_raw_plr)
-        return [min_snr_single(link, search, cfg.seed, seed_index)] * len(thresholds)
     return [search_one(rt, name, link, T, mode, seed_index) for T in thresholds]
 
 
@@ -81,7 +99,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
     for m in E.min_snr_mcs:
         for mode in modes:
             ths = tuple(E.thresholds) if mode == "paper" else tuple(E.deployable_thresholds)
-            for n in [BASELINE, *rt.names, FLOOR] if mode == "paper" else rt.names:
+            for n in [BASELINE, *rt.names] if mode == "paper" else rt.names:
                 for s in range(E.seeds):
                     tasks.append((n, m, mode, s, ths))
                     keys.append((m, mode, n, ths))
@@ -89,19 +107,18 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
     groups: dict = {}
     for k, v in zip(keys, vals):
         groups.setdefault(k, []).append(v)
-    curves, floors = [], {}
+    curves = []
+    search = rt.cfg.search
     for (m, mode, n, ths), per_seed in groups.items():
-        if n == FLOOR:
-            floors[m] = float(np.max(np.asarray(per_seed)[:, 0]))
-            continue
         arr = np.asarray(per_seed)                     # [seeds, thresholds]
         sd = arr.std(axis=0, ddof=1) if arr.shape[0] > 1 else np.zeros(arr.shape[1])
         curves.append(Curve(m, mode, n, tuple(float(T) for T in ths),
                             tuple(float(x) for x in arr.mean(axis=0)),
                             tuple(float(x) for x in sd),
-                            tuple(tuple(float(x) for x in arr[:, j]) for j in range(len(ths)))))
-    return MinSnrResult(tuple(curves), rt.cfg.search.target_plr, floors, E.max_raw_plr,
-                        E.tol_db)
+                            tuple(tuple(float(x) for x in arr[:, j]) for j in range(len(ths))),
+                            tuple(any(at_lo_bound(float(x), search) for x in arr[:, j])
+                                  for j in range(len(ths)))))
+    return MinSnrResult(tuple(curves), search.target_plr, search.lo_db)
 
 
 @dataclass(frozen=True)
@@ -110,16 +127,12 @@ class MinSnrResult:
     title: ClassVar[str] = "Minimum SNR versus restoration threshold (fig. snr_vs_threshold)"
     curves: tuple[Curve, ...] = ()
     target_plr: float = 1e-5
-    # per MCS, the largest over seeds of the SNR at which the raw PLR falls to max_raw_plr:
-    # the search counts every SNR below it as failing without restoring (the shortcut of
-    # docs/experiments.md), so a minimum SNR at it is an upper bound, not a measurement
-    raw_floor_db: dict = field(default_factory=dict)
-    max_raw_plr: float = 0.02
-    tol_db: float = 0.1
+    # the search's lower end: a curve's value there is flagged (Curve.at_lo_bound), a bound
+    lo_db: float = -10.0
 
-    def at_floor(self, mcs: str, value_db: float) -> bool:
-        f = self.raw_floor_db.get(mcs)
-        return f is not None and value_db <= f + self.tol_db
+    def bounded(self, mcs: str, model: str, T: float, mode: str = "paper") -> bool:
+        c = self.curve(mcs, model, mode)
+        return c is not None and c.bound_at(T)
 
     @property
     def mcs_list(self) -> list[str]:
@@ -133,19 +146,18 @@ class MinSnrResult:
                      if c.mcs == mcs and c.model == model and c.mode == mode), None)
 
     def to_json(self) -> dict:
-        """{mcs: {"paper": {model: [rows]}, "deployable": {model: [rows]}}}."""
+        """{mcs: {"paper": {model: [rows]}, "deployable": {model: [rows]}}}; a row at the
+        search's lower end has ``at_lo_bound`` true and its ``bound`` reason."""
         out: dict = {}
         for c in self.curves:
             out.setdefault(c.mcs, {}).setdefault(c.mode, {})[c.model] = c.rows()
-        for m, f in self.raw_floor_db.items():
-            out.setdefault(m, {})["raw_floor_db"] = f
         return out
 
     def table(self) -> Table:
-        rows = tuple((c.mcs, c.model, c.mode, T, m, s) for c in self.curves
-                     for T, m, s in zip(c.thresholds, c.mean_db, c.spread_db))
+        rows = tuple((c.mcs, c.model, c.mode, T, m, s, c.bound(j)) for c in self.curves
+                     for j, (T, m, s) in enumerate(zip(c.thresholds, c.mean_db, c.spread_db)))
         return Table("min_snr", ("mcs", "model", "mode", "threshold", "min_snr_db",
-                                 "spread_db"), rows)
+                                 "spread_db", "at_lo_bound"), rows)
 
     def figures(self, out: Path) -> list[Path]:
         items = self.mcs_list
@@ -177,26 +189,23 @@ class MinSnrResult:
                 mean, sd = self.curve(mcs, n).at(T)
                 dep = self.curve(mcs, n, "deployable")
                 pv = paper.min_snr(mcs, n, T)
-                bound = "≤ " if n != BASELINE and self.at_floor(mcs, mean) else ""
+                bound = "≤ " if self.bounded(mcs, n, T) else ""
+                dbound = "≤ " if self.bounded(mcs, n, T, "deployable") else ""
                 rows.append([n, f"{bound}{mean:.2f} ± {sd:.2f}",
-                             "-" if dep is None else f"{dep.at(T)[0]:.2f}",
+                             "-" if dep is None else f"{dbound}{dep.at(T)[0]:.2f}",
                              "-" if pv is None else f"{pv:.2f}",
                              "-" if pv is None else compare.versus(mean, pv, " dB")])
             parts.append(f"<h3>{mcs}, T_thr = {T:g} N</h3>" + table(
                 ["model", "min SNR (dB, paper mode, mean ± std over seeds)",
                  "deployable mode (dB)", "paper (dB)", "difference"], rows))
         parts.append(para(self.summary(T)))
-        floored = [m for m in self.mcs_list if any(
-            self.at_floor(m, self.curve(m, n).at(T)[0]) for n in self.models(m) if n != BASELINE)]
-        if floored:
-            where = ", ".join(f"{m}: {self.raw_floor_db[m]:.2f} dB" for m in floored)
+        marked = [f"{m} {n}" + (" (deployable)" if mode == "deployable" else "")
+                  for m in self.mcs_list for mode in ("paper", "deployable")
+                  for n in self.models(m, mode) if self.bounded(m, n, T, mode)]
+        if marked:
             parts.append(para(
-                f"≤ marks a minimum SNR at the search's raw-loss floor (where the raw PLR "
-                f"falls to {self.max_raw_plr:g}; {where}): "
-                f"below it the search counts a point as failing without restoring, so those "
-                f"estimators' true minimum SNR is at or below the value shown, and they cannot "
-                f"be ranked against each other there (raise experiments.max_raw_plr to look "
-                f"further, at a higher cost)."))
+                f"≤ ({', '.join(marked)}): {LO_BOUND_REASON} ({self.lo_db:g} dB). There the "
+                f"true minimum SNR is at or below the value shown."))
         return section(self.title, *parts)
 
     def summary(self, T: float) -> str:
@@ -213,17 +222,24 @@ class MinSnrResult:
                   f"calibrated to the paper's {pb:.2f} dB (docs/link-model.md)")
         s += "."
         gains = {n: b - self.curve(mcs, n).at(T)[0] for n in self.models(mcs) if n != BASELINE}
+        if gains and self.bounded(mcs, BASELINE, T):
+            s += (f" The baseline itself meets the target at search.lo_db ({self.lo_db:g} dB): "
+                  f"no gain can be measured (lower search.lo_db).")
+            gains = {}
         if gains:
-            top = compare.best(gains, lower_is_better=False)
+            tops = compare.leaders(gains, lower_is_better=False)
+            top = tops[0]
             g, gsd = gains[top], compare.combined(bsd, self.curve(mcs, top).at(T)[1])
-            s += (f" Largest gain over the baseline at {T:g} N: <b>{top}</b>, "
+            least = "at least " if self.bounded(mcs, top, T) else ""
+            s += (f" Largest gain over the baseline at {T:g} N: "
+                  f"{compare.names_phrase([f'<b>{n}</b>' for n in tops])}, {least}"
                   f"{compare.more_or_less(g, ' dB', 'less SNR', 'more SNR')} needed "
                   f"({'beyond' if g > gsd else 'not beyond'} the combined seed spread "
                   f"{gsd:.2f} dB).")
             if "xhap" in gains and paper.min_snr(mcs, "xhap", T) is not None and pb is not None:
                 pg = pb - paper.min_snr(mcs, "xhap", T)
-                s += (f" xHAP gains {gains['xhap']:.2f} dB (paper {pg:.2f} dB); the gain "
-                      f"follows the estimator's restoration rate at {T:g} N on our data.")
+                least = "at least " if self.bounded(mcs, "xhap", T) else ""
+                s += f" xHAP gains {least}{gains['xhap']:.2f} dB (paper {pg:.2f} dB)."
         other = self.mcs_list[1] if len(self.mcs_list) > 1 else None
         if other and self.curve(other, BASELINE):
             d = self.curve(other, BASELINE).at(T)[0] - b
@@ -232,6 +248,8 @@ class MinSnrResult:
             if "xhap" in gains and self.curve(other, "xhap"):
                 dx = self.curve(other, "xhap").at(T)[0] - self.curve(mcs, "xhap").at(T)[0]
                 s += f", with xHAP {compare.more_or_less(dx, ' dB')}"
+                if self.bounded(other, "xhap", T) or self.bounded(mcs, "xhap", T):
+                    s += " (between values of which one is at search.lo_db, a bound)"
                 if paper.XHAP_16QAM_EXTRA_DB is not None and other.startswith("16qam"):
                     s += f" (paper: about {paper.XHAP_16QAM_EXTRA_DB:.0f} dB more with xHAP)"
             s += "."

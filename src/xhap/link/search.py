@@ -4,8 +4,16 @@ For one seed the channel draws are made once and reused at every trial mu, so th
 count is non-increasing in mu and the bisection is well defined. Several seeds give the spread
 of the answer: at PLR 1e-5 over 1e6 steps only ~10 losses decide it.
 
-Restoration plugs in through ``loss_counter(lost_indices, draws_index) -> int``: the number of
-losses left after restoration (default: all of them).
+Restoration plugs in through ``loss_counter(lost_indices, draws_index, limit) -> int``: the
+number of losses left after restoration (default: all of them). A trial SNR fails when that
+number exceeds ``limit = target_plr * steps``, so the counter may stop early: it must return the
+exact count when the count is <= ``limit`` and any number > ``limit`` otherwise (the restorer's
+counter, :meth:`xhap.restoration.StreamRestorer.unrestored`, returns a lower bound then). The
+decisions, and so the answer, are those of a full count at any raw PLR.
+
+Only the configured lower end stops the search: where the target is already met at
+``search.lo_db`` the answer is ``lo_db`` itself, an upper bound on the minimum SNR
+(:func:`at_lo_bound`, :data:`LO_BOUND_REASON`).
 """
 
 from __future__ import annotations
@@ -21,7 +29,19 @@ from ..numerics import bisect_edge
 from .channel import CHUNK, segments
 from .simulate import CAP, RawFails, candidates, lost_indices, merge_candidates
 
-LossCounter = Callable[[np.ndarray, int], int]
+# loss_counter(lost steps, seed index, limit) -> losses left after restoration: exact when
+# <= limit, any number > limit otherwise (see the module docstring)
+LossCounter = Callable[[np.ndarray, int, float], int]
+
+LO_BOUND_REASON = ("search.lo_db reached: the target is met at the lower end of the search; "
+                   "lower search.lo_db")
+
+
+def at_lo_bound(value_db: float, search: SearchConfig) -> bool:
+    """Whether a minimum SNR of :func:`min_snr_single` is the search's lower end (the target
+    is met at ``search.lo_db``): then it is an upper bound, not a measurement. A bisected
+    value is always above ``lo_db``."""
+    return bool(value_db <= search.lo_db)
 
 
 def min_snr_single(link: LinkConfig, search: SearchConfig, seed: int, seed_index: int = 0,
@@ -58,7 +78,7 @@ def _fails(link: LinkConfig, search: SearchConfig, seed_index: int,
         return RawFails(link, limit)
 
     def fails(d, mu: float) -> bool:
-        return loss_counter(lost_indices(d, mu, link), seed_index) > limit
+        return loss_counter(lost_indices(d, mu, link), seed_index, limit) > limit
 
     return fails
 
@@ -72,7 +92,7 @@ def _bisect(draws, floor: float, fails, search: SearchConfig) -> float:
         raise XhapError(f"target PLR {search.target_plr:g} not reached even at "
                         f"{hi:g} dB mean SNR (raise search.hi_db)")
     if ok(lo):
-        return lo
+        return lo                   # a bound: at_lo_bound(lo, search)
     return bisect_edge(ok, lo, hi, search.tol_db)[1]
 
 
@@ -107,15 +127,24 @@ class MinSnrResult:
     per_seed_db: list[float] = field(default_factory=list)
     target_plr: float = 1e-5
     steps: int = 0
+    # per seed: the search stopped at search.lo_db (the value is an upper bound there)
+    per_seed_at_lo_bound: list[bool] = field(default_factory=list)
 
     @property
     def seeds(self) -> int:
         return len(self.per_seed_db)
 
+    @property
+    def at_lo_bound(self) -> bool:
+        return any(self.per_seed_at_lo_bound)
+
     def to_dict(self) -> dict:
-        return {"min_snr_db": self.min_snr_db, "seeds": self.seeds, "spread_db": self.spread_db,
-                "per_seed_db": self.per_seed_db, "target_plr": self.target_plr,
-                "steps": self.steps}
+        out = {"min_snr_db": self.min_snr_db, "seeds": self.seeds, "spread_db": self.spread_db,
+               "per_seed_db": self.per_seed_db, "target_plr": self.target_plr,
+               "steps": self.steps, "at_lo_bound": self.at_lo_bound}
+        if self.at_lo_bound:
+            out.update(per_seed_at_lo_bound=self.per_seed_at_lo_bound, bound=LO_BOUND_REASON)
+        return out
 
 
 def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
@@ -124,8 +153,10 @@ def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
     """Minimum SNR over ``search.seeds`` independent channel realisations.
 
     ``min_snr_db`` is the mean over seeds and ``spread_db`` their sample standard deviation
-    (0 for a single seed). A parallel ``executor`` spreads the seeds and the segments of each
-    seed's run over its workers (raw counts; the same answer as serially).
+    (0 for a single seed); a seed whose search stopped at ``search.lo_db`` is flagged in
+    ``per_seed_at_lo_bound`` (the mean is then an upper bound). A parallel ``executor``
+    spreads the seeds and the segments of each seed's run over its workers (raw counts; the
+    same answer as serially).
     """
     if _split(executor, loss_counter):
         vals = min_snr_parallel(link, search, seed, list(range(search.seeds)), executor,
@@ -137,4 +168,5 @@ def min_snr(link: LinkConfig, search: SearchConfig, seed: int,
     spread = float(arr.std(ddof=1)) if arr.size > 1 else 0.0
     return MinSnrResult(min_snr_db=float(arr.mean()), spread_db=spread,
                         per_seed_db=[float(v) for v in vals], target_plr=search.target_plr,
-                        steps=search.steps)
+                        steps=search.steps,
+                        per_seed_at_lo_bound=[at_lo_bound(v, search) for v in vals])
