@@ -19,7 +19,8 @@ def table(res: dict) -> str:
     names = list(ms)
     at = {n: min(ms[n], key=lambda r: abs(r["threshold"] - T)) for n in names}
     lines = ["| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|",
-             "| ours (dB) | " + " | ".join(f"{at[n]['min_snr_db']:.2f} ± {at[n]['spread_db']:.2f}"
+             "| ours (dB) | " + " | ".join(("≤ " if at[n].get("at_lo_bound") else "")
+                                         + f"{at[n]['min_snr_db']:.2f} ± {at[n]['spread_db']:.2f}"
                                          for n in names) + " |",
              "| paper (dB) | " + " | ".join(
                  f"{paper.min_snr(paper.MIN_SNR_MCS, n, T):.2f}"
@@ -36,15 +37,22 @@ def table(res: dict) -> str:
             f"{n} {100 * h['restoration_005'][h['steps'].index(10)]:.1f} %" for n, h in burst)
             + ".")
     cap = res.get("capacity", {})
-    if cap.get("models"):
-        w = cap["bandwidths_mhz"][-1]
-        base = cap["models"]["baseline"]["admitted"][-1]
-        acc += (f"\n\nCapacity at {w:g} MHz (users, mean ± 95 % CI over {cap['drops']} drops; "
-                "paper: 89 baseline, +59.6 % with xHAP): " + ", ".join(
-                    f"{n} {m['admitted'][-1]:.1f} ± {m['ci95'][-1]:.1f}"
-                    + (f" ({100 * (m['admitted'][-1] / base - 1):+.1f} %)"
-                       if n != "baseline" and base else "")
-                    for n, m in cap["models"].items()) + ".")
+    head = cap.get("headline")
+    if cap.get("models") and head:
+        w = head["bandwidth_mhz"]
+        if head["radius_m"] is None:
+            acc += (f"\n\nCapacity at {w:g} MHz: some receiver reaches the band's ceiling "
+                    f"({head['ceiling_users']} users) at every radius of the sweep, so no gain "
+                    "is given.")
+        else:
+            acc += (f"\n\nCapacity at {w:g} MHz in a {head['radius_m']:g} m cell, the smallest "
+                    f"radius where no receiver reaches the band's ceiling of "
+                    f"{head['ceiling_users']} users (users, mean ± 95 % CI over "
+                    f"{cap['drops']} drops; paper: 89 baseline, +59.6 % with xHAP): "
+                    + ", ".join(f"{n} {a:.1f} ± {head['ci95'][n]:.1f}"
+                                + (f" ({100 * head['gain'][n]:+.1f} %)"
+                                   if head["gain"].get(n) is not None else "")
+                                for n, a in head["admitted"].items()) + ".")
     return "\n".join(lines) + "\n\n" + acc
 
 

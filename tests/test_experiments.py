@@ -12,7 +12,7 @@ from conftest import need
 from xhap.config import Config
 from xhap.experiments import Executor, Runtime, burst, min_snr
 from xhap.experiments.burst import force_bursts, max_tolerated
-from xhap.experiments.capacity import admitted, drop_snrs, res_per_copy
+from xhap.experiments.capacity_model import admitted, drop_snrs, res_per_copy
 
 SMALL = {"experiments.estimators": ["zoh", "linear"], "experiments.steps": 20_000,
          "experiments.sweep_steps": 20_000, "experiments.seeds": 2,
@@ -67,6 +67,48 @@ def test_force_bursts_and_max_tolerated():
     assert max_tolerated(rows, 0, 1e-5) == 2
 
 
+def test_burst_ranking_and_saturation():
+    """held(): the longest burst per receiver from the rows (max_tolerated), 'all' where every
+    restoring receiver holds the target at every length tried, 'none' where none holds it at
+    the shortest; the sentences rank the separated rows and name the saturated ones."""
+    from xhap.experiments.burst import BurstResult, Point
+
+    L = (1, 2, 4, 8)
+
+    def rows(ok_up_to):          # per threshold: the longest length that holds (0: none)
+        return {str(b): {"raw_plr": 0.0,
+                         "effective_plr": [0.0 if b <= u else 1e-3 for u in ok_up_to]}
+                for b in L}
+
+    pts = (Point("baseline", 20.0, "paper", 99, rows([0, 0])),
+           Point("xhap", 20.0, "paper", 99, rows([8, 8])),
+           Point("zoh", 20.0, "paper", 99, rows([8, 0])),
+           Point("baseline", 30.0, "paper", 99, rows([0, 0])),
+           Point("xhap", 30.0, "paper", 99, rows([2, 4])),
+           Point("zoh", 30.0, "paper", 99, rows([1, 0])))
+    res = BurstResult(L, (0.1, 0.2), 200_000, 1e-5, pts)
+    held = {(h["snr_db"], h["threshold"]): h for h in res.held()}
+    assert held[(20.0, 0.1)]["saturated"] == "all"
+    assert held[(20.0, 0.2)]["saturated"] is None
+    assert held[(30.0, 0.1)]["max_burst"] == {"baseline": 0, "xhap": 2, "zoh": 1}
+    assert held[(30.0, 0.2)]["saturated"] is None
+    s = res.summary()
+    assert ("At 20 dB, T_thr 0.1 N every restoring receiver holds effective PLR 1e-05 at "
+            "every length tried") in s and "does not rank xhap and zoh" in s
+    assert "At 30 dB, T_thr 0.1 N the longest burst held: xhap 2, zoh 1, baseline 0" in s
+    assert "xHAP 2-3 vs paper 2" in s and "xHAP 4-7 vs paper 5" in s
+    none = BurstResult(L, (0.1,), 200_000, 1e-5,
+                       (Point("zoh", 30.0, "paper", 99, rows([0])),
+                        Point("xhap", 30.0, "paper", 99, rows([0]))))
+    assert none.held()[0]["saturated"] == "none"
+    assert "no restoring receiver holds" in none.summary()
+    tie = BurstResult(L, (0.1,), 200_000, 1e-5,
+                      (Point("zoh", 30.0, "paper", 99, rows([2])),
+                       Point("xhap", 30.0, "paper", 99, rows([2]))))
+    assert "a tie, the lengths tried do not rank them" in tie.summary()
+    assert res.to_json()["points"][1]["max_burst"] == [8, 8]
+
+
 def test_capacity_admission_against_a_naive_loop():
     """Admission = the most users whose copies fit: checked against trying every subset size
     with the cheapest users, and the copies each user needs by a plain loop."""
@@ -105,15 +147,16 @@ def test_capacity_drops_follow_the_link_budget():
     from xhap.coverage.budget import coverage_probability
 
     cfg = Config().replace(**{"experiments.capacity_users": 20000})
-    snr = drop_snrs(cfg, 0)
-    assert snr.shape == (20000,)
-    # share of users above S equals the area average of p_cov(d, S) over the disc
-    r = np.linspace(cfg.coverage.d_min_m, cfg.experiments.capacity_radius_m, 4001)
-    for S in (20.0, 30.0, 40.0):
-        p = coverage_probability(r, S, cfg.coverage)
-        want = np.trapezoid(p * r, r) / np.trapezoid(r, r)
-        assert (snr >= S).mean() == pytest.approx(want, abs=0.015)
-    assert not np.array_equal(snr, drop_snrs(cfg, 1))
+    for R in (250.0, 800.0):
+        snr = drop_snrs(cfg, 0, R)
+        assert snr.shape == (20000,)
+        # share of users above S equals the area average of p_cov(d, S) over the disc
+        r = np.linspace(cfg.coverage.d_min_m, R, 4001)
+        for S in (10.0, 20.0, 30.0, 40.0):
+            p = coverage_probability(r, S, cfg.coverage)
+            want = np.trapezoid(p * r, r) / np.trapezoid(r, r)
+            assert (snr >= S).mean() == pytest.approx(want, abs=0.015)
+        assert not np.array_equal(snr, drop_snrs(cfg, 1, R))
 
 
 @pytest.mark.slow
@@ -136,8 +179,17 @@ def test_quick_reproduction_report(tmp_path):
     assert set(figs) == {"estimated_vs_truth", "mse_models", "rolling_mse",
                          "restoration_rate_vs_threshold", "easy_hard", "force_dynamics",
                          "snr_vs_threshold", "cell_edge", "mcs_all", "burst_error",
-                         "network_capacity", "horizon"}
+                         "network_capacity", "capacity_radius", "horizon"}
     assert html.count("paper") > 20
+    # no raw-loss floor: "≤" in the min-SNR and FEC sections only where a search stopped at
+    # search.lo_db (the row's at_lo_bound), with that reason
+    bounded = any(r["at_lo_bound"] for modes in data["min_snr"].values()
+                  for rows in modes.values() for rs in rows.values() for r in rs)
+    secs = {t: html[html.index(f"<h2>{t}"):].split("</section>")[0]
+            for t in ("Minimum SNR versus", "Minimum SNR and coverage under both FEC models")}
+    for sec in secs.values():
+        assert ("≤" in sec) == ("search.lo_db reached" in sec) and "floor" not in sec
+    assert ("≤" in secs["Minimum SNR versus"]) == bounded
     assert res["seconds"] < 600
     _check_values(data)
     for name in ("model_table", "min_snr", "coverage", "fec_models", "mcs", "burst", "capacity"):
@@ -170,14 +222,57 @@ def _check_values(data):
         assert r["nr_ldpc_db"] <= fec["baseline"]["nr_ldpc_db"] + 1e-9, name
         assert r["nr_ldpc_dmax_m"] >= fec["baseline"]["nr_ldpc_dmax_m"] - 1e-6, name
     cap = data["capacity"]["models"]
-    for name, r in cap.items():
-        assert r["admitted"] == sorted(r["admitted"]), name
-        assert len(r["ci95"]) == len(r["admitted"])
+    ceil = data["capacity"]["ceiling_users"]
+    for name, r in cap.items():                  # admitted[radius][bandwidth]
+        for row in r["admitted"]:                # grows with the band, never above its ceiling
+            assert row == sorted(row), name
+            assert all(a <= c + 1e-9 for a, c in zip(row, ceil)), name
+        for col in zip(*r["admitted"]):          # falls with the radius (common draws)
+            assert list(col) == sorted(col, reverse=True), name
+        assert len(r["ci95"]) == len(r["admitted"]) == len(r["at_ceiling"])
+    head = data["capacity"]["headline"]
+    j = data["capacity"]["bandwidths_mhz"].index(head["bandwidth_mhz"])
+    free = [R for i, R in enumerate(data["capacity"]["radii_m"])
+            if not any(r["at_ceiling"][i][j] for r in cap.values())]
+    assert head["radius_m"] == (min(free) if free else None)
     # a receiver that needs no more SNR than none at every copy count admits no fewer users
     for r in cap.values():
         need, base = r["min_snr_per_copies_db"], cap["baseline"]["min_snr_per_copies_db"]
         if all(b is None or (x is not None and x <= b) for x, b in zip(need, base)):
-            assert all(a >= b for a, b in zip(r["admitted"], cap["baseline"]["admitted"]))
+            for mine, theirs in zip(r["admitted"], cap["baseline"]["admitted"]):
+                assert all(a >= b for a, b in zip(mine, theirs))
     z = data["model_table"]["table"]["zoh"]
     assert 0 < z["mse"] and 0 <= z["restoration_005"] <= z["restoration_01"] <= 1
     assert data["data"]["overall"]["samples"] > 0
+
+
+def test_min_snr_marks_a_bound_only_at_lo_db(rt):
+    """No raw-loss floor: a quick run's values are measurements (no "≤") unless a search
+    stopped at search.lo_db, which then carries its reason into the JSON and the report."""
+    from xhap.experiments.base import ReportContext
+
+    res = min_snr.run(rt, Executor(1))
+    data = res.to_json()
+    flagged = [r for modes in data.values() for rows in modes.values() for rs in rows.values()
+               for r in rs if r["at_lo_bound"]]
+    html = res.section(ReportContext(rt.cfg))
+    assert ("≤" in html) == bool(flagged)
+    assert not flagged and "floor" not in html and "raw_floor_db" not in str(data)
+    for modes in data.values():
+        for rows in modes.values():
+            for rs in rows.values():
+                assert all(v > rt.cfg.search.lo_db for r in rs for v in r["per_seed_db"])
+    # the same search with its lower end where the receivers already meet the target
+    lo = res.curve("qpsk:0.602", "zoh").per_seed_db[0][0] + 0.25       # seed 0, T = 0.05
+    assert lo < res.curve("qpsk:0.602", "baseline").per_seed_db[0][0]
+    cfg = rt.cfg.replace(**{"search.lo_db": lo, "experiments.min_snr_mcs": ["qpsk:0.602"],
+                            "experiments.seeds": 1, "experiments.deployable": False,
+                            "experiments.estimators": ["zoh"], "experiments.thresholds": [0.05]})
+    high = min_snr.run(Runtime.create(cfg), Executor(1))
+    zoh = high.curve("qpsk:0.602", "zoh")
+    assert zoh.at_lo_bound[0] and zoh.mean_db[0] == lo
+    assert not high.curve("qpsk:0.602", "baseline").at_lo_bound[0]
+    html = high.section(ReportContext(cfg))
+    assert f"≤ {lo:.2f}" in html and "search.lo_db reached" in html
+    row = high.to_json()["qpsk:0.602"]["paper"]["zoh"][0]
+    assert row["at_lo_bound"] and row["bound"].startswith("search.lo_db reached")

@@ -122,6 +122,11 @@ class DataConfig:
     # Phantom Omni regime) or "robot" (a compliant follower with a force sensor)
     world: str = field(default="virtual", metadata=_choice("virtual", "robot"))
     device: str = field(default="omni", metadata=_choice("omni", "falcon"))   # virtual world
+    # the virtual world's scene profile (docs/data.md, "Profiles"): "stiff-contact" (the
+    # paper's regime: specified stiffness, sustained contact) or "light-contact" (the world of
+    # releases before 2026-12-16: CHAI3D's stable stiffness, brief contacts)
+    profile: str = field(default="stiff-contact",
+                         metadata=_choice("stiff-contact", "light-contact"))
     activities: tuple[str, ...] = field(default=ACTIVITIES)
     # four per activity: two to train, one to select (early stopping, best epoch, --model
     # best), one to report (docs/data.md)
@@ -242,7 +247,6 @@ class ExperimentsConfig:
                                           metadata=_range(0.0, 100.0))
     sweep_steps: int = field(default=200_000, metadata=_range(1000, 10**10))
     tol_db: float = field(default=0.1, metadata=_range(1e-4, 5.0))
-    max_raw_plr: float = field(default=0.02, metadata=_range(0.0, 1.0, lo_open=True))
     min_snr_mcs: tuple[str, ...] = ("qpsk:0.602", "16qam:0.658")
     deployable: bool = True
     deployable_thresholds: tuple[float, ...] = field(default=(0.1,),
@@ -264,9 +268,12 @@ class ExperimentsConfig:
     capacity_model: str = field(default="uma-drops", metadata=_choice("uma-drops"))
     capacity_bandwidths_mhz: tuple[float, ...] = field(
         default=(1.0, 2.0, 5.0, 10.0, 15.0, 20.0), metadata=_range(0.01, 1000.0))
-    # the disc of about the area of a hexagonal UMa cell of ISD 500 m (TR 38.901 Table 7.2-1:
-    # equal-area radius 262 m)
-    capacity_radius_m: float = field(default=250.0, metadata=_range(10.0, 1e5))
+    # cell radii of the drops (the same draws at each): 250 m is about the equal-area disc of a
+    # hexagonal UMa cell of ISD 500 m (TR 38.901 Table 7.2-1: 262 m); at 1000 m the link budget
+    # (coverage) leaves under a tenth of the users above the baseline's 3-copy minimum SNR
+    capacity_radii_m: tuple[float, ...] = field(
+        default=(150.0, 250.0, 400.0, 600.0, 800.0, 1000.0, 1200.0),
+        metadata=_range(10.0, 1e5))
     capacity_users: int = field(default=150, metadata=_range(1, 10**6))
     capacity_drops: int = field(default=20, metadata=_range(1, 10**5))
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
@@ -317,6 +324,7 @@ QUICK = {
     "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
     "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_drops": 5,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
+    "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
     "experiments.horizon_stride": 500,
     "experiments.train_budget_min": 0.25,

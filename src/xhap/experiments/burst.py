@@ -1,7 +1,10 @@
 """Effective PLR versus forced burst length (fig. burst_error).
 
 Every loss event of the channel at the given SNR starts a burst: it and the next b - 1 packets
-are lost (the channel's coherence time spanning b TTIs).
+are lost (the channel's coherence time spanning b TTIs). Per receiver, SNR and threshold the
+result gives the longest burst length that holds the target effective PLR; the report ranks
+the receivers by it, or says that it is saturated where every restoring receiver holds the
+target at every length tried (or none holds it even for isolated losses).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import numpy as np
 
 from ..link.simulate import lost_steps
 from ..plotting import save_figure
-from ..report import paper
+from ..report import compare, paper
 from ..report.figures import FLOOR, color
 from ..report.html import WHY_DATA, para, section, table
 from .base import BASELINE, Experiment, ReportContext, Table
@@ -89,11 +92,38 @@ class BurstResult:
     target_plr: float = 1e-5
     points: tuple[Point, ...] = ()
 
+    def max_burst(self, p: Point) -> list[int]:
+        """Per threshold: the longest burst length of point ``p`` that holds the target."""
+        return [max_tolerated(p.by_length, j, self.target_plr)
+                for j in range(len(self.thresholds))]
+
+    def held(self, mode: str = "paper") -> list[dict]:
+        """Per (SNR, threshold) of ``mode``: every model's longest burst holding the target,
+        and whether the metric is saturated there (``all``: every restoring receiver holds it
+        at every length tried; ``none``: none holds it even at the shortest; else null)."""
+        top = max(self.lengths) if self.lengths else 0
+        out = []
+        for s in sorted({p.snr_db for p in self.points if p.mode == mode}):
+            pts = [p for p in self.points if p.snr_db == s and p.mode == mode]
+            for j, T in enumerate(self.thresholds):
+                mx = {p.model: self.max_burst(p)[j] for p in pts}
+                rest = [v for n, v in mx.items() if n != BASELINE]
+                sat = None
+                if rest and all(v >= top for v in rest):
+                    sat = "all"
+                elif rest and all(v == 0 for v in rest):
+                    sat = "none"
+                out.append({"snr_db": s, "threshold": T, "mode": mode, "max_burst": mx,
+                            "saturated": sat})
+        return out
+
     def to_json(self) -> dict:
         return {"lengths": list(self.lengths), "thresholds": list(self.thresholds),
                 "steps": self.steps, "target_plr": self.target_plr,
                 "points": [{"model": p.model, "snr_db": p.snr_db, "mode": p.mode,
-                            "events": p.events, "by_length": p.by_length} for p in self.points]}
+                            "events": p.events, "by_length": p.by_length,
+                            "max_burst": self.max_burst(p)} for p in self.points],
+                "held": self.held("paper")}
 
     def table(self) -> Table:
         return Table("burst", ("model", "snr_db", "mode", "burst_length", "threshold",
@@ -132,6 +162,7 @@ class BurstResult:
         for p in self.points:
             for j, T in enumerate(self.thresholds):
                 mx = max_tolerated(p.by_length, j, self.target_plr)
+                mx = f">= {mx}" if self.lengths and mx >= max(self.lengths) else mx
                 pv = paper.BURST_MAX.get((int(p.snr_db), T)) if p.model == "xhap" else None
                 rows.append([p.model, f"{p.snr_db:g}", f"{T:g}", p.mode, mx,
                              "-" if pv is None or p.mode != "paper" else pv])
@@ -144,6 +175,7 @@ class BurstResult:
              "Autoregressive restoration feeds each estimate back into the window, so errors "
              "compound with the burst length; the tolerated length depends on each "
              f"estimator's multi-step accuracy on our traces; {WHY_DATA}.")
+        s += self.ranking()
         events = {p.snr_db: p.events for p in self.points if p.model == BASELINE}
         thin = [f"{snr:g} dB ({n} loss events)" for snr, n in sorted(events.items())
                 if n < FEW_EVENTS]
@@ -151,6 +183,59 @@ class BurstResult:
             s += (f" In {self.steps:,} steps the channel opens few loss events at "
                   f"{', '.join(thin)}, so those rows rest on few bursts (raise "
                   f"experiments.sweep_steps for tighter figures).")
+        return s
+
+    def bracket(self, held: int) -> tuple[int, int | None]:
+        """The true longest burst held, from the lengths tried: ``held`` (the longest tried
+        that holds) up to one below the next length tried (None: beyond the longest)."""
+        longer = [b for b in sorted(self.lengths) if b > held]
+        return held, (longer[0] - 1 if longer else None)
+
+    def ranking(self) -> str:
+        """One sentence per (SNR, threshold), paper mode: the receivers ranked by the longest
+        burst they hold, the paper's xHAP beside ours, or that the metric is saturated."""
+        if not self.lengths:
+            return ""
+        top = max(self.lengths)
+        tried = ", ".join(str(b) for b in sorted(self.lengths))
+        s = f" Lengths tried: {tried}; paper mode:"
+        for h in self.held("paper"):
+            mx, snr, T = h["max_burst"], h["snr_db"], h["threshold"]
+            where = f" At {snr:g} dB, T_thr {T:g} N"
+            restoring = [n for n in mx if n != BASELINE]
+            if h["saturated"] == "all":
+                base = mx.get(BASELINE)
+                also = ("" if base is None else "; so does the baseline" if base >= top else
+                        f"; the baseline {base}")
+                s += (f"{where} every restoring receiver holds effective PLR "
+                      f"{self.target_plr:g} at every length tried (up to {top}{also}): the "
+                      f"metric is saturated and does not rank {compare.names_phrase(restoring)}.")
+            elif h["saturated"] == "none":
+                s += (f"{where} no restoring receiver holds {self.target_plr:g} even for "
+                      f"isolated losses: the metric does not rank them.")
+            elif len(restoring) > 1 and len({mx[n] for n in restoring}) == 1:
+                v = mx[restoring[0]]
+                s += (f"{where} every restoring receiver holds the target up to the same "
+                      f"length, {v} (the baseline {mx.get(BASELINE, '-')}): a tie, the lengths "
+                      f"tried do not rank them.")
+            else:
+                order = sorted(mx, key=lambda n: -mx[n])
+                best = compare.leaders({n: mx[n] for n in restoring}, lower_is_better=False)
+                s += (f"{where} the longest burst held: " + ", ".join(
+                    f"{n} {'>= ' if mx[n] >= top else ''}{mx[n]}" for n in order)
+                    + (f"; most: <b>{compare.names_phrase(best)}</b>"
+                       + (" (a tie)" if len(best) > 1 else "") if best else "") + ".")
+            pv = paper.BURST_MAX.get((int(snr), T))
+            if pv is not None and "xhap" in mx and float(snr).is_integer():
+                lo, hi = self.bracket(mx["xhap"])
+                ours = (f">= {lo}" if hi is None else str(lo) if hi == lo else f"{lo}-{hi}")
+                if lo <= pv and (hi is None or pv <= hi):
+                    d = "the same" if hi == lo else "consistent: the lengths tried bracket it"
+                elif lo > pv:
+                    d = f"{'at least ' if hi != lo else ''}{lo - pv} longer"
+                else:
+                    d = f"{'at least ' if hi != lo else ''}{pv - hi} shorter"
+                s += f" xHAP {ours} vs paper {pv} ({d})."
         return s
 
 
