@@ -187,3 +187,27 @@ def test_no_headline_when_every_radius_binds(monkeypatch):
     assert js["headline"]["at_ceiling_radii_m"] == [150.0, 250.0]
     s = res.summary()
     assert "no capacity gain is given" in s and "Headline" not in s
+
+
+
+def test_requirement_at_l_div_is_the_min_snr_experiments():
+    """The capacity experiment reuses the min-SNR search at L_div copies; a fresh search of the
+    same receiver, link and seed gives the same value (the two are the same computation)."""
+    from xhap.experiments import min_snr
+    from xhap.experiments.capacity_model import from_min_snr
+    from xhap.experiments.runtime import Runtime
+
+    rt = Runtime.create(Config().replace(**{
+        "data.duration_s": 20.0, "data.trim_head": 1000, "data.trim_tail": 1000,
+        "experiments.estimators": ["zoh"], "experiments.steps": 20_000,
+        "experiments.seeds": 2, "experiments.thresholds": [0.1], "experiments.deployable": False,
+        "experiments.min_snr_mcs": ["qpsk:0.602"], "experiments.tol_db": 0.2}))
+    done = {"min_snr": min_snr.run(rt)}
+    known = from_min_snr(rt, done, [BASELINE, "zoh"])
+    L = rt.cfg.link.l_div
+    assert set(known) == {(n, L, s) for n in (BASELINE, "zoh") for s in range(2)}
+    for (n, c, s), v in known.items():
+        assert capacity.requirement(rt, n, c, s) == v
+    # another threshold: nothing to reuse
+    other = rt.cfg.replace(**{"experiments.capacity_threshold": 0.2})
+    assert from_min_snr(_Rt(other, ["zoh"]), done, ["zoh"]) == {}

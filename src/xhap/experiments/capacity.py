@@ -1,14 +1,13 @@
 """Network capacity: admitted haptic users versus cell radius and bandwidth in a UMa cell
 (figs. network_capacity, capacity_radius).
 
-The paper leaves the resource model open; ours (``capacity_model = "uma-drops"``,
-docs/experiments.md):
+The paper leaves the resource model open; ours (``capacity_model = "uma-drops"``, docs):
 
 1. **Requirements, once per receiver.** s_c, the minimum mean SNR at which the effective PLR
    meets ``search.target_plr`` with c = 1 .. L_div diversity copies (the min-SNR search of
    :mod:`xhap.link.search`, restoration at ``capacity_threshold``, averaged over the seeds);
-   infinite where c copies do not reach the target below ``search.hi_db``. They do not depend
-   on the drop, so they serve every radius and bandwidth.
+   infinite where c copies do not reach the target below ``search.hi_db``; s_{L_div} is the
+   min-SNR experiment's, reused. They serve every radius, bandwidth and drop.
 2. **Drops.** ``capacity_drops`` times, ``capacity_users`` users uniform over the area of a disc
    (``coverage.d_min_m`` .. R) around the base station, for every R of ``capacity_radii_m``,
    each LOS with the TR 38.901 UMa probability and with its own log-normal shadowing; mean SNR
@@ -69,12 +68,15 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CapacityRes
         raise XhapError("experiments.capacity_radii_m is empty")
     bws, head_bw = cm.headline_bandwidths(cfg)
     names = [BASELINE, *rt.names]
+    known = cm.from_min_snr(rt, done, names)
     tasks = [(n, c, s) for n in names for c in range(1, link.l_div + 1)
-             for s in range(E.seeds)]
-    vals = ex.map(requirement, rt.spec, tasks)
+             for s in range(E.seeds) if (n, c, s) not in known]
+    vals = dict(zip(tasks, ex.map(requirement, rt.spec, tasks)))
     per: dict = {}
-    for (n, c, _s), v in zip(tasks, vals):
-        per.setdefault((n, c), []).append(v)
+    for n in names:
+        for c in range(1, link.l_div + 1):
+            per[(n, c)] = [known[(n, c, s)] if (n, c, s) in known else vals[(n, c, s)]
+                           for s in range(E.seeds)]
     snrs = []                                    # [drop][radius]: common random numbers
     for k in range(E.capacity_drops):
         draws = cm.drop_draws(cfg, k)

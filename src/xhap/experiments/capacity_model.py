@@ -10,10 +10,11 @@ import math
 
 import numpy as np
 
-from ..config import rng_for
+from ..config import parse_mcs, rng_for
 from ..coverage.budget import noise_floor_dbm
 from ..coverage.uma import los_probability, pathloss_los, pathloss_nlos
 from ..errors import XhapError
+from .runtime import link_for
 
 
 def res_per_copy(link) -> int:
@@ -113,3 +114,24 @@ def headline_bandwidths(cfg) -> tuple[tuple[float, ...], float]:
     ``coverage.bandwidth_hz`` in it; that bandwidth, the headline's)."""
     w = cfg.coverage.bandwidth_hz / 1e6
     return tuple(sorted({float(b) for b in cfg.experiments.capacity_bandwidths_mhz} | {w})), w
+
+
+def from_min_snr(rt, done: dict | None, names) -> dict:
+    """{(name, L_div, seed): s} already measured by the min-SNR experiment: its search at the
+    configured link (MCS, code rate, L_div copies), ``capacity_threshold`` and paper mode is the
+    very search :func:`requirement` would run (same steps, tolerance and seeds), so it is
+    reused, not repeated. Empty when that experiment did not run or measured another link."""
+    ms = (done or {}).get("min_snr")
+    cfg, E = rt.cfg, rt.cfg.experiments
+    if ms is None:
+        return {}
+    item = next((m for m in E.min_snr_mcs if link_for(cfg, *parse_mcs(m)) == cfg.link), None)
+    out = {}
+    for n in names:
+        c = ms.curve(item, n) if item is not None else None
+        if c is None or E.capacity_threshold not in c.thresholds:
+            continue
+        per_seed = c.per_seed_db[c.thresholds.index(E.capacity_threshold)]
+        if len(per_seed) == E.seeds:
+            out.update({(n, cfg.link.l_div, s): float(v) for s, v in enumerate(per_seed)})
+    return out
