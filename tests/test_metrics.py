@@ -59,3 +59,17 @@ def test_easy_hard_regions_separate_dynamics():
     r = easy_hard(pred, true, threshold=0.01)
     assert r["hard"]["force_rate"] > 5 * r["easy"]["force_rate"]
     assert 0.3 < r["hard"]["fraction"] < 0.7
+
+
+def test_easy_hard_share_reading_and_segments():
+    """threshold=None: the hard regions are the given share of samples; segments are joined
+    without a spurious rate at the join (a constant force in each, different levels)."""
+    rng = np.random.default_rng(1)
+    true = np.cumsum(rng.standard_normal((3000, 3)) * 0.01, axis=0)
+    pred = true + rng.standard_normal((3000, 3)) * np.linspace(0.001, 0.05, 3000)[:, None]
+    r = easy_hard(pred, true, threshold=None, hard_share=0.2)
+    assert abs(r["hard"]["fraction"] - 0.2) < 0.01
+    assert np.isclose(r["hard"]["fraction"] + r["easy"]["fraction"], 1.0)
+    a, b = np.full((100, 3), 1.0), np.full((100, 3), 2.0)
+    seg = easy_hard([a, b], [a, b], threshold=0.5)
+    assert seg["easy"]["force_rate"] == 0.0 and seg["easy"]["force_jerk"] == 0.0

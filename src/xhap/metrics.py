@@ -73,20 +73,40 @@ def restoration_curve(pred, true, thresholds) -> np.ndarray:
     return np.searchsorted(e, np.asarray(thresholds), side="right") / max(e.size, 1)
 
 
-def easy_hard(pred, true, threshold: float = 0.05, smooth: int = 50) -> dict:
-    """Split samples into hard (smoothed abs error above ``threshold``) and easy regions and
-    report the mean |force rate| and |force jerk| (N/step, N/step^2) of each (Sec. IV-C)."""
-    e = abs_error(pred, true)
+def easy_hard(pred, true, threshold: float | None = 0.05, smooth: int = 50,
+              hard_share: float = 0.1) -> dict:
+    """Split samples into hard (the ``smooth``-sample moving mean of the abs error above
+    ``threshold``) and easy regions and report the mean |force rate| and |force jerk| (N/step,
+    N/step^2, mean over axes) of each (Sec. IV-C). The samples must be consecutive; ``pred``
+    and ``true`` may be lists of such segments (no difference across their joins).
+
+    ``threshold=None``: the hard regions are the ``hard_share`` of samples with the largest
+    smoothed error (the paper names no threshold, and a fixed one leaves an accurate model no
+    hard region at all). The first sample of a segment has no rate and the first two no jerk:
+    they are left out."""
+    preds = pred if isinstance(pred, list) else [pred]
+    trues = true if isinstance(true, list) else [true]
     k = np.ones(smooth) / smooth
-    hard = np.convolve(e, k, mode="same") > threshold
-    f = np.asarray(true, np.float64)
-    rate = np.zeros(len(f))
-    jerk = np.zeros(len(f))
-    rate[1:] = np.abs(np.diff(f, axis=0)).mean(axis=1)
-    jerk[2:] = np.abs(np.diff(f, n=2, axis=0)).mean(axis=1)
+    sm, rate, jerk, valid = [], [], [], []
+    for p, t in zip(preds, trues):
+        f = np.asarray(t, np.float64)
+        sm.append(np.convolve(abs_error(p, f), k, mode="same"))
+        r, j = np.zeros(len(f)), np.zeros(len(f))
+        r[1:] = np.abs(np.diff(f, axis=0)).mean(axis=1)
+        j[2:] = np.abs(np.diff(f, n=2, axis=0)).mean(axis=1)
+        rate.append(r)
+        jerk.append(j)
+        valid.append(np.arange(len(f)) >= 2)
+    sm, rate, jerk, valid = (np.concatenate(x) for x in (sm, rate, jerk, valid))
+    if threshold is None:
+        threshold = float(np.quantile(sm[valid], 1.0 - hard_share)) if valid.any() else 0.0
+    hard = sm > threshold
 
     def stats(m):
-        return {"fraction": float(m.mean()), "force_rate": float(rate[m].mean()) if m.any()
-                else 0.0, "force_jerk": float(jerk[m].mean()) if m.any() else 0.0}
+        m = m & valid
+        return {"fraction": float(m.sum() / max(valid.sum(), 1)),
+                "force_rate": float(rate[m].mean()) if m.any() else 0.0,
+                "force_jerk": float(jerk[m].mean()) if m.any() else 0.0}
 
-    return {"hard": stats(hard), "easy": stats(~hard), "mask": hard}
+    return {"hard": stats(hard), "easy": stats(~hard), "mask": hard,
+            "threshold": float(threshold)}

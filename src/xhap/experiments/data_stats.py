@@ -66,7 +66,8 @@ class DataResult:
         pe = paper.EASY_HARD
         rows.append(["paper (Sec. IV-C, xHAP's easy / hard regions)", "-", "-",
                      f"~{pe['easy']['force_rate']} / ~{pe['hard']['force_rate']}",
-                     f"< {pe['easy']['force_jerk_below']} / < {pe['hard']['force_jerk_below']}",
+                     f"&lt; {pe['easy']['force_jerk_below']} / "
+                     f"&lt; {pe['hard']['force_jerk_below']}",
                      "-", "-", "-", "-", "-", "-", "≤ 3.3 (Omni)"])
         return section(self.title, table(
             ["activity", "contact (%)", "exactly 0 N (%)", "rate (N/step)", "jerk (N/step^2)",

@@ -29,7 +29,7 @@ def _excerpt_figures(ex: dict, out: Path) -> list[Path]:
             ax.plot(t, ex["models"]["xhap"], color=color("xhap"), lw=0.8, label="xhap")
             ax.fill_between(t, 0, 1, where=np.asarray(ex["xhap_hard"]), color="C1",
                             alpha=0.25, transform=ax.get_xaxis_transform(),
-                            label="hard (error > 0.05 N)")
+                            label="hard (xhap's worst tenth)")
             ax.set_xlabel("time in excerpt (s)")
             ax.set_ylabel("|force| (N)")
             ax.legend(fontsize=7)

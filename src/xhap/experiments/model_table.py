@@ -32,6 +32,8 @@ ROLLING_KEEP = 5
 FIGURE_ACTIVITIES = ("dyn_push", "rb_push_hold")
 EXCERPT_ACTIVITY = "dyn_push"
 EXCERPT_SAMPLES = 4000
+EASY_HARD_SAMPLES = 20_000      # consecutive samples per reported session (20 s)
+EASY_HARD_SHARE = 0.1           # the hard regions: each model's worst tenth
 
 
 def _figure_data(pred, y, acts, stride: int) -> dict:
@@ -45,14 +47,29 @@ def _figure_data(pred, y, acts, stride: int) -> dict:
                     "restoration_curve": restoration_curve(pred[k], y[k], CURVE_T).tolist()}
     if EXCERPT_ACTIVITY in present:
         k = acts == EXCERPT_ACTIVITY
-        eh = easy_hard(pred[k], y[k], 0.05, smooth=5)
-        f["easy_hard"] = {"easy": eh["easy"], "hard": eh["hard"]}
         f["mse_dyn_push"] = float(((pred[k] - y[k]) ** 2).mean())
     return f
 
 
-def _excerpt(rt: Runtime) -> dict | None:
-    """4 s of the most active part of the dynamic pushing trace: truth and every estimate."""
+def _easy_hard(rt: Runtime, name: str) -> dict:
+    """Sec. IV-C on consecutive samples (rate and jerk need them; Table II's windows are
+    strided): the first EASY_HARD_SAMPLES one-step predictions of every reported session,
+    hard = the 50-sample mean error in the model's top EASY_HARD_SHARE (metrics.easy_hard)."""
+    L = max(rt.window(n) for n in rt.names)
+    preds, trues = [], []
+    for s, seg in enumerate(rt.stream.segments):
+        force = seg[0]
+        pos = np.arange(L, min(len(force), L + EASY_HARD_SAMPLES))
+        preds.append(rt.restorer(name).cache.segment(s, pos))
+        trues.append(force[pos])
+    eh = easy_hard(preds, trues, threshold=None, hard_share=EASY_HARD_SHARE)
+    return {"easy": eh["easy"], "hard": eh["hard"], "threshold": eh["threshold"],
+            "samples": int(sum(len(t) for t in trues))}
+
+
+def _excerpt(rt: Runtime, hard_threshold: float = 0.05) -> dict | None:
+    """4 s of the most active part of the dynamic pushing trace: truth and every estimate,
+    and xHAP's hard regions (its 50-sample mean error above ``hard_threshold``)."""
     act_list = [tr.activity for tr in rt.val]
     if EXCERPT_ACTIVITY not in act_list:
         return None
@@ -69,7 +86,7 @@ def _excerpt(rt: Runtime) -> dict | None:
           "models": {n: np.linalg.norm(p, axis=1).tolist() for n, p in preds.items()}}
     if "xhap" in preds:
         e = np.abs(preds["xhap"] - force[pos]).mean(axis=1)
-        ex["xhap_hard"] = (np.convolve(e, np.ones(50) / 50, "same") > 0.05).tolist()
+        ex["xhap_hard"] = (np.convolve(e, np.ones(50) / 50, "same") > hard_threshold).tolist()
     return ex
 
 
@@ -90,12 +107,15 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         m["gpu_mb"] = gpu_memory_mb(est, rt.L)
         rows[name] = m
         figs[name] = _figure_data(pred, y, acts, stride)
+        figs[name]["easy_hard"] = _easy_hard(rt, name)
         if rt.cfg.experiments.horizon_stride:
             figs[name]["horizon"] = horizon(est, rt.val, rt.L,
                                             stride=rt.cfg.experiments.horizon_stride)
     rate = rt.val[0].rate_hz if rt.val else 1000.0
     return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
-                            stride * ROLLING_KEEP / rate, _excerpt(rt), peak_rss_mb(),
+                            stride * ROLLING_KEEP / rate,
+                            _excerpt(rt, figs.get("xhap", {}).get("easy_hard", {}).get(
+                                "threshold", 0.05)), peak_rss_mb(),
                             int(y.shape[0]))
 
 
@@ -181,18 +201,20 @@ class ModelTableResult:
                  f"{v['hard']['force_rate']:.4f}", f"{v['hard']['force_jerk']:.5f}"]
                 for n, v in eh.items()]
         rows.append(["paper (xHAP, TCN)", "-", f"~{pe['easy']['force_rate']}",
-                     f"< {pe['easy']['force_jerk_below']}", f"~{pe['hard']['force_rate']}",
-                     f"< {pe['hard']['force_jerk_below']}"])
+                     f"&lt; {pe['easy']['force_jerk_below']}", f"~{pe['hard']['force_rate']}",
+                     f"&lt; {pe['hard']['force_jerk_below']}"])
         ours = eh.get("xhap") or next(iter(eh.values()))
         who = "xhap" if "xhap" in eh else next(iter(eh))
         ratio = {k: ours[k]["force_rate"] / pe[k]["force_rate"] for k in ("easy", "hard")}
         within = {k: "within" if ours[k]["force_jerk"] < pe[k]["force_jerk_below"] else "above"
                   for k in ("easy", "hard")}
-        s = (f"{who}'s regions (hard: the 5-sample mean error above 0.05 N) have force rates "
+        s = (f"On {ours['samples']:,} consecutive samples of the reported sessions (hard: the "
+             f"{100 * EASY_HARD_SHARE:.0f} % of samples with the largest 50-sample mean error; "
+             f"the paper states no threshold), {who}'s regions have force rates "
              f"{ratio['easy']:.2f}x (easy) and {ratio['hard']:.2f}x (hard) the paper's; its "
              f"jerk is {within['easy']} the paper's easy bound and {within['hard']} its hard "
              f"bound.")
-        return ("<h3>Easy and hard regions (Sec. IV-C, Dyn. Push)</h3>" + table(
+        return ("<h3>Easy and hard regions (Sec. IV-C)</h3>" + table(
             ["model", "hard share (%)", "easy rate (N/step)", "easy jerk (N/step^2)",
              "hard rate (N/step)", "hard jerk (N/step^2)"], rows) + para(s))
 
