@@ -32,7 +32,7 @@ ROLLING_KEEP = 5
 FIGURE_ACTIVITIES = ("dyn_push", "rb_push_hold")
 EXCERPT_ACTIVITY = "dyn_push"
 EXCERPT_SAMPLES = 4000
-EASY_HARD_SAMPLES = 20_000      # consecutive samples per reported session (20 s)
+EASY_HARD_SAMPLES = 6_000       # consecutive samples per reported session (6 s)
 EASY_HARD_SHARE = 0.1           # the hard regions: each model's worst tenth
 
 
