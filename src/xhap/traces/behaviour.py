@@ -112,28 +112,30 @@ class Human:
             self.pos = pos
             yield
 
-    def tap(self, axis: int, sign: float, contact_coord: float, f_peak: float, period: float):
-        """One tap toward a face at ``contact_coord`` (normal ``sign`` along ``axis``)."""
-        p = self.p
-        start = list(self.pos)
-        depth = 0.0005 + f_peak / (self.k_contact if axis == 2 else self.k_side)
-        target = list(start)
-        target[axis] = contact_coord - sign * depth
-        t_down = period * self.rng.uniform(0.4, 0.55)
-        n = max(1, int(round(t_down / self.dt)))
+    def strike_down(self, axis: int, sign: float, target: float, f_peak: float, T: float):
+        """A minimum-jerk move of ``axis`` toward ``target`` over T s that ends a reflex delay
+        (``tap_dwell``) after the felt force along the normal ``sign`` reaches ``f_peak``."""
+        start = self.pos[axis]
+        n = max(1, int(round(T / self.dt)))
         reflex = int(round(self.rng.uniform(*self.tap_dwell) / self.dt))
         hit = None
-        self.grip = p.grip_gain
         for k in range(1, n + 1):
-            s = k / n
-            b = min_jerk(s)
-            self.pos[axis] = start[axis] + (target[axis] - start[axis]) * b
+            self.pos[axis] = start + (target - start) * min_jerk(k / n)
             felt = sign * (self.s.fx, self.s.fy, self.s.fz)[axis]
             if hit is None and felt >= f_peak:
                 hit = k
             if hit is not None and k - hit >= reflex:
                 break
             yield
+
+    def tap(self, axis: int, sign: float, contact_coord: float, f_peak: float, period: float):
+        """One tap toward a face at ``contact_coord`` (normal ``sign`` along ``axis``)."""
+        p = self.p
+        start = list(self.pos)
+        depth = 0.0005 + f_peak / (self.k_contact if axis == 2 else self.k_side)
+        t_down = period * self.rng.uniform(0.4, 0.55)
+        self.grip = p.grip_gain
+        yield from self.strike_down(axis, sign, contact_coord - sign * depth, f_peak, t_down)
         if self.tap_hold is not None:
             yield from self.pause(self.rng.uniform(*self.tap_hold), grip=p.grip_gain)
         up = list(self.pos)

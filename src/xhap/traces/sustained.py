@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from .behaviour import Human, min_jerk
+from .behaviour import Human
 from .simulator import G
 
 # the light force of a hand resting the stylus on a surface between taps (hold 0.5-2 N [GK])
@@ -68,21 +68,8 @@ class SustainedHuman(Human):
         t_up = period * rng.uniform(0.1, 0.14)
         t_down = period * rng.uniform(0.08, 0.12)
         yield from self.move(up, T=t_up, grip=p.grip_gain)
-        start = list(self.pos)
-        target = list(start)
-        target[axis] = contact_coord - sign * (0.0005 + f_peak / k)
-        n = max(1, int(round(t_down / self.dt)))
-        reflex = int(round(rng.uniform(*self.tap_dwell) / self.dt))
-        hit = None
-        for i in range(1, n + 1):
-            b = min_jerk(i / n)
-            self.pos[axis] = start[axis] + (target[axis] - start[axis]) * b
-            felt = sign * (self.s.fx, self.s.fy, self.s.fz)[axis]
-            if hit is None and felt >= f_peak:
-                hit = i
-            if hit is not None and i - hit >= reflex:
-                break
-            yield
+        yield from self.strike_down(axis, sign, contact_coord - sign * (0.0005 + f_peak / k),
+                                    f_peak, t_down)
         # back to a light rest on the face (the hand relaxes after the reflex), held there
         f_rest = rng.uniform(*REST_FORCE_N) if axis == 2 else self._face_rest()
         back = list(self.pos)
