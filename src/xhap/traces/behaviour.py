@@ -188,16 +188,21 @@ class Human:
                 yield from self.move(nxt, T=0.08)
         yield from self.pause(rng.uniform(0.4, 1.5))
 
+    def stroke(self):
+        """RB Inter.'s stroke: slide to a new spot under a varying pressing force."""
+        rng = self.rng
+        f = self.p.hold_force_n * rng.uniform(0.4, 1.2)
+        x, y = self._spot()
+        dist = math.hypot(x - self.pos[0], y - self.pos[1])
+        T = max(0.4, dist / rng.uniform(0.02, 0.1))
+        yield from self.press(f, T, slide=[x, y, 0.0], wander=rng.uniform(0.1, 0.3))
+
     def _rb_inter(self):
         rng = self.rng
         yield from self.move(self._above_surface())
         yield from self.move([self.pos[0], self.pos[1], self.zs + 0.002], T=rng.uniform(0.3, 0.6))
         for _ in range(int(rng.integers(2, 6))):
-            f = self.p.hold_force_n * rng.uniform(0.4, 1.2)
-            x, y = self._spot()
-            dist = math.hypot(x - self.pos[0], y - self.pos[1])
-            T = max(0.4, dist / rng.uniform(0.02, 0.1))
-            yield from self.press(f, T, slide=[x, y, 0.0], wander=rng.uniform(0.1, 0.3))
+            yield from self.stroke()
             if rng.random() < 0.3:   # brief release and re-contact while exploring
                 yield from self.move([self.pos[0], self.pos[1], self.zs + 0.006], T=0.25)
                 yield from self.move([self.pos[0], self.pos[1], self.zs + 0.001], T=0.3)

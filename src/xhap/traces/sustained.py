@@ -102,11 +102,7 @@ class SustainedHuman(Human):
         if not self.touching:
             yield from self._land()
         for _ in range(int(rng.integers(3, 8))):
-            f = self.p.hold_force_n * rng.uniform(0.4, 1.2)
-            x, y = self._spot()
-            dist = math.hypot(x - self.pos[0], y - self.pos[1])
-            T = max(0.4, dist / rng.uniform(0.02, 0.1))
-            yield from self.press(f, T, slide=[x, y, 0.0], wander=rng.uniform(0.1, 0.3))
+            yield from self.stroke()
         if rng.random() < 0.1:                        # a brief release and re-contact
             yield from self._lift(0.005, 0.2)
             yield from self.move([self.pos[0], self.pos[1], self.zs - 0.5 / self._k_felt(2)],
