@@ -57,6 +57,11 @@ class Human:
         self.tap_hold = None                # (lo, hi) s resting at the bottom of a tap, or None
 
     # ---------------------------------------------------------------- primitives
+    def k_along(self, axis: int) -> float:
+        """The contact stiffness the human expects along ``axis``: the floor's (z) or an
+        object face's (x)."""
+        return self.k_contact if axis == 2 else self.k_side
+
     def move(self, target, T: float | None = None, grip: float = 1.0):
         p0 = list(self.pos)
         d = math.dist(p0, target)
@@ -82,7 +87,7 @@ class Human:
         p = self.p
         n = max(1, int(round(T / self.dt)))
         # the felt force grows with the command's penetration through the follower's stiffness
-        k_eff = self.k_contact if axis == 2 else self.k_side
+        k_eff = self.k_along(axis)
         gain = 2 * math.pi * p.regulation_hz / k_eff
         vmax = 0.015 * self.dt          # guarded approach: at most 15 mm/s of pressing depth
         ramp = self.rng.uniform(0.2, 0.5)
@@ -132,7 +137,7 @@ class Human:
         """One tap toward a face at ``contact_coord`` (normal ``sign`` along ``axis``)."""
         p = self.p
         start = list(self.pos)
-        depth = 0.0005 + f_peak / (self.k_contact if axis == 2 else self.k_side)
+        depth = 0.0005 + f_peak / self.k_along(axis)
         t_down = period * self.rng.uniform(0.4, 0.55)
         self.grip = p.grip_gain
         yield from self.strike_down(axis, sign, contact_coord - sign * depth, f_peak, t_down)

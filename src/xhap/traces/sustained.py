@@ -40,16 +40,19 @@ class SustainedHuman(Human):
     def _k_felt(self, axis: int) -> float:
         """Felt force per metre of *intended* penetration: the rendered stiffness in series
         with the gripping hand's (the intention moves the tip through the arm impedance)."""
-        k = self.k_contact if axis == 2 else self.k_side
         k_hand = self.p.arm_stiffness_nm * self.p.grip_gain
-        return 1.0 / (1.0 / k + 1.0 / k_hand)
+        return 1.0 / (1.0 / self.k_along(axis) + 1.0 / k_hand)
 
     def _land(self):
         """From free space onto the surface at a new spot."""
         rng = self.rng
         yield from self.move(self._above_surface(rng.uniform(0.004, 0.01)))
+        yield from self._touch_down(rng.uniform(0.25, 0.5))
+
+    def _touch_down(self, T: float):
+        """Down onto the surface under about 0.5 N, in T s."""
         yield from self.move([self.pos[0], self.pos[1], self.zs - 0.5 / self._k_felt(2)],
-                             T=rng.uniform(0.25, 0.5), grip=self.p.grip_gain)
+                             T=T, grip=self.p.grip_gain)
         self.touching = True
 
     def _lift(self, h: float, T: float):
@@ -61,7 +64,7 @@ class SustainedHuman(Human):
         """One tap from resting contact: lift, strike to ``f_peak`` (felt), the reflex, and
         back to a light rest on the face for the rest of the period."""
         rng, p = self.rng, self.p
-        k = self.k_contact if axis == 2 else self.k_side
+        k = self.k_along(axis)
         lift = rng.uniform(*self.tap_lift)
         up = list(self.pos)
         up[axis] = contact_coord + sign * lift
@@ -105,9 +108,7 @@ class SustainedHuman(Human):
             yield from self.stroke()
         if rng.random() < 0.1:                        # a brief release and re-contact
             yield from self._lift(0.005, 0.2)
-            yield from self.move([self.pos[0], self.pos[1], self.zs - 0.5 / self._k_felt(2)],
-                                 T=0.25, grip=self.p.grip_gain)
-            self.touching = True
+            yield from self._touch_down(0.25)
 
     def _rb_tap(self):
         rng = self.rng
@@ -146,7 +147,6 @@ class SustainedHuman(Human):
         rng = self.rng
         d = self._object_side()
         yield from self._go_to_face(d)
-        self.touching = False
         yield from self.move([self._face(d) + d * 0.001, self.pos[1], self.pos[2]],
                              T=rng.uniform(0.3, 0.6))
         # strokes until the object nears the workspace edge, held against it in between
