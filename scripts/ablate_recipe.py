@@ -27,7 +27,7 @@ from xhap.training import train
 PAPER = {"train.recipe": "paper"}
 MSE = {**PAPER, "train.lambda_mse": 1.0, "train.lambda_rel": 0.0}
 LR = {**MSE, "train.lr": 1e-3, "train.batch_size": 256, "train.lr_step": 4}
-DELTA = {**LR, "train.output": "delta"}
+DELTA = {**LR, "train.output": "delta", "train.base": "zoh"}
 ROWS = {
     "A": ("paper recipe (composite loss 0.5/0.5, lr 3e-3, batch 128, H 2, absolute)", PAPER),
     "B": ("A + MSE loss only (lambda_rel 0)", MSE),
@@ -37,8 +37,12 @@ ROWS = {
     "F": ("D with H 4", {**DELTA, "train.horizon": 4}),
     "G": ("D with H 8", {**DELTA, "train.horizon": 8}),
     "H": ("E with lr 3e-3, batch 128, lr step 10 (B's optimiser)",
-          {**MSE, "train.output": "delta", "train.horizon": 1}),
-    "T": ("the tuned default recipe (its own epochs and windows)", {"train.recipe": "tuned"}),
+          {**MSE, "train.output": "delta", "train.base": "zoh", "train.horizon": 1}),
+    "T": ("the shipped weights' recipe (its own epochs and windows; the tuned default before "
+          "2026-12-16)", {"train.recipe": "shipped"}),
+    "U": ("the tuned default: T as a correction on the better classical receiver, 10-step "
+          "rollouts weighted 0.7^(h-1), pretrained start on small data",
+          {"train.recipe": "tuned"}),
 }
 
 

@@ -3,7 +3,8 @@
     python scripts/train_shipped.py [--world virtual] [--models xhap,tcn,...] [--ablation]
                                     [--budget-min 10] [--threads 1] [--runs runs]
 
-The learned models train with the default (``tuned``) recipe, each within ``--budget-min`` on
+The learned models train with the ``shipped`` recipe (one-step targets on the hold, from
+scratch; the default ``tuned`` adds rollouts, a ridge base and pretrained weights), each within ``--budget-min`` on
 the 2-core reference machine; where that departs from the paper the manifest's
 ``departures`` says so. Selection (early stopping, the best epoch) uses the selection split,
 never the reported one. ``--ablation`` first trains xhap briefly at several history lengths L
@@ -25,7 +26,7 @@ from xhap.evaluation import VAL_STRIDE, evaluate, windows_of
 from xhap.io import write_json
 from xhap.training import fit, train
 
-# per-model departures from the default recipe (config.RECIPES["tuned"])
+# per-model departures from the shipped recipe (config.RECIPES["shipped"])
 OVERRIDES = {
     "xhap": {},
     "tcn": {},
@@ -71,7 +72,8 @@ def main() -> None:
     ap.add_argument("--budget-min", type=float, default=0.0,
                     help="cap each learned model's training (minutes; 0: the recipe's epochs)")
     a = ap.parse_args()
-    cfg = Config().replace(**{"train.threads": a.threads, "data.world": a.world,
+    cfg = Config().replace(**{"train.recipe": "shipped", "train.threads": a.threads,
+                              "data.world": a.world,
                               "train.budget_min": a.budget_min})
     ds = open_dataset(cfg, progress=print)
     split = ds.split

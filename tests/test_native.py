@@ -27,12 +27,13 @@ def _inputs(B, L, seed=1):
     return f, o
 
 
-def _random_xhap(seed=3, output="absolute"):
+def _random_xhap(seed=3, output="absolute", base=None):
     """An xhap with random weights and a non-trivial normaliser (not the shipped one)."""
     from xhap.config import TrainConfig
     from xhap.estimators import Normalizer, get
 
-    est = get("xhap").build(20, TrainConfig(output=output))
+    base = base or ("zoh" if output == "delta" else "none")
+    est = get("xhap").build(20, TrainConfig(output=output, base=base))
     torch.manual_seed(seed)
     with torch.no_grad():
         for p in est.module.core.parameters():
@@ -69,6 +70,33 @@ def test_split_equals_whole_and_finish_is_repeatable(output):
         assert np.array_equal(a, whole) and np.array_equal(a, b)
         # a different newest operator state gives a different answer from the same prepare
         assert not np.array_equal(nat.finish(o[0, -1] + 0.5), whole)
+
+
+def _ridge_xhap(seed=4):
+    """A random xhap whose delta is added to a (random) fitted ridge, train.base = ridge."""
+    from xhap.estimators.classical import Ridge
+
+    est = _random_xhap(seed, output="delta", base="ridge")
+    rng = np.random.default_rng(seed)
+    n = 20 * 9 + 3
+    est.module.anchor.set_ridge(Ridge(20).load_state(
+        {"mean": rng.normal(size=n) * 0.1, "std": rng.uniform(0.1, 1, n),
+         "W": rng.normal(size=(n, 3)) * 0.01, "b": rng.normal(size=3) * 0.1}))
+    return est
+
+
+def test_native_ridge_base_equals_torch_whole_and_split():
+    est = _ridge_xhap()
+    nat = native.NativeXHap.from_estimator(est)
+    f, o = _inputs(5, 20, seed=9)
+    ref = est.predict(f, o)
+    assert np.abs(nat.predict(f, o) - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
+    for b in range(2):
+        nat.prepare(f[b], o[b, :-1])
+        got = nat.finish(o[b, -1])
+        assert np.abs(got - ref[b]).max() <= 1e-5 * max(1.0, np.abs(ref).max())
+    with pytest.raises(XhapError, match="ridge base takes windows of 20"):
+        nat.prepare(f[0, :5], o[0, :4])
 
 
 def test_finish_before_prepare_and_bad_shapes():

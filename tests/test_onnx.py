@@ -39,3 +39,17 @@ def test_export_cli_errors(tmp_path):
 
     with pytest.raises(XhapError, match="not a loadable ONNX"):
         OnnxEstimator(bad)
+
+
+def test_ridge_based_model_exports(tmp_path):
+    """A correction on a ridge base (its float64 anchor) exports and runs the same."""
+    from test_native import _inputs, _ridge_xhap
+
+    from xhap.estimators import get
+
+    est = _ridge_xhap()
+    w = get("xhap").save(est, tmp_path / "xhap.safetensors", {})
+    onnx = OnnxEstimator(export_onnx("xhap", tmp_path / "x.onnx", w))
+    f, o = _inputs(4, 20)
+    ref = est.predict(f, o)
+    assert np.abs(onnx.predict(f, o) - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())

@@ -183,3 +183,19 @@ def test_position_filter_is_a_butterworth_low_pass():
     zi = lfilter_zi(b, a)
     ref = np.stack([lfilter(b, a, x[:, j], zi=zi * x[0, j])[0] for j in range(3)], axis=1)
     assert np.allclose(ours, ref, atol=1e-15, rtol=1e-10)
+
+
+def test_viscous_field_is_minus_b_v_everywhere_before_saturation():
+    rv = dataclasses.replace(R, viscous_nsm=4.0)
+    sc = _Scene(P, rv, PROFILES["falcon"], [0.0, 0.0, 0.0], has_box=False)
+    zs, v = P.surface_z_m, [0.05, -0.02, 0.01]
+    f, c = sc.render([0.01, 0.0, zs + 0.002], v, True)            # free space: -b v exactly
+    assert c == FREE and f == pytest.approx(tuple(-4.0 * x for x in v), rel=1e-12)
+    plain = _Scene(P, R, PROFILES["falcon"], [0.0, 0.0, 0.0], has_box=False)
+    plain.render([0.01, 0.0, zs + 0.002], v, True)
+    sc.render([0.01, 0.0, zs + 0.002], [0, 0, 0], True)
+    g, _ = sc.render([0.01, 0.0, zs - 0.001], v, True)              # in contact: added to it
+    h, _ = plain.render([0.01, 0.0, zs - 0.001], v, True)
+    assert np.allclose(np.subtract(g, h), [-4.0 * x for x in v], atol=1e-12)
+    big, _ = sc.render([0.01, 0.0, zs + 0.002], [10.0, 0.0, 0.0], True)   # 40 N asked
+    assert math.hypot(*big) == pytest.approx(PROFILES["falcon"].max_force_n)

@@ -24,6 +24,7 @@ from .configschema import choice as _choice
 from .configschema import merge as _merge
 from .configschema import to_dict, to_toml, undot
 from .errors import ConfigError, XhapError
+from .recipes import BASES, INITS, OUTPUTS, PRETRAINED_BELOW_MIN, RECIPES  # noqa: F401
 
 MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
 
@@ -172,27 +173,6 @@ class DataConfig:
                               "no repetition for training")
 
 
-# what a learned model's output means (xhap.estimators.base.Normalized)
-OUTPUTS = ("absolute", "delta")
-
-# Named training recipes (docs/estimators.md has the ablation behind "tuned"). A recipe sets
-# these TrainConfig keys; keys given beside it in a config file (or a --set) override it.
-RECIPES: dict[str, dict[str, Any]] = {
-    # the paper's Sec. V-A: composite loss 0.5/0.5, tau 0.01, StepLR 10/0.5, linear scheduled
-    # teacher forcing, absolute-force output (Eq. 26); the unstated E, H, batch, lr and windows
-    # per epoch as this project first chose them
-    "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
-              "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
-              "lambda_rel": 0.5, "tau": 0.01, "output": "absolute"},
-    # the best measured on the selection split at equal CPU time (the default; row H of the
-    # ablation in docs/estimators.md): the paper's optimiser and schedule, MSE loss, the
-    # change from the last force as the output, one-step targets
-    "tuned": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
-              "horizon": 1, "windows_per_epoch": 60_000, "lambda_mse": 1.0,
-              "lambda_rel": 0.0, "tau": 0.01, "output": "delta"},
-}
-
-
 @dataclass(frozen=True)
 class TrainConfig:
     """Training recipe (paper Sec. V-A; docs/estimators.md). The defaults are the ``tuned``
@@ -204,10 +184,11 @@ class TrainConfig:
     lr: float = field(default=3e-3, metadata=_range(0.0, 1.0, lo_open=True))
     lr_step: int = field(default=10, metadata=_range(1, 10_000))
     lr_gamma: float = field(default=0.5, metadata=_range(0.0, 1.0, lo_open=True))
-    # rollout length H of scheduled teacher forcing (1: one-step targets; the ablation found
-    # longer rollouts worse at equal CPU time, docs/estimators.md)
-    horizon: int = field(default=1, metadata=_range(1, 1000))
-    windows_per_epoch: int = field(default=60_000, metadata=_range(0, 10**9))
+    # rollout length H of scheduled teacher forcing (1: one-step targets; the one-step
+    # ablation found longer rollouts worse at equal CPU time, but a residual on a classical
+    # receiver trained on 10-step rollouts restores bursts better, docs/estimators.md)
+    horizon: int = field(default=10, metadata=_range(1, 1000))
+    windows_per_epoch: int = field(default=20_000, metadata=_range(0, 10**9))
     val_windows: int = field(default=20_000, metadata=_range(0, 10**9))
     patience: int = field(default=4, metadata=_range(1, 10_000))
     lambda_mse: float = field(default=1.0, metadata=_range(0.0, 1e6))
@@ -216,6 +197,16 @@ class TrainConfig:
     # what a learned model's output means: "absolute" force (paper, Eq. 26) or "delta", the
     # change from the last received force (xhap.estimators.base.Normalized)
     output: str = field(default="delta", metadata=_choice(*OUTPUTS))
+    # what a delta output is added to (BASES): "auto" fits ridge and takes whichever of ridge
+    # and zoh has the lower selection-split MSE; the trained model starts as that receiver
+    # (a zero correction) and is kept only where it beats it on the selection split
+    base: str = field(default="auto", metadata=_choice(*BASES))
+    # where training starts (INITS): "auto" is "pretrained" when the training split is under
+    # PRETRAINED_BELOW_MIN minutes of recordings and shipped pretrained weights fit, else scratch
+    init: str = field(default="auto", metadata=_choice(*INITS))
+    # weight of rollout step h in the loss, decay^(h-1) (normalised): the probability that a
+    # burst lasts h samples when bursts end with probability 1 - decay each step; 1: equal
+    horizon_decay: float = field(default=0.7, metadata=_range(0.0, 1.0, lo_open=True))
     grad_clip: float = field(default=1.0, metadata=_range(0.0, 1e6))
     threads: int = field(default=0, metadata=_range(0, 1024))
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..config import OUTPUTS, RECIPES
+from ..config import BASES, INITS, OUTPUTS, RECIPES
 from ..errors import XhapError
 from .common import (
     add_config_arg,
@@ -41,6 +41,12 @@ def register(sub) -> None:
     p.add_argument("--output", choices=OUTPUTS,
                    help="what a learned model predicts: the absolute force (paper) or the "
                         "change from the last one (train.output; default delta)")
+    p.add_argument("--base", choices=BASES,
+                   help="the receiver a delta output is added to (train.base; default auto: "
+                        "the better of ridge and zoh on the selection split)")
+    p.add_argument("--init", choices=INITS,
+                   help="start from random weights or the shipped pretrained ones (train.init; "
+                        "default auto: pretrained for under an hour of training recordings)")
     add_data_arg(p)
     add_config_arg(p)
     p.set_defaults(func=run_train)
@@ -84,7 +90,9 @@ def run_train(args) -> int:
     names = trainable(None if args.all else [args.model])
     cfg = config_from(args, **data_override(args), **{"train.budget_min": args.budget_min,
                                                       "train.recipe": args.recipe,
-                                                      "train.output": args.output})
+                                                      "train.output": args.output,
+                                                      "train.base": args.base,
+                                                      "train.init": args.init})
     ds = open_dataset(cfg, progress=print)
     print(f"dataset: {ds.describe()}")
     for n in names:

@@ -14,8 +14,35 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import OUTPUTS
+from ..config import BASES, OUTPUTS
 from .normalize import Normalizer
+
+
+class RidgeAnchor(nn.Module):
+    """A fitted :class:`~xhap.estimators.classical.Ridge` inside a torch module (float64
+    buffers, the same features and arithmetic), so that a learned model can predict a
+    correction on top of it: ``(force [B, L, 3], operator [B, L, 6]) -> [B, 3]`` in N."""
+
+    def __init__(self, window: int):
+        super().__init__()
+        n = window * 9 + 3
+        self.register_buffer("mean", torch.zeros(n, dtype=torch.float64))
+        self.register_buffer("std", torch.ones(n, dtype=torch.float64))
+        self.register_buffer("W", torch.zeros(n, 3, dtype=torch.float64))
+        self.register_buffer("b", torch.zeros(3, dtype=torch.float64))
+
+    def set_ridge(self, ridge) -> None:
+        st = ridge.state()
+        if st["W"] is None or st["W"].shape != tuple(self.W.shape):
+            raise ValueError("ridge does not fit this anchor (unfitted or another window)")
+        for k in ("mean", "std", "W", "b"):
+            getattr(self, k).copy_(torch.from_numpy(np.asarray(st[k], np.float64)))
+
+    def forward(self, force: torch.Tensor, operator: torch.Tensor) -> torch.Tensor:
+        f, o = force.double(), operator.double()
+        last = f[:, -1]
+        x = torch.cat([(f - last[:, None]).flatten(1), last, o.flatten(1)], dim=1)
+        return (last + ((x - self.mean) / self.std) @ self.W + self.b).float()
 
 
 class Normalized(nn.Module):
@@ -28,16 +55,30 @@ class Normalized(nn.Module):
       change, ``y = f[t-1] + c * delta_std`` (NLinear / RevIN's "subtract the last value"):
       an untrained core starts at the zero-order hold instead of at the mean force.
 
-    The mode is recorded in the weights manifest (``"output"``); ``delta_std`` is a buffer of
-    delta models only, so absolute weights keep the tensors they always had.
+    ``base`` is what a delta is added to (``train.base``; docs/estimators.md, "Residual on a
+    classical receiver"): ``"zoh"`` the last received force (above), ``"ridge"`` a fitted ridge
+    receiver held in :class:`RidgeAnchor` (``y = ridge(window) + c * delta_std``), so that a
+    zero output is exactly that receiver; an absolute output has ``base = "none"``.
+
+    The mode is recorded in the weights manifest (``"output"``, ``"base"``); ``delta_std`` is a
+    buffer of delta models only and ``anchor.*`` of ridge-based ones, so absolute and zoh-based
+    weights keep the tensors they always had.
     """
 
     def __init__(self, core: nn.Module, norm: Normalizer | None = None,
-                 output: str = "absolute"):
+                 output: str = "absolute", base: str | None = None, window: int | None = None):
         super().__init__()
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {output!r}")
-        self.core, self.output = core, output
+        base = base or ("zoh" if output == "delta" else "none")
+        if base not in BASES or base == "auto" or (base == "none") != (output == "absolute"):
+            raise ValueError(f"output {output!r} cannot have base {base!r} (absolute: none; "
+                             f"delta: zoh or ridge)")
+        self.core, self.output, self.base = core, output, base
+        if base == "ridge":
+            if not window:
+                raise ValueError("a ridge-based model needs its window")
+            self.anchor = RidgeAnchor(window)
         n = norm or Normalizer(np.zeros(3), np.ones(3), np.zeros(6), np.ones(6), np.ones(3))
         self.register_buffer("force_mean", torch.tensor(n.force_mean, dtype=torch.float32))
         self.register_buffer("force_std", torch.tensor(n.force_std, dtype=torch.float32))
@@ -58,12 +99,39 @@ class Normalized(nn.Module):
         f = (force - self.force_mean) / self.force_std
         o = (operator - self.op_mean) / self.op_std
         c = self.core(f, o)
+        if self.base == "ridge":
+            return self.anchor(force, operator) + c * self.delta_std
         if self.output == "delta":
             return force[:, -1] + c * self.delta_std
         return c * self.force_std + self.force_mean
 
     def num_params(self) -> int:
-        return self.core.num_params()
+        """The core's trainable parameters plus a ridge base's fitted weights."""
+        extra = self.anchor.W.numel() + self.anchor.b.numel() if self.base == "ridge" else 0
+        return self.core.num_params() + extra
+
+
+def output_layer(core: nn.Module) -> nn.Module:
+    """The core's last layer that writes its 3 outputs (a Linear or 1x1 Conv1d)."""
+    last = None
+    for m in core.modules():
+        if isinstance(m, (nn.Linear, nn.Conv1d)) and m.weight.shape[0] == 3:
+            last = m
+    if last is None:
+        raise ValueError(f"{type(core).__name__}: no output layer with 3 outputs")
+    return last
+
+
+@torch.no_grad()
+def zero_correction(module: Normalized) -> Normalized:
+    """Zero the core's output layer: the module then *is* its base receiver (zoh or ridge)."""
+    if module.base == "none":
+        raise ValueError("an absolute-output model has no base receiver to fall back to")
+    layer = output_layer(module.core)
+    layer.weight.zero_()
+    if layer.bias is not None:
+        layer.bias.zero_()
+    return module
 
 
 class TorchEstimator:

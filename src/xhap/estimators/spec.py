@@ -153,29 +153,36 @@ class LearnedSpec(Spec):
     core: Any = None                               # nn.Module class, built from its config
     config_for: Callable[[int], Any] = None        # window -> architecture config dataclass
 
-    def module(self, window: int, output: str = "absolute"):
+    def module(self, window: int, output: str = "absolute", base: str | None = None):
         """A fresh :class:`Normalized` module for ``window`` (``output``: what the core
-        predicts, :data:`~xhap.estimators.base.OUTPUTS`) and its architecture config."""
+        predicts, :data:`~xhap.config.OUTPUTS`; ``base``: what a delta is added to,
+        :data:`~xhap.config.BASES`, default zoh for a delta) and its architecture config."""
         from .base import Normalized
 
         c = self.config_for(window)
-        return Normalized(self.core(c), output=output), c
+        return Normalized(self.core(c), output=output, base=base, window=window), c
 
     def build(self, window: int, train_cfg=None) -> Estimator:
         from .base import TorchEstimator
 
         output = getattr(train_cfg, "output", "absolute")
-        return TorchEstimator(self.name, self.module(window, output)[0], window)
+        base = getattr(train_cfg, "base", None)
+        base = None if base == "auto" else base
+        return TorchEstimator(self.name, self.module(window, output, base)[0], window)
 
     def load(self, path=None, world=None) -> Estimator:
-        from ..config import OUTPUTS
+        from ..config import BASES, OUTPUTS
         from .base import TorchEstimator
 
         tensors, manifest, p = self._read(path, world)
         output = manifest.get("output", "absolute")      # weights from before the option
         if output not in OUTPUTS:
             raise XhapError(f"{p}: manifest output {output!r} is not one of {OUTPUTS}")
-        module, _ = self.module(int(manifest["window"]), output)
+        base = manifest.get("base")                       # before the option: by output
+        if base is not None and (base not in BASES[1:] or
+                                 (base == "none") != (output == "absolute")):
+            raise XhapError(f"{p}: manifest base {base!r} does not fit output {output!r}")
+        module, _ = self.module(int(manifest["window"]), output, base)
         W.load_state(module, tensors, p)
         est = TorchEstimator(self.name, module.eval(), int(manifest["window"]))
         est.manifest = manifest
@@ -189,6 +196,7 @@ class LearnedSpec(Spec):
         c = self.config_for(window)
         return W.save(path, module.state_dict(), {**manifest, "model": self.name,
                                                   "window": window, "output": module.output,
+                                                  "base": module.base,
                                                   "config": dataclasses.asdict(c)})
 
     def num_params(self, window: int) -> int:

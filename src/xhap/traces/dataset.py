@@ -37,8 +37,11 @@ def dataset_key(seed: int, data: DataConfig) -> str:
     if data.world != "robot":
         from .virtual import VIRTUAL_VERSION, render_params
 
+        render = dataclasses.asdict(render_params(data.profile))
+        if not render["viscous_nsm"]:          # added later: in the key only when set, so
+            del render["viscous_nsm"]          # the caches of the built-in profiles stay valid
         spec.update(world=data.world, device=data.device, vv=VIRTUAL_VERSION,
-                    profile=data.profile, render=dataclasses.asdict(render_params(data.profile)))
+                    profile=data.profile, render=render)
     blob = json.dumps(spec, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -82,6 +82,10 @@ class RenderParams:
     # value): a stylus held on a stiff wall is gripped harder (impedance rises with grip [S]
     # van Beek 2015, qualitative; x2.5 [GK])
     grip_gain: float | None = None
+    # a viscous field over the whole workspace, F = -b v (N s/m; 0: none), the haptic effect
+    # CHAI3D calls cEffectViscosity: free space is no longer exactly 0 N (used for the
+    # user-data benchmark, a world unlike the built-in ones)
+    viscous_nsm: float = 0.0
 
 
 # The virtual world's profiles (``data.profile``; docs/data.md, "Profiles").
@@ -244,6 +248,7 @@ class _Scene:
         self.p = p
         self.k = stiffness_of(prof, r)
         self.b = prof.max_damping_nsm * r.damping_fraction
+        self.viscous = r.viscous_nsm
         self.lowpass = _Lowpass2(r.position_filter_hz, p.rate_hz, start) \
             if r.position_filter_hz > 0 else None
         self.fmax = prof.max_force_n
@@ -263,6 +268,8 @@ class _Scene:
         pr.update(q, self.xb)
         if pr.face is None:
             self._box(0.0, 0.0)
+            if self.viscous:
+                return self._saturate([-self.viscous * x for x in v]), FREE
             return (0.0, 0.0, 0.0), FREE
         f = [self.k[j] * (pr.pos[j] - q[j]) for j in range(3)]
         ax, sign = pr.normal()
@@ -276,14 +283,21 @@ class _Scene:
         if ft > mu * fn:
             for j in tang:
                 f[j] *= mu * fn / ft
-        norm = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        if norm > self.fmax:
-            sc = self.fmax / norm
-            f = [x * sc for x in f]
+        if self.viscous:
+            f = [fj - self.viscous * vj for fj, vj in zip(f, v)]
+        f = self._saturate(f)
         on_box = pr.face in ("left", "right", "top")
         # the reaction on the box: horizontal push on a side face, the load on its top
         self._box(-f[0] if on_box else 0.0, f[2] if pr.face == "top" else 0.0)
-        return tuple(f), OBJECT if on_box else SURFACE
+        return f, OBJECT if on_box else SURFACE
+
+    def _saturate(self, f):
+        """The force scaled down to the device's peak (direction kept)."""
+        norm = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        if norm > self.fmax:
+            sc = self.fmax / norm
+            return tuple(x * sc for x in f)
+        return tuple(f)
 
     def _box(self, push: float, extra_load: float) -> None:
         """The box on the ground (1 kHz): stick-slip Coulomb friction, walls at the edge; the

@@ -12,6 +12,7 @@ draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 ep
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import time
 from dataclasses import dataclass, field
@@ -23,16 +24,19 @@ import torch
 from ..config import Config, rng_for, seed_sequence, to_dict
 from ..errors import XhapError
 from ..estimators import Normalizer, get
+from ..estimators.base import zero_correction
 from ..estimators import weights as W
 from ..windows import Split, WindowSet
-from .loss import composite_loss, teacher_forcing_prob
+from . import selection as SEL
+from . import start as S
+from .loss import composite_loss, horizon_weights, teacher_forcing_prob
 
 
 @dataclass
 class TrainResult:
     out_dir: Path
     best_epoch: int
-    best_val_mse: float
+    best_val_mse: float          # the best selection score (.selection; one-step MSE at H = 1)
     history: list[dict] = field(default_factory=list)
     seconds: float = 0.0
 
@@ -67,18 +71,6 @@ def rollout(module, xt, xo, y, eps: float, gen: torch.Generator):
     return torch.stack(preds, dim=1)
 
 
-@torch.inference_mode()
-def evaluate_mse(module, ws: WindowSet, idx: np.ndarray, batch: int = 4096) -> float:
-    module.eval()
-    se, n = 0.0, 0
-    for i in range(0, idx.size, batch):
-        xt, xo, y = ws.gather(idx[i:i + batch])
-        p = module(torch.from_numpy(xt), torch.from_numpy(xo[:, :ws.L]))
-        se += float(((p - torch.from_numpy(y[:, 0])) ** 2).sum())
-        n += p.numel()
-    return se / max(n, 1)
-
-
 def _save_optim(path: Path, opt: torch.optim.Optimizer) -> None:
     sd = opt.state_dict()
     tensors, scalars = {}, {"param_groups": sd["param_groups"], "state": {}}
@@ -107,10 +99,12 @@ def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
 
 def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
            gen: torch.Generator, desc: str | None,
-           deadline: float | None = None) -> tuple[float, int]:
+           deadline: float | None = None, t_start: float = 0.0) -> tuple[float, int]:
     """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step.
     Returns (summed batch loss, batches); ``desc`` shows a progress bar; past ``deadline``
-    (``time.perf_counter()``) the epoch ends early."""
+    (``time.perf_counter()``) the epoch ends early, and before it the teacher-forcing
+    probability falls with the budget spent, batch by batch (``min(eps, 1 - spent)``), so a
+    budget of one or two epochs still ends on the model's own estimates."""
     module.train()
     batches = range(0, order.size, tc.batch_size)
     bar = None
@@ -120,12 +114,17 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
         bar = tqdm(batches, desc=desc, leave=False, unit="batch")
         batches = bar
     run_loss, nb = 0.0, 0
+    H = ws.H
+    weights = None if tc.horizon_decay == 1.0 or H == 1 else horizon_weights(H, tc.horizon_decay)
     for i in batches:
         if deadline is not None and nb and time.perf_counter() > deadline:
             break
         xt, xo, y = (torch.from_numpy(a) for a in ws.gather(order[i:i + tc.batch_size]))
-        preds = rollout(module, xt, xo, y, eps, gen)
-        loss = composite_loss(preds, y, tc.lambda_mse, tc.lambda_rel, tc.tau)
+        e = eps
+        if deadline is not None:
+            e = max(0.0, min(eps, 1.0 - (time.perf_counter() - t_start) / (deadline - t_start)))
+        preds = rollout(module, xt, xo, y, e, gen)
+        loss = composite_loss(preds, y, tc.lambda_mse, tc.lambda_rel, tc.tau, weights)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tc.grad_clip > 0:
@@ -136,6 +135,68 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
         if bar is not None and nb % 20 == 0:
             bar.set_postfix(loss=f"{run_loss / nb:.4f}")
     return run_loss, nb
+
+
+def _selection(split: Split, cfg: Config, L: int, H: int):
+    """(windows, their fixed seeded subset, step weights, select) for the selection split:
+    free-running rollouts of H steps scored with the loss's step weights (.selection); with
+    H > 1, ``val_windows / H`` windows, so selection costs what it did at H = 1.
+    ``select(module)`` -> (selection score, one-step MSE)."""
+    tc = cfg.train
+    val_ws = WindowSet(split.val, L, H)
+    vrng = rng_for(cfg.seed, "val-windows")
+    n_val = len(val_ws) if tc.val_windows == 0 else min(max(1, tc.val_windows // H),
+                                                        len(val_ws))
+    val_idx = np.sort(vrng.choice(len(val_ws), n_val, replace=False))
+    weights = horizon_weights(H, tc.horizon_decay).numpy()
+
+    def select(m) -> tuple[float, float]:
+        e = SEL.rollout_errors(SEL.module_predict(m), val_ws, val_idx)
+        return SEL.score(e, weights), float(e[0])
+
+    return val_ws, val_idx, weights, select
+
+
+def _writer(out: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise XhapError("TensorBoard logging needs the 'tensorboard' package") from None
+    return SummaryWriter(str(out / "tb"))
+
+
+def _checkpoint(last: Path, name: str, L: int):
+    """(tensors, manifest) of the checkpoint to resume, checked against this run."""
+    if not last.exists():
+        raise XhapError(f"{last.parent}: nothing to resume (no last.safetensors)")
+    tensors, man = W.read(last)
+    if man.get("model") != name:
+        raise XhapError(f"{last}: checkpoint is of model {man.get('model')!r}, not {name!r}")
+    if man.get("window") != L:
+        raise XhapError(f"{last}: checkpoint window {man.get('window')} != data.window {L}")
+    return tensors, man
+
+
+def _first_best(module, chosen: S.Start, select, path: Path, manifest_base: dict) -> float:
+    """Epoch -1: the starting point is a selection candidate like every epoch, so the kept
+    model is never worse on the selection split than where it started (the base receiver, from
+    a zero correction). From pretrained weights the base alone (output layer zeroed) is one
+    too, and where it scores better training starts from it. Returns the best score."""
+    best, one = select(module)
+    W.save(path, module.state_dict(),
+           {**manifest_base, "epoch": -1, "metrics": {"val_mse": one, "val_score": best}})
+    if chosen.init == "pretrained" and chosen.base != "none":
+        alone = zero_correction(copy.deepcopy(module))
+        v, v1 = select(alone)
+        chosen.record.update(base_alone_val_score=v, pretrained_val_score=best)
+        if v < best:
+            best = v
+            module.load_state_dict(alone.state_dict())
+            chosen.record["output_zeroed"] = True
+            W.save(path, alone.state_dict(),
+                   {**manifest_base, "epoch": -1, "metrics": {"val_mse": v1, "val_score": v}})
+    chosen.record["start_val_score"] = best
+    return best
 
 
 def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int | None = None,
@@ -161,47 +222,42 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
 
     norm = Normalizer.fit(split.train)
     train_ws = WindowSet(split.train, L, H)
-    val_ws = WindowSet(split.val, L, 1)
-    vrng = rng_for(cfg.seed, "val-windows")
-    n_val = len(val_ws) if tc.val_windows == 0 else min(tc.val_windows, len(val_ws))
-    val_idx = np.sort(vrng.choice(len(val_ws), n_val, replace=False))
+    val_ws, val_idx, weights, select = _selection(split, cfg, L, H)
 
-    torch.manual_seed(_torch_seed(cfg.seed, "init", name))
-    module, arch = get(name).module(L, tc.output)
-    module.set_normalizer(norm)
+    last = out / "last.safetensors"
+    deadline = t_start + 60.0 * tc.budget_min if tc.budget_min > 0 else None
+    man = None
+    if resume:
+        tensors, man = _checkpoint(last, name, L)
+        begin = man.get("start") or {"base": "zoh" if man.get("output") == "delta" else "none"}
+        chosen = S.Start(begin["base"], None, begin.get("init", "scratch"), record=begin)
+    else:
+        chosen = _start(name, split, cfg, val_ws, val_idx, weights)
+
+    module, arch = _build(name, cfg, chosen, norm, fresh=not resume)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
     prov = provenance or {"dataset": fingerprint(split.train + split.val)}
-    deadline = t_start + 60.0 * tc.budget_min if tc.budget_min > 0 else None
-    manifest_base = {"model": name, "window": L, "output": tc.output, "recipe": tc.recipe,
-                     "config": to_dict(arch),
+    manifest_base = {"model": name, "window": L, "output": tc.output, "base": chosen.base,
+                     "recipe": tc.recipe, "config": to_dict(arch),
                      "train": to_dict(tc), "seed": cfg.seed, **prov,
-                     "epochs_planned": E}
+                     "epochs_planned": E, "start": chosen.record}
 
     start, history, best, best_epoch, bad = 0, [], float("inf"), -1, 0
-    last = out / "last.safetensors"
     if resume:
-        if not last.exists():
-            raise XhapError(f"{out}: nothing to resume (no last.safetensors)")
-        tensors, man = W.read(last)
-        if man.get("model") != name:
-            raise XhapError(f"{last}: checkpoint is of model {man.get('model')!r}, not {name!r}")
-        if man.get("window") != L:
-            raise XhapError(f"{last}: checkpoint window {man.get('window')} != data.window {L}")
         W.load_state(module, tensors, last)
         _load_optim(out / "last.optim.safetensors", opt)
         sched.load_state_dict(man["scheduler"])
         start, history = man["epoch"] + 1, man["history"]
-        best, best_epoch, bad = man["best_val_mse"], man["best_epoch"], man["bad_epochs"]
+        best = man.get("best_score", man["best_val_mse"])
+        best_epoch, bad = man["best_epoch"], man["bad_epochs"]
         torch.set_rng_state(torch.tensor(man["torch_rng"], dtype=torch.uint8))
-    writer = None
-    if tensorboard:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            writer = SummaryWriter(str(out / "tb"))
-        except ImportError:
-            raise XhapError("TensorBoard logging needs the 'tensorboard' package") from None
+    else:
+        best = _first_best(module, chosen, select, out / "best.safetensors", manifest_base)
+        if progress:
+            print(f"{name}: starts from {chosen.init} on base {chosen.base}: selection "
+                  f"score {best:.3e} N^2", flush=True)
+    writer = _writer(out) if tensorboard else None
 
     done_this_call = 0
     for epoch in range(start, E):
@@ -218,31 +274,36 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
                                                                  len(train_ws))
         order = rng.choice(len(train_ws), n, replace=False)
         run_loss, nb = _epoch(module, opt, train_ws, order, tc, eps, gen,
-                              f"{name} epoch {epoch + 1}/{E}" if progress else None, deadline)
+                              f"{name} epoch {epoch + 1}/{E}" if progress else None, deadline,
+                              t_start)
         lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
-        val = evaluate_mse(module, val_ws, val_idx)
-        rec = {"epoch": epoch, "train_loss": run_loss / max(nb, 1), "val_mse": val,
-               "teacher_forcing": eps, "lr": lr,
+        val, one = select(module)
+        rec = {"epoch": epoch, "train_loss": run_loss / max(nb, 1), "val_mse": one,
+               "val_score": val, "teacher_forcing": eps, "lr": lr,
                "seconds": time.perf_counter() - t_start}
         history.append(rec)
         if progress:
             print(f"{name} epoch {epoch + 1}/{E}: loss {rec['train_loss']:.4f} "
-                  f"val_mse {val:.3e} N^2 (tf {eps:.2f}, {rec['seconds']:.0f} s)", flush=True)
+                  f"val_mse {one:.3e} score {val:.3e} N^2 (tf {eps:.2f}, "
+                  f"{rec['seconds']:.0f} s)", flush=True)
         if writer is not None:
-            for k in ("train_loss", "val_mse", "lr", "teacher_forcing"):
+            for k in ("train_loss", "val_mse", "val_score", "lr", "teacher_forcing"):
                 writer.add_scalar(k, rec[k], epoch)
         if val < best:
             best, best_epoch, bad = val, epoch, 0
             W.save(out / "best.safetensors", module.state_dict(),
-                   {**manifest_base, "epoch": epoch, "metrics": {"val_mse": val}})
+                   {**manifest_base, "epoch": epoch, "metrics": {"val_mse": one,
+                                                                 "val_score": val}})
         else:
             bad += 1
         _save_optim(out / "last.optim.safetensors", opt)
         W.save(last, module.state_dict(),
-               {**manifest_base, "epoch": epoch, "history": history, "best_val_mse": best,
+               {**manifest_base, "epoch": epoch, "history": history, "best_score": best,
+                "best_val_mse": best,
                 "best_epoch": best_epoch, "bad_epochs": bad, "scheduler": sched.state_dict(),
-                "torch_rng": torch.get_rng_state().tolist(), "metrics": {"val_mse": val}})
+                "torch_rng": torch.get_rng_state().tolist(),
+                "metrics": {"val_mse": one, "val_score": val}})
         done_this_call += 1
         if deadline is not None and time.perf_counter() > deadline:
             if progress:
@@ -253,6 +314,32 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     if writer is not None:
         writer.close()
     return TrainResult(out, best_epoch, best, history, time.perf_counter() - t_start)
+
+
+def _build(name: str, cfg: Config, chosen: S.Start, norm: Normalizer, fresh: bool):
+    """The module to train: this dataset's normaliser and base; the pretrained core, or a
+    zero correction (a fresh model starts as its base receiver)."""
+    torch.manual_seed(_torch_seed(cfg.seed, "init", name))
+    module, arch = get(name).module(cfg.data.window, cfg.train.output, chosen.base)
+    module.set_normalizer(norm)
+    if chosen.ridge is not None:
+        module.anchor.set_ridge(chosen.ridge)
+    if chosen.init == "pretrained" and fresh:
+        S.load_core(module, chosen.pretrained)
+    elif chosen.base != "none":
+        zero_correction(module)
+    return module, arch
+
+
+def _start(name: str, split: Split, cfg: Config, val_ws: WindowSet,
+           val_idx: np.ndarray, weights) -> S.Start:
+    """The base receiver and the first weights of a fresh run (:mod:`.start`)."""
+    base, ridge, record = S.choose_base(split, cfg, val_ws, val_idx, weights)
+    init, path, why = S.choose_init(name, cfg, split, base)
+    record.update(init=init, init_reason=why)
+    if path is not None:
+        record["pretrained"] = {"file": path.name, "dataset": W.read(path)[1].get("dataset")}
+    return S.Start(base, ridge, init, path, record)
 
 
 def fit(name: str, split: Split, cfg: Config, max_windows: int = 200_000):

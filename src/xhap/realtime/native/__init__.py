@@ -205,7 +205,24 @@ class NativeXHap:
             a = np.asarray(state["delta_std"], np.float32) / np.asarray(state["force_std"],
                                                                         np.float32)
             self._delta = (a, -np.asarray(state["force_mean"], np.float32) * a)
+        # a ridge-based model (train.base = "ridge"): the estimate adds the kernel's delta to
+        # the ridge receiver instead of f[t-1]; ridge is linear, so prepare() sums every term
+        # but the newest operator state's and finish() adds that one
+        self._ridge = None
+        if "anchor.W" in state:
+            self._ridge = tuple(np.asarray(state[f"anchor.{k}"], np.float64)
+                                for k in ("mean", "std", "W", "b"))
         self._last = None
+
+    def _anchor(self, f: np.ndarray, o: np.ndarray) -> np.ndarray:
+        """What the delta is added to for windows f [B, L, 3], o [B, L, 6]: f[t-1] or ridge."""
+        if self._ridge is None:
+            return f[:, -1]
+        mean, std, W, b = self._ridge
+        f64, last = f.astype(np.float64), f[:, -1].astype(np.float64)
+        x = np.concatenate([(f64 - last[:, None]).reshape(len(f), -1), last,
+                            o.reshape(len(o), -1).astype(np.float64)], axis=1)
+        return (last + ((x - mean) / std) @ W + b).astype(np.float32)
 
     @classmethod
     def from_estimator(cls, est, lib=None) -> NativeXHap:
@@ -236,7 +253,7 @@ class NativeXHap:
             out = np.empty((1, self._dt), np.float32)
             self._lib.xhap_forward(self._h, force.ctypes.data, operator.ctypes.data,
                                    force.shape[1], out.ctypes.data)
-            return self._undelta(out, force[:, -1])
+            return self._undelta(out, self._anchor(force, operator))
         f = self._check(force, self._dt, "force")
         o = self._check(operator, self._dop, "operator")
         if f.shape[:2] != o.shape[:2]:
@@ -247,7 +264,7 @@ class NativeXHap:
         if f.shape[0] and self._lib.xhap_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
                                                        f.shape[0], f.shape[1], out.ctypes.data):
             raise XhapError("native kernel: window out of range")
-        return self._undelta(out, f[:, -1])
+        return self._undelta(out, self._anchor(f, o))
 
     # -- split forward for the 1 kHz loop: prepare in the slack, finish at the deadline --------
 
@@ -265,6 +282,16 @@ class NativeXHap:
                             f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
         self._lib.xhap_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
         self._last = f[-1].copy()
+        if self._ridge is not None:         # every ridge term but the newest state's
+            mean, std, W, b = self._ridge
+            if mean.size != 9 * L + 3:
+                raise XhapError(f"native kernel: the ridge base takes windows of "
+                                f"{(mean.size - 3) // 9}, got {L}")
+            last = f[-1].astype(np.float64)
+            x = np.concatenate([(f.astype(np.float64) - last).ravel(), last,
+                                o.astype(np.float64).ravel()])
+            k = x.size
+            self._last = last + ((x - mean[:k]) / std[:k]) @ W[:k] + b
         self.ticket += 1
         return self.ticket
 
@@ -281,12 +308,17 @@ class NativeXHap:
         out = np.empty(self._dt, np.float32)
         if self._lib.xhap_finish(self._h, o.ctypes.data, out.ctypes.data):
             raise XhapError("native kernel: finish called before prepare")
-        return self._undelta(out, self._last)
+        last = self._last
+        if self._ridge is not None:
+            mean, std, W, _ = self._ridge
+            last = (last + ((o.astype(np.float64) - mean[-6:]) / std[-6:]) @ W[-6:]).astype(
+                np.float32)
+        return self._undelta(out, last)
 
     def _undelta(self, out: np.ndarray, last: np.ndarray) -> np.ndarray:
         """The kernel's output as the estimate: unchanged for an absolute model, else (in
         place) f[t-1] + (out - force_mean) * delta_std / force_std."""
-        if self._delta is not None:
+        if self._delta is not None:            # a delta model: zoh or ridge base
             out *= self._delta[0]
             out += self._delta[1]
             out += last

@@ -1,0 +1,43 @@
+"""Training recipes and the choices a training run makes (output, base, init): the values
+``TrainConfig`` draws on (docs/estimators.md, "Training")."""
+
+from __future__ import annotations
+
+from typing import Any
+
+# what a learned model's output means (xhap.estimators.base.Normalized)
+OUTPUTS = ("absolute", "delta")
+# what a delta output is added to: the last force ("zoh"), a fitted ridge ("ridge"), nothing
+# (an absolute output, "none"); "auto": the better of ridge and zoh on the selection split
+BASES = ("auto", "none", "zoh", "ridge")
+# where a learned model's training starts: random init ("scratch"), the shipped weights
+# pretrained on a broad family of simulated sessions ("pretrained"), or "auto"
+INITS = ("auto", "scratch", "pretrained")
+PRETRAINED_BELOW_MIN = 60.0
+
+# Named training recipes (docs/estimators.md has the ablation behind "tuned"). A recipe sets
+# these TrainConfig keys; keys given beside it in a config file (or a --set) override it.
+RECIPES: dict[str, dict[str, Any]] = {
+    # the paper's Sec. V-A: composite loss 0.5/0.5, tau 0.01, StepLR 10/0.5, linear scheduled
+    # teacher forcing, absolute-force output (Eq. 26); the unstated E, H, batch, lr and windows
+    # per epoch as this project first chose them
+    "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
+              "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
+              "lambda_rel": 0.5, "tau": 0.01, "output": "absolute", "base": "none",
+              "horizon_decay": 1.0, "init": "scratch"},
+    # the shipped weights' recipe: the best one-step model measured on the selection split at
+    # equal CPU time (row H of the ablation in docs/estimators.md): the paper's optimiser and
+    # schedule, MSE loss, the change from the last force as the output, one-step targets
+    "shipped": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
+                "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
+                "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
+                "base": "zoh", "init": "scratch"},
+    # the default (docs/estimators.md, "A user's few recordings"): "shipped" as a correction
+    # on the better classical receiver, started from the pretrained weights on small data, and
+    # trained on free-running rollouts of 10 steps weighted 0.7^(h-1): the tail of the link's
+    # bursts (at 15 dB mean SNR, P(B >= 10) / P(B >= 5) = 0.15 = 0.68^5)
+    "tuned": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
+              "horizon": 10, "horizon_decay": 0.7, "windows_per_epoch": 20_000,
+              "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
+              "base": "auto", "init": "auto"},
+}
