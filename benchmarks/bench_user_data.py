@@ -95,7 +95,8 @@ def main() -> None:
     runs = [(b, {}) for b in budgets]
     if a.ablation:
         pairs = [("absolute", "none"), ("delta", "zoh")]
-        if pretrained_path("xhap").exists():     # else the defaults' row is ridge, scratch
+        if pretrained_path("xhap").exists():     # else the defaults' row is scratch on the
+            # base auto chose (ridge on this set)
             pairs.append(("delta", "ridge"))
         runs += [(max(budgets), {"output": out, "base": base, "init": "scratch"})
                  for out, base in pairs]

@@ -72,7 +72,8 @@ def main() -> None:
                            "train.windows_per_epoch": 20_000, "train.val_windows": 10_000,
                            "train.budget_min": a.budget_min, "train.patience": 100})
         if row == "T":      # the default as shipped: its own epochs and windows, same budget
-            c = cfg.replace(**{"train.threads": a.threads, "train.budget_min": a.budget_min})
+            c = cfg.replace(**{**changes, "train.threads": a.threads,
+                               "train.budget_min": a.budget_min})
         t0 = time.perf_counter()
         r = train(a.model, ds.split, c, runs / row, progress=False)
         est = get(a.model).load(runs / row / "best.safetensors")

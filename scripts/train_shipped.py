@@ -119,7 +119,8 @@ def main() -> None:
             "recipe": c.train.recipe, "selection": "val",
             "history": r.history, "train_seconds": r.seconds, "departures":
             departures(recipe, n_train, r.history, a.budget_min)})
-        print(f"{name}: best epoch {r.best_epoch + 1}, mse {m['mse']:.3e}, "
+        kept = "the start (epoch -1)" if r.best_epoch < 0 else f"epoch {r.best_epoch + 1}"
+        print(f"{name}: kept {kept}, mse {m['mse']:.3e}, "
               f"r@0.05 {m['restoration_005']:.3f}, r@0.1 {m['restoration_01']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
 

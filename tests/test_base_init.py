@@ -155,3 +155,18 @@ def test_horizon_weights_and_weighted_loss():
     by_step = ((pred - true) ** 2).mean(dim=(0, 2)).numpy()
     got = composite_loss(pred, true, 1.0, 0.0, step_weights=w)
     assert float(got) == pytest.approx(float((by_step * w.numpy()).sum()), rel=1e-6)
+
+
+def test_output_and_base_must_fit_and_resume_keeps_the_recipe(tmp_path):
+    from xhap.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="base"):
+        Config().replace(**{"train.output": "absolute", "train.base": "zoh"})
+    with pytest.raises(ConfigError, match="needs a base"):
+        Config().replace(**{"train.output": "delta", "train.base": "none"})
+    tr = _traces()
+    split = Split(tr[:2], tr[2:])
+    train("tcn", split, _cfg(**{"train.base": "zoh"}), tmp_path, progress=False)
+    with pytest.raises(XhapError, match="train.horizon"):
+        train("tcn", split, _cfg(**{"train.base": "zoh", "train.horizon": 1}), tmp_path,
+              resume=True, progress=False)

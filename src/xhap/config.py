@@ -198,11 +198,12 @@ class TrainConfig:
     # change from the last received force (xhap.estimators.base.Normalized)
     output: str = field(default="delta", metadata=_choice(*OUTPUTS))
     # what a delta output is added to (BASES): "auto" fits ridge and takes whichever of ridge
-    # and zoh has the lower selection-split MSE; the trained model starts as that receiver
+    # and zoh has the lower selection score (xhap.training.selection); the trained model starts as that receiver
     # (a zero correction) and is kept only where it beats it on the selection split
     base: str = field(default="auto", metadata=_choice(*BASES))
     # where training starts (INITS): "auto" is "pretrained" when the training split is under
     # PRETRAINED_BELOW_MIN minutes of recordings and shipped pretrained weights fit, else scratch
+    # (none ship today: docs/estimators.md, "Pretrained start")
     init: str = field(default="auto", metadata=_choice(*INITS))
     # weight of rollout step h in the loss, decay^(h-1) (normalised): the probability that a
     # burst lasts h samples when bursts end with probability 1 - decay each step; 1: equal
@@ -212,6 +213,14 @@ class TrainConfig:
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
     # wall-time cap per model (minutes; 0: none): whichever of the epochs and this ends first
     budget_min: float = field(default=0.0, metadata=_range(0.0, 1e6))
+
+    def validate(self, prefix: str) -> None:
+        if self.output == "absolute" and self.base not in ("auto", "none"):
+            raise ConfigError(f"{prefix}.base", f"output 'absolute' predicts the force itself; "
+                              f"it takes base 'none' (or 'auto'), not {self.base!r}")
+        if self.output == "delta" and self.base == "none":
+            raise ConfigError(f"{prefix}.base", "output 'delta' needs a base receiver "
+                              "('zoh', 'ridge' or 'auto')")
 
 
 def with_recipe(raw: dict[str, Any], base: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -23,7 +23,7 @@ RECIPES: dict[str, dict[str, Any]] = {
     # per epoch as this project first chose them
     "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
               "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
-              "lambda_rel": 0.5, "tau": 0.01, "output": "absolute", "base": "none",
+              "lambda_rel": 0.5, "tau": 0.01, "output": "absolute", "base": "auto",
               "horizon_decay": 1.0, "init": "scratch"},
     # the shipped weights' recipe: the best one-step model measured on the selection split at
     # equal CPU time (row H of the ablation in docs/estimators.md): the paper's optimiser and

@@ -283,10 +283,14 @@ class _Scene:
         if ft > mu * fn:
             for j in tang:
                 f[j] *= mu * fn / ft
-        if self.viscous:
-            f = [fj - self.viscous * vj for fj, vj in zip(f, v)]
-        f = self._saturate(f)
         on_box = pr.face in ("left", "right", "top")
+        if self.viscous:
+            # the box feels the contact force (saturated as the device would), not the field
+            c = self._saturate(f)
+            self._box(-c[0] if on_box else 0.0, c[2] if pr.face == "top" else 0.0)
+            f = self._saturate([fj - self.viscous * vj for fj, vj in zip(f, v)])
+            return f, OBJECT if on_box else SURFACE
+        f = self._saturate(f)
         # the reaction on the box: horizontal push on a side face, the load on its top
         self._box(-f[0] if on_box else 0.0, f[2] if pr.face == "top" else 0.0)
         return f, OBJECT if on_box else SURFACE

@@ -3,13 +3,14 @@ and its first weights (``train.init``). Both are chosen from the training and se
 only; the reported (test) split is never read here.
 
 * base ``auto``: fit ridge on the training windows and keep whichever of ridge and the
-  zero-order hold has the lower one-step MSE on the selection windows; the model then starts
+  zero-order hold has the lower selection score (.selection) on the selection windows; the model then starts
   as that receiver (a zero correction, :func:`~xhap.estimators.base.zero_correction`).
 * init ``auto``: the shipped pretrained weights (``xhap/weights/pretrained/NAME``, made by
   ``scripts/pretrain.py``) when the training split holds under
   :data:`~xhap.config.PRETRAINED_BELOW_MIN` minutes of recordings and the weights fit (same
   window, output and base), else random init ("scratch"). Only the core is taken over: the
-  normaliser and a ridge base are always this dataset's own.
+  normaliser and a ridge base are always this dataset's own. (No pretrained weights ship
+  today, so ``auto`` trains from scratch and says why in the manifest.)
 """
 
 from __future__ import annotations

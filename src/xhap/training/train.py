@@ -3,8 +3,10 @@
 For each epoch e: draw ``windows_per_epoch`` training windows (or all of them), shuffle, and for
 each batch roll the model out over H steps; at step h the next input force is the truth with
 probability eps_e = 1 - e/E, else the model's own (detached) estimate. The loss is the paper's
-composite loss over the H estimates. Adam, StepLR(lr_step, lr_gamma), gradient clipping,
-validation (one-step MSE in N^2) each epoch, early stopping on it, and a checkpoint each epoch:
+composite loss over the H estimates (step h weighted ``horizon_decay^(h-1)``). The model
+starts as its base receiver (.start); Adam, StepLR(lr_step, lr_gamma), gradient clipping,
+selection each epoch by the rollout score of .selection (the one-step MSE for H = 1; the
+start is a candidate, "epoch -1"), early stopping on it, and a checkpoint each epoch:
 ``last.safetensors`` (+ ``last.json`` manifest, ``last.optim.safetensors`` with the Adam state)
 and ``best.safetensors``. ``resume=True`` continues exactly where ``last`` stopped: every random
 draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 epoch + resume.
@@ -165,8 +167,9 @@ def _writer(out: Path):
     return SummaryWriter(str(out / "tb"))
 
 
-def _checkpoint(last: Path, name: str, L: int):
-    """(tensors, manifest) of the checkpoint to resume, checked against this run."""
+def _checkpoint(last: Path, name: str, L: int, tc=None):
+    """(tensors, manifest) of the checkpoint to resume, checked against this run (model,
+    window, and the recipe keys that change what is trained or how it is scored)."""
     if not last.exists():
         raise XhapError(f"{last.parent}: nothing to resume (no last.safetensors)")
     tensors, man = W.read(last)
@@ -174,6 +177,11 @@ def _checkpoint(last: Path, name: str, L: int):
         raise XhapError(f"{last}: checkpoint is of model {man.get('model')!r}, not {name!r}")
     if man.get("window") != L:
         raise XhapError(f"{last}: checkpoint window {man.get('window')} != data.window {L}")
+    was = man.get("train", {})
+    for k in ("output", "base", "horizon", "horizon_decay"):
+        if tc is not None and k in was and was[k] != getattr(tc, k):
+            raise XhapError(f"{last}: checkpoint trained with train.{k} = {was[k]!r}, this run "
+                            f"has {getattr(tc, k)!r} (resume with the same recipe)")
     return tensors, man
 
 
@@ -228,7 +236,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     deadline = t_start + 60.0 * tc.budget_min if tc.budget_min > 0 else None
     man = None
     if resume:
-        tensors, man = _checkpoint(last, name, L)
+        tensors, man = _checkpoint(last, name, L, tc)
         begin = man.get("start") or {"base": "zoh" if man.get("output") == "delta" else "none"}
         chosen = S.Start(begin["base"], None, begin.get("init", "scratch"), record=begin)
     else:
@@ -280,7 +288,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         sched.step()
         val, one = select(module)
         rec = {"epoch": epoch, "train_loss": run_loss / max(nb, 1), "val_mse": one,
-               "val_score": val, "teacher_forcing": eps, "lr": lr,
+               "val_score": val, "teacher_forcing": eps, "lr": lr,   # eps: the epoch's cap
                "seconds": time.perf_counter() - t_start}
         history.append(rec)
         if progress:

@@ -196,7 +196,8 @@ class NativeXHap:
         self._h = h
         self.ticket = 0          # bumped by every call that overwrites the prepared state
         self.manifest = manifest or {}
-        self.n_params = sum(int(np.asarray(state[k]).size) for k in PARAM_ORDER[4:])
+        self.n_params = sum(int(np.asarray(state[k]).size) for k in PARAM_ORDER[4:]) + sum(
+            int(np.asarray(state[k]).size) for k in ("anchor.W", "anchor.b") if k in state)
         # a delta model (docs/estimators.md, output parametrisation): the kernel returns
         # c * force_std + force_mean; the estimate is f[t-1] + c * delta_std, i.e.
         # f[t-1] + (out - force_mean) * (delta_std / force_std), three multiply-adds here
@@ -214,10 +215,16 @@ class NativeXHap:
                                 for k in ("mean", "std", "W", "b"))
         self._last = None
 
+    def _ridge_window(self, L: int) -> None:
+        if self._ridge is not None and self._ridge[0].size != 9 * L + 3:
+            raise XhapError(f"native kernel: the ridge base takes windows of "
+                            f"{(self._ridge[0].size - 3) // 9}, got {L}")
+
     def _anchor(self, f: np.ndarray, o: np.ndarray) -> np.ndarray:
         """What the delta is added to for windows f [B, L, 3], o [B, L, 6]: f[t-1] or ridge."""
         if self._ridge is None:
             return f[:, -1]
+        self._ridge_window(f.shape[1])
         mean, std, W, b = self._ridge
         f64, last = f.astype(np.float64), f[:, -1].astype(np.float64)
         x = np.concatenate([(f64 - last[:, None]).reshape(len(f), -1), last,
@@ -280,13 +287,11 @@ class NativeXHap:
                 or o.shape != (L - 1, self._dop)):
             raise XhapError(f"native kernel: prepare needs force [L, {self._dt}] and operator "
                             f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
+        self._ridge_window(L)
         self._lib.xhap_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
         self._last = f[-1].copy()
         if self._ridge is not None:         # every ridge term but the newest state's
             mean, std, W, b = self._ridge
-            if mean.size != 9 * L + 3:
-                raise XhapError(f"native kernel: the ridge base takes windows of "
-                                f"{(mean.size - 3) // 9}, got {L}")
             last = f[-1].astype(np.float64)
             x = np.concatenate([(f.astype(np.float64) - last).ravel(), last,
                                 o.astype(np.float64).ravel()])
@@ -317,7 +322,8 @@ class NativeXHap:
 
     def _undelta(self, out: np.ndarray, last: np.ndarray) -> np.ndarray:
         """The kernel's output as the estimate: unchanged for an absolute model, else (in
-        place) f[t-1] + (out - force_mean) * delta_std / force_std."""
+        place) base + (out - force_mean) * delta_std / force_std, the base being ``last``:
+        f[t-1] (zoh) or the ridge receiver's estimate."""
         if self._delta is not None:            # a delta model: zoh or ridge base
             out *= self._delta[0]
             out += self._delta[1]
