@@ -57,9 +57,9 @@ from xhap.estimators.classical import Ridge
 from xhap.traces.dataset import base_params
 from xhap.traces.params import sample_params
 from xhap.traces.schema import Trace
+from xhap.training import selection as SEL
 from xhap.training.loss import horizon_weights
 from xhap.training.start import PRETRAINED_DIR
-from xhap.training import selection as SEL
 from xhap.training.train import rollout
 from xhap.windows import WindowSet
 

@@ -4,11 +4,11 @@
                                     [--budget-min 10] [--threads 1] [--runs runs]
 
 The learned models train with the ``shipped`` recipe (one-step targets on the hold, from
-scratch; the default ``tuned`` adds rollouts, a ridge base and pretrained weights), each within ``--budget-min`` on
-the 2-core reference machine; where that departs from the paper the manifest's
-``departures`` says so. Selection (early stopping, the best epoch) uses the selection split,
-never the reported one. ``--ablation`` first trains xhap briefly at several history lengths L
-(docs/estimators.md); ``scripts/ablate_recipe.py`` is the recipe ablation.
+scratch; the default ``tuned`` adds rollouts, a ridge base and pretrained weights), each
+within ``--budget-min`` on the 2-core reference machine; where that departs from the paper
+the manifest's ``departures`` says so. Selection (early stopping, the best epoch) uses the
+selection split, never the reported one. ``--ablation`` first trains xhap briefly at several
+history lengths L (docs/estimators.md); ``scripts/ablate_recipe.py`` is the recipe ablation.
 """
 
 from __future__ import annotations

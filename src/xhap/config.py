@@ -198,8 +198,9 @@ class TrainConfig:
     # change from the last received force (xhap.estimators.base.Normalized)
     output: str = field(default="delta", metadata=_choice(*OUTPUTS))
     # what a delta output is added to (BASES): "auto" fits ridge and takes whichever of ridge
-    # and zoh has the lower selection score (xhap.training.selection); the trained model starts as that receiver
-    # (a zero correction) and is kept only where it beats it on the selection split
+    # and zoh has the lower selection score (xhap.training.selection); the trained model
+    # starts as that receiver (a zero correction) and is kept only where it beats it on the
+    # selection split
     base: str = field(default="auto", metadata=_choice(*BASES))
     # where training starts (INITS): "auto" is "pretrained" when the training split is under
     # PRETRAINED_BELOW_MIN minutes of recordings and shipped pretrained weights fit, else scratch

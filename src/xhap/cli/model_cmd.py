@@ -46,8 +46,8 @@ def register(sub) -> None:
                         "the better of ridge and zoh on the selection split)")
     p.add_argument("--init", choices=INITS,
                    help="start from random weights or the shipped pretrained ones (train.init; "
-                        "default auto: pretrained for under an hour of training recordings, when pretrained "
-                        "weights exist; none ship today)")
+                        "default auto: pretrained for under an hour of training recordings, "
+                        "when pretrained weights exist; none ship today)")
     add_data_arg(p)
     add_config_arg(p)
     p.set_defaults(func=run_train)

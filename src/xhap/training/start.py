@@ -3,8 +3,9 @@ and its first weights (``train.init``). Both are chosen from the training and se
 only; the reported (test) split is never read here.
 
 * base ``auto``: fit ridge on the training windows and keep whichever of ridge and the
-  zero-order hold has the lower selection score (.selection) on the selection windows; the model then starts
-  as that receiver (a zero correction, :func:`~xhap.estimators.base.zero_correction`).
+  zero-order hold has the lower selection score (.selection) on the selection windows; the
+  model then starts as that receiver (a zero correction,
+  :func:`~xhap.estimators.base.zero_correction`).
 * init ``auto``: the shipped pretrained weights (``xhap/weights/pretrained/NAME``, made by
   ``scripts/pretrain.py``) when the training split holds under
   :data:`~xhap.config.PRETRAINED_BELOW_MIN` minutes of recordings and the weights fit (same
@@ -19,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ..config import PRETRAINED_BELOW_MIN, Config
 from ..errors import XhapError

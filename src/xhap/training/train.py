@@ -26,8 +26,8 @@ import torch
 from ..config import Config, rng_for, seed_sequence, to_dict
 from ..errors import XhapError
 from ..estimators import Normalizer, get
-from ..estimators.base import zero_correction
 from ..estimators import weights as W
+from ..estimators.base import zero_correction
 from ..windows import Split, WindowSet
 from . import selection as SEL
 from . import start as S
