@@ -24,7 +24,7 @@ from .configschema import choice as _choice
 from .configschema import merge as _merge
 from .configschema import to_dict, to_toml, undot
 from .errors import ConfigError, XhapError
-from .recipes import BASES, INITS, OUTPUTS, PRETRAINED_BELOW_MIN, RECIPES  # noqa: F401
+from .recipes import BASES, INITS, OUTPUTS, PRETRAINED_BELOW_MIN, QUICK, RECIPES  # noqa: F401
 
 MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
 
@@ -184,9 +184,7 @@ class TrainConfig:
     lr: float = field(default=3e-3, metadata=_range(0.0, 1.0, lo_open=True))
     lr_step: int = field(default=10, metadata=_range(1, 10_000))
     lr_gamma: float = field(default=0.5, metadata=_range(0.0, 1.0, lo_open=True))
-    # rollout length H of scheduled teacher forcing (1: one-step targets; the one-step
-    # ablation found longer rollouts worse at equal CPU time, but a residual on a classical
-    # receiver trained on 10-step rollouts restores bursts better, docs/estimators.md)
+    # rollout length H of scheduled teacher forcing (1: one-step targets; docs/estimators.md)
     horizon: int = field(default=10, metadata=_range(1, 1000))
     windows_per_epoch: int = field(default=20_000, metadata=_range(0, 10**9))
     val_windows: int = field(default=20_000, metadata=_range(0, 10**9))
@@ -279,7 +277,8 @@ class ExperimentsConfig:
     capacity_drops: int = field(default=20, metadata=_range(1, 10**5))
     capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
-    latency_calls: int = field(default=2000, metadata=_range(1, 10**7))   # Table II latency
+    # Table II's latency columns: batch-1 calls per model (xhap bench latency measures more)
+    latency_calls: int = field(default=500, metadata=_range(1, 10**7))
     # error against the steps since the last packet: bursts from every N-th test window (0: off)
     horizon_stride: int = field(default=250, metadata=_range(0, 10**7))
     # reproduce on a user dataset without --weights-dir trains every learned model first, each
@@ -305,6 +304,17 @@ class ExecutorConfig:
     scheduler: str = ""
 
 
+@dataclass(frozen=True)
+class ComputeConfig:
+    """Where torch runs (:mod:`xhap.compute`; ``--device``), torch's CPU threads (0: one per
+    core) and the score cache (:mod:`xhap.score_cache`). On the CPU results do not depend on
+    them; on an accelerator they agree to float rounding."""
+
+    device: str = field(default="auto", metadata=_choice("auto", "cpu", "cuda", "mps"))
+    threads: int = field(default=0, metadata=_range(0, 1024))
+    cache: bool = True
+
+
 def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
     """'qpsk:0.602' -> ('qpsk', 0.602), validated."""
     try:
@@ -319,17 +329,6 @@ def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
     return mcs, r
 
 
-QUICK = {
-    "experiments.steps": 100_000, "experiments.seeds": 2, "experiments.sweep_steps": 50_000,
-    "experiments.thresholds": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
-    "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
-    "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_drops": 5,
-    "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
-    "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],
-    "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
-    "experiments.horizon_stride": 500,
-    "experiments.train_budget_min": 0.25,
-}
 
 
 @dataclass(frozen=True)
@@ -344,6 +343,7 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    compute: ComputeConfig = field(default_factory=ComputeConfig)
 
     def replace(self, **changes) -> Config:
         """Return a validated copy; nested sections accept dotted keys ``"link.rho"``.
@@ -395,5 +395,3 @@ def load(path: str | Path | None) -> Config:
     except (OSError, UnicodeDecodeError) as exc:
         raise XhapError(f"config file {path}: cannot read: {exc}") from None
     return from_dict(with_recipe(raw))
-
-

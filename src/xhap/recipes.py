@@ -41,3 +41,17 @@ RECIPES: dict[str, dict[str, Any]] = {
               "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
               "base": "auto", "init": "auto"},
 }
+
+
+# ``xhap reproduce --quick``: the experiments shrunk to about two minutes
+QUICK = {
+    "experiments.steps": 100_000, "experiments.seeds": 2, "experiments.sweep_steps": 50_000,
+    "experiments.thresholds": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
+    "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
+    "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_drops": 5,
+    "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
+    "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],
+    "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
+    "experiments.horizon_stride": 500,
+    "experiments.train_budget_min": 0.25,
+}

@@ -98,9 +98,29 @@ def add_json_arg(p: argparse.ArgumentParser) -> None:
 
 def config_from(args, **overrides) -> Config:
     """Load ``--config`` and apply the CLI overrides that are not None (validated)."""
+    from .. import compute
+
     cfg = load(getattr(args, "config", None))
+    if getattr(args, "compute_device", None) is not None:
+        overrides = {**overrides, "compute.device": args.compute_device}
+    if getattr(args, "no_cache", False):
+        overrides = {**overrides, "compute.cache": False}
     changes = {k: v for k, v in overrides.items() if v is not None}
-    return cfg.replace(**changes) if changes else cfg
+    cfg = cfg.replace(**changes) if changes else cfg
+    compute.use(cfg.compute.device, cfg.compute.threads)
+    return cfg
+
+
+def add_no_cache_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-cache", action="store_true",
+                   help="score every receiver afresh (compute.cache = false): no score is read "
+                        "from or written to the score cache (xhap.score_cache)")
+
+
+def add_device_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--device", dest="compute_device", choices=["auto", "cpu", "cuda", "mps"],
+                   help="where torch runs (compute.device; default auto: CUDA when torch sees "
+                        "one, else MPS, else the CPU)")
 
 
 def emit(args, obj, table_rows: list[tuple[str, object]] | None = None) -> None:

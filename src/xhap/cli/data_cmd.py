@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
+from ..outputs import check_file, check_folder, fresh_folder
 from .common import (
     add_config_arg,
     add_json_arg,
@@ -52,6 +53,7 @@ def register(sub) -> None:
     p = dsub.add_parser("plot", help="position, velocity and force over time, contact shaded")
     p.add_argument("path")
     p.add_argument("--out", required=True, metavar="FILE.png")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--start-s", type=finite("--start-s", 0.0), default=None)
     p.add_argument("--seconds", type=finite("--seconds", 0.0, lo_open=True), default=None)
     p.set_defaults(func=run_plot)
@@ -70,20 +72,19 @@ def run_generate(args) -> int:
         overrides["data.activities"] = list(args.activities)
     cfg = config_from(args, **overrides)
     d = cfg.data
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise XhapError(f"{out}: exists and is not a folder")
-    paths = generate(out, d.activities, d.repetitions, cfg.seed, d.duration_s, world=d.world,
-                     device=d.device, profile=d.profile)
-    if args.format == "csv":
-        new = []
-        for p in paths:
-            tr = formats.load_npz(p)
-            new.append(formats.save_csv(tr, p.with_suffix(".csv")))
-            p.unlink()
-        paths = new
-    for p in paths:
-        print(p)
+    out = check_folder(Path(args.out))        # new or empty: nothing of the user's is replaced
+    with fresh_folder(out) as tmp:            # filled beside it, renamed when complete
+        paths = generate(tmp, d.activities, d.repetitions, cfg.seed, d.duration_s,
+                         world=d.world, device=d.device, profile=d.profile)
+        if args.format == "csv":
+            new = []
+            for p in paths:
+                new.append(formats.save_csv(formats.load_npz(p), p.with_suffix(".csv")))
+                p.unlink()
+            paths = new
+        names = [p.name for p in paths]
+    for n in names:
+        print(out / n)
     return 0
 
 
@@ -147,6 +148,7 @@ def run_plot(args) -> int:
     from ..plotting import save_figure
     from ..traces.loaders import load_any
 
+    check_file(args.out, inputs=[args.path], force=args.force)
     tr = load_any(args.path)
     if args.start_s is not None or args.seconds is not None:
         t0 = tr.t[0] + (args.start_s or 0.0)

@@ -9,7 +9,9 @@ from ..errors import XhapError
 from .common import (
     add_config_arg,
     add_data_arg,
+    add_device_arg,
     add_json_arg,
+    add_no_cache_arg,
     config_from,
     data_override,
     emit,
@@ -36,6 +38,12 @@ def register(sub) -> None:
                         "(default: runs); read them back with --weights-dir DIR")
     p.add_argument("--resume", action="store_true", help="continue from DIR/MODEL/last")
     p.add_argument("--tensorboard", action="store_true", help="log to DIR/MODEL/tb")
+    p.add_argument("--workers", type=positive_int("--workers", allow_zero=True), default=1,
+                   help="train the models of --all side by side in N local processes (0: one "
+                        "per core; default 1: one after the other in this process)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="train them on a Dask distributed cluster (the workers must see the "
+                        "dataset at the same path)")
     p.add_argument("--recipe", choices=sorted(RECIPES),
                    help="training recipe (train.recipe; default tuned, docs/estimators.md)")
     p.add_argument("--output", choices=OUTPUTS,
@@ -50,6 +58,7 @@ def register(sub) -> None:
                         "when pretrained weights exist; none ship today)")
     add_data_arg(p)
     add_config_arg(p)
+    add_device_arg(p)
     p.set_defaults(func=run_train)
 
     p = sub.add_parser("evaluate", help="Table II metrics on the test split")
@@ -59,13 +68,17 @@ def register(sub) -> None:
     p.add_argument("--stride", type=positive_int("--stride"), default=10,
                    help="evaluate every STRIDE-th validation window (default 10)")
     p.add_argument("--out", metavar="DIR", help="also write evaluate.json and table.csv")
-    p.add_argument("--latency-calls", type=positive_int("--latency-calls"), default=2000)
+    p.add_argument("--latency-calls", type=positive_int("--latency-calls"), default=500,
+                   help="batch-1 calls per model for the latency columns (default 500; "
+                        "xhap bench latency measures them properly)")
     p.add_argument("--horizon-stride", type=int, default=100, metavar="N",
                    help="bursts of 50 losses from every N-th test window for the error against "
                         "the steps since the last packet (0: skip)")
+    add_no_cache_arg(p)
     add_data_arg(p)
     add_json_arg(p)
     add_config_arg(p)
+    add_device_arg(p)
     p.set_defaults(func=run_evaluate)
 
 
@@ -85,6 +98,7 @@ def run_models(args) -> int:
 def run_train(args) -> int:
     from ..datasets import open_dataset
     from ..training import train_into, trainable
+    from ..training.workflow import train_all
 
     if args.budget_min is not None and args.budget_min <= 0:
         raise XhapError(f"--budget-min must be positive, got {args.budget_min:g}")
@@ -96,6 +110,15 @@ def run_train(args) -> int:
                                                       "train.init": args.init})
     ds = open_dataset(cfg, progress=print)
     print(f"dataset: {ds.describe()}")
+    if args.workers != 1 or args.scheduler:
+        if args.tensorboard:
+            raise XhapError("--tensorboard logs one model at a time: use it without "
+                            "--workers / --scheduler")
+        paths = train_all(names, cfg, args.out, args.epochs, args.resume, args.workers,
+                          args.scheduler)
+        for n, path in zip(names, paths):
+            print(f"{n}: {path}")
+        return 0
     for n in names:
         path = train_into(n, ds, cfg, args.out, epochs=args.epochs, resume=args.resume,
                           tensorboard=args.tensorboard)
@@ -111,6 +134,7 @@ def run_evaluate(args) -> int:
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..realtime.cost import latency
+    from ..score_cache import ScoreCache, data_hash
 
     if args.models is not None and not args.models.replace(",", "").strip():
         raise XhapError("--models names no model")
@@ -126,13 +150,20 @@ def run_evaluate(args) -> int:
     val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
     if args.horizon_stride < 0:
         raise XhapError(f"--horizon-stride must be >= 0, got {args.horizon_stride}")
+    cache = ScoreCache(cfg.compute.cache)
+    on_val = data_hash(val.force, val.operator, val.target, val.activity) if cache.enabled else ""
+    on_test = (data_hash(*[a for t in ds.split.test for a in (t.force, t.operator)],
+                         [t.activity for t in ds.split.test]) if cache.enabled else "")
     models = {}
     for n, e in ests.items():
-        m = evaluate(e, val, default_window=L)
+        m = cache.get_or("table2", e, on_val, {"window": L},
+                         lambda e=e: evaluate(e, val, default_window=L))
         m.update({k: v for k, v in latency(e, L, calls=args.latency_calls).items()
                   if k != "latency_p999_us"})
         if args.horizon_stride:
-            m["horizon"] = horizon(e, ds.split.test, L, stride=args.horizon_stride)
+            m["horizon"] = cache.get_or(
+                "horizon", e, on_test, {"window": L, "stride": args.horizon_stride},
+                lambda e=e: horizon(e, ds.split.test, L, stride=args.horizon_stride))
         models[n] = m
     best = best_receivers(models, {n: get(n).kind for n in models})
     out = {"dataset": ds.name, "split": "test", "models": models, "best": best}

@@ -6,7 +6,8 @@ import os
 import sys
 
 from ..errors import XhapError
-from .common import add_json_arg, emit, positive_int
+from ..outputs import check_file
+from .common import add_json_arg, emit, finite, positive_int
 
 
 def register(sub) -> None:
@@ -16,6 +17,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE",
                    help="FILE.onnx; its manifest FILE.json is written beside it")
     p.add_argument("--parents", action="store_true", help="create missing folders of --out")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--weights", metavar="FILE", help="weights instead of the shipped ones")
     p.set_defaults(func=run_export)
 
@@ -24,7 +26,13 @@ def register(sub) -> None:
     p = bsub.add_parser("latency", help="single-step latency, batch 1, one thread")
     p.add_argument("--models", help="comma-separated names (default: every registered one)")
     p.add_argument("--backends", default="torch,onnx,native")
-    p.add_argument("--calls", type=positive_int("--calls"), default=10_000)
+    p.add_argument("--calls", type=positive_int("--calls"), default=10_000,
+                   help="timed calls per model and backend, at most (default 10000)")
+    p.add_argument("--budget-s", type=finite("--budget-s", 0.0), default=1.5, metavar="S",
+                   help="stop timing an entry after S seconds once 2000 calls are in (0: "
+                        "always --calls; default 1.5)")
+    p.add_argument("--warmup", type=positive_int("--warmup", allow_zero=True), default=300,
+                   help="untimed calls before each entry (default 300)")
     p.add_argument("--cpu", type=int, metavar="N",
                    help="pin this process to CPU core N first (a quieter core)")
     add_json_arg(p)
@@ -42,6 +50,8 @@ def run_export(args) -> int:
         raise XhapError(f"--out must end in .onnx, got {args.out!r}")
     if not out.parent.is_dir() and not args.parents:
         raise XhapError(f"{out.parent}: no such folder (--parents creates it)")
+    if out.parent.is_dir():
+        check_file(out, inputs=[args.weights], force=args.force)
     man = out.with_suffix(".json")
     if man.exists():
         try:
@@ -73,7 +83,8 @@ def run_latency(args) -> int:
         except (OSError, ValueError, AttributeError) as exc:
             raise XhapError(f"--cpu {args.cpu}: cannot pin to that core ({exc})") from None
     skipped: dict = {}
-    res = bench_all(models, backends, args.calls, skipped=skipped)
+    res = bench_all(models, backends, args.calls, skipped=skipped,
+                    budget_s=args.budget_s or None, warmup=args.warmup)
     for k, why in skipped.items():
         print(f"note: {k} left out: {why}", file=sys.stderr)
     if args.json:

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from .common import add_config_arg, add_data_arg, config_from, data_override
+from .common import (
+    add_config_arg,
+    add_data_arg,
+    add_device_arg,
+    add_no_cache_arg,
+    config_from,
+    data_override,
+)
 
 
 def _common(p) -> None:
@@ -15,6 +22,8 @@ def _common(p) -> None:
                         "--weights-dir every learned model is trained first, into OUT/weights")
     add_data_arg(p)
     add_config_arg(p)
+    add_device_arg(p)
+    add_no_cache_arg(p)
 
 
 def register(sub) -> None:

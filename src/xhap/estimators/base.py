@@ -134,22 +134,48 @@ def zero_correction(module: Normalized) -> Normalized:
     return module
 
 
+# Rows per inference call. Measured on the 2-core Xeon (AVX-512) of docs/benchmarks.md: 512
+# rows are 1.5-2.5x faster per window than 8192 for all three learned models (the activations
+# of a batch stay in cache) and give bit-identical outputs (every row is computed alone).
+INFERENCE_BATCH = 512
+
+
 class TorchEstimator:
     """Numpy front end of a :class:`Normalized` module (inference mode, batched); satisfies
-    :class:`~xhap.estimators.spec.Estimator`."""
+    :class:`~xhap.estimators.spec.Estimator`. ``module`` stays on the CPU (the latency probe
+    and the native and ONNX exports read it); with ``[compute] device`` an accelerator, batches
+    run on a copy there (:mod:`xhap.compute`)."""
 
-    def __init__(self, name: str, module: Normalized, window: int, batch: int = 8192,
-                 manifest: dict | None = None):
+    def __init__(self, name: str, module: Normalized, window: int,
+                 batch: int = INFERENCE_BATCH, manifest: dict | None = None):
         self.name, self.module, self.window, self.batch = name, module.eval(), window, batch
         self.manifest = manifest or {}
+        self.device: str | None = None       # None: the process's (xhap.compute.device())
+        self._on: tuple[str, nn.Module] | None = None
+
+    def _module_on(self, dev: str) -> nn.Module:
+        if dev == "cpu":
+            return self.module
+        if self._on is None or self._on[0] != dev:
+            import copy
+
+            self._on = (dev, copy.deepcopy(self.module).to(dev).eval())
+        return self._on[1]
 
     @torch.inference_mode()
     def predict(self, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        from ..compute import device
+
+        dev = self.device or device()
+        m = self._module_on(dev)
         out = np.empty((force.shape[0], 3), dtype=np.float32)
-        for i in range(0, force.shape[0], self.batch):
-            f = torch.from_numpy(np.ascontiguousarray(force[i:i + self.batch], np.float32))
-            o = torch.from_numpy(np.ascontiguousarray(operator[i:i + self.batch], np.float32))
-            out[i:i + self.batch] = self.module(f, o).numpy()
+        batch = self.batch if dev == "cpu" else max(self.batch, 16384)
+        for i in range(0, force.shape[0], batch):
+            f = torch.from_numpy(np.ascontiguousarray(force[i:i + batch], np.float32))
+            o = torch.from_numpy(np.ascontiguousarray(operator[i:i + batch], np.float32))
+            if dev != "cpu":
+                f, o = f.to(dev, non_blocking=True), o.to(dev, non_blocking=True)
+            out[i:i + batch] = m(f, o).cpu().numpy()
         return out
 
     def num_params(self) -> int:

@@ -6,6 +6,13 @@ channels; each of n layers adds a residual ``ReLU(W_l * h + V_l * c)`` where ``*
 convolution with kernel 2 and dilation 2^l, and the operator features c condition every layer
 through their own parallel convolution. A 1x1 convolution reads the force at the last step.
 The receptive field 2^n covers L (n = ceil(log2 L), at least 5).
+
+Only the last step's output is read, so :meth:`TCN.forward` evaluates each layer only at the
+steps that output depends on (layer l at p needs layer l-1 at p and p - 2^l): for L = 20 and 5
+layers 21 step-evaluations instead of 100, each layer one matrix product over the stacked taps
+``[h(p - d), h(p), c(p - d), c(p)]``. The parameters stay those of the convolutions;
+:meth:`TCN.forward_conv` is the plain convolutional form over every step, the reference the
+tests compare it with (equal to float rounding).
 """
 
 from __future__ import annotations
@@ -54,6 +61,49 @@ class TCN(nn.Module):
         return 2 ** self.cfg.layers
 
     def forward(self, force: torch.Tensor, operator: torch.Tensor) -> torch.Tensor:
+        plan = self._plan(int(force.shape[1]))   # int: a constant when traced for ONNX
+        C = self.cfg.channels
+        h = force @ self.lift_x.weight[:, :, 0].T + self.lift_x.bias       # [B, L, C]
+        c = operator @ self.lift_c.weight[:, :, 0].T + self.lift_c.bias
+        zero = h.new_zeros(h.shape[0], 1, C)
+        c = torch.cat([zero, c], dim=1)              # index 0: the causal padding (0)
+        h = torch.cat([zero, h], dim=1)              # [B, 1 + L, C], step p at index p + 1
+        for (cur, prev, ccur, cprev), cx, cc in zip(plan, self.conv_x, self.conv_c):
+            x = torch.cat([h[:, prev], h[:, cur], c[:, cprev], c[:, ccur]], dim=2)
+            w = torch.cat([cx.conv.weight[:, :, 0], cx.conv.weight[:, :, 1],
+                           cc.conv.weight[:, :, 0], cc.conv.weight[:, :, 1]], dim=1)
+            y = F.relu(x @ w.T + (cx.conv.bias + cc.conv.bias))
+            h = torch.cat([zero, h[:, cur] + y], dim=1)  # layer i's steps, as the next reads
+        return h[:, -1] @ self.out.weight[:, :, 0].T + self.out.bias
+
+    def _plan(self, L: int) -> list:
+        """Per layer, the steps p it is evaluated at and their taps p - d, as index tensors
+        into the previous layer's outputs [padding, its steps...] and into the conditioning
+        [padding, step 0, ..., step L-1] (the padding, index 0, stands for every step < 0)."""
+        cache = self.__dict__.setdefault("_plans", {})
+        if L not in cache:
+            n = self.cfg.layers
+            need = [[L - 1]]                          # steps evaluated at layer n, n-1, ...
+            for i in reversed(range(1, n)):
+                d = 2 ** i
+                need.append(sorted({p for q in need[-1] for p in (q, q - d) if p >= 0}))
+            need = need[::-1]                         # layer 0 (dilation 1) first
+            plan, have = [], list(range(L))           # the steps the previous layer output
+            for i, steps in enumerate(need):
+                d = 2 ** i
+                pos = {p: j + 1 for j, p in enumerate(have)}
+                rows = ([pos[p] for p in steps], [pos.get(p - d, 0) for p in steps],
+                        [p + 1 for p in steps], [max(p - d + 1, 0) for p in steps])
+                # ordinary tensors even when first built under inference mode: training
+                # indexes with them later and autograd keeps the indices for backward
+                with torch.inference_mode(False):
+                    plan.append(tuple(torch.tensor(r) for r in rows))
+                have = steps
+            cache[L] = plan
+        return cache[L]
+
+    def forward_conv(self, force: torch.Tensor, operator: torch.Tensor) -> torch.Tensor:
+        """The same function as :meth:`forward` as convolutions over every step (reference)."""
         h = self.lift_x(force.transpose(1, 2))
         c = self.lift_c(operator.transpose(1, 2))
         for cx, cc in zip(self.conv_x, self.conv_c):

@@ -18,11 +18,13 @@ from typing import ClassVar
 import numpy as np
 
 from ..activities import ACTIVITY_LABELS
-from ..evaluation import VAL_STRIDE, best_receivers, horizon, predict, windows_for
+from ..evaluation import VAL_STRIDE, best_receivers, horizon, windows_for
 from ..metrics import TABLE_KEYS, by_activity, easy_hard, restoration_curve, rolling_mse
 from ..realtime.cost import gpu_memory_mb, latency, peak_rss_mb
 from ..report import compare, paper
 from ..report.html import WHY_DATA, para, section, table
+from ..score_cache import ScoreCache, data_hash
+from ..windows import WindowSet
 from .base import Experiment, ReportContext, Table
 from .runtime import Runtime
 
@@ -90,15 +92,30 @@ def _excerpt(rt: Runtime, hard_threshold: float = 0.05) -> dict | None:
     return ex
 
 
+def _stream_positions(rt: Runtime, L: int, stride: int) -> np.ndarray:
+    """Positions in ``rt.stream`` of the targets of ``windows_for(..., rt.val, L, stride)``
+    (window k of a session targets its sample L + k)."""
+    ws = WindowSet(rt.val, L, 1, stride=stride)
+    return rt.stream.starts[ws.session] + L + ws.local
+
+
 def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         stride: int = VAL_STRIDE) -> ModelTableResult:
     calls = latency_calls or rt.cfg.experiments.latency_calls
     ests = {n: rt.estimator(n) for n in rt.names}
     w = windows_for(ests.values(), rt.val, rt.L, stride=stride)
     y, acts = w.target, w.activity
+    pos = _stream_positions(rt, w.L, stride)
+    hs = rt.cfg.experiments.horizon_stride
+    cache = ScoreCache(rt.cfg.compute.cache)
+    on_val = (data_hash(*[a for t in rt.val for a in (t.force, t.operator)],
+                        [t.activity for t in rt.val]) if cache.enabled and hs else "")
     rows, figs = {}, {}
     for name, est in ests.items():
-        pred = predict(est, w, rt.L)
+        # the one-step predictions through the restorer's cache: the same windows as
+        # evaluation.predict (bit-identical), and the searches' isolated losses at these
+        # positions are then looked up, not recomputed
+        pred = rt.restorer(name).cache.get(pos)
         m = by_activity(pred, y, acts)
         m["params"] = est.num_params()
         m["windows"] = int(y.shape[0])
@@ -108,9 +125,10 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         rows[name] = m
         figs[name] = _figure_data(pred, y, acts, stride)
         figs[name]["easy_hard"] = _easy_hard(rt, name)
-        if rt.cfg.experiments.horizon_stride:
-            figs[name]["horizon"] = horizon(est, rt.val, rt.L,
-                                            stride=rt.cfg.experiments.horizon_stride)
+        if hs:
+            figs[name]["horizon"] = cache.get_or(
+                "horizon", est, on_val, {"window": rt.L, "stride": hs},
+                lambda est=est: horizon(est, rt.val, rt.L, stride=hs))
     rate = rt.val[0].rate_hz if rt.val else 1000.0
     return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
                             stride * ROLLING_KEEP / rate,

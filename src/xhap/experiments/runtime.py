@@ -92,7 +92,10 @@ def worker_runtime(spec: RuntimeSpec) -> Runtime:
     """The runtime of a worker process, built once per spec."""
     import torch
 
-    torch.set_num_threads(1)
+    from .. import compute
+
+    torch.set_num_threads(1)          # one process per core
+    compute.use(spec.config().compute.device)
     return Runtime(spec)
 
 

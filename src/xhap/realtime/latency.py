@@ -42,21 +42,38 @@ def _inputs(L: int, seed: int):
     return f, o
 
 
-def measure(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0) -> dict:
+# at least this many timed calls however slow the backend (p99.9 needs 1000), then as many as
+# fit in ``budget_s`` seconds, at most ``calls``
+MIN_CALLS = 2000
+
+
+def measure(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0,
+            budget_s: float | None = None) -> dict:
+    """Batch-1 ``predict`` latency over ``calls`` timed calls after ``warmup`` untimed ones;
+    with ``budget_s`` the timed loop ends once that much time has passed and MIN_CALLS (or
+    ``calls``, if fewer) are in ("calls" reports how many were timed)."""
     f, o = _inputs(L, seed)
     for _ in range(warmup):
         est.predict(f, o)
     ts = np.empty(calls)
+    floor = min(calls, MIN_CALLS)
+    end = None if budget_s is None else time.perf_counter_ns() + int(budget_s * 1e9)
+    n = calls
     with _no_gc():
         for i in range(calls):
             t = time.perf_counter_ns()
             est.predict(f, o)
             ts[i] = time.perf_counter_ns() - t
-    return {**_stats(ts), "calls": calls}
+            if end is not None and i + 1 >= floor and t > end:
+                n = i + 1
+                break
+    return {**_stats(ts[:n]), "calls": n}
 
 
-def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0) -> dict:
-    """``finish`` latency (the critical path) with a ``prepare`` before each call."""
+def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: int = 0,
+                  budget_s: float | None = None) -> dict:
+    """``finish`` latency (the critical path) with a ``prepare`` before each call
+    (``budget_s`` as in :func:`measure`)."""
     f, o = _inputs(L, seed)
     f, prefix, last = f[0], o[0, :-1], np.ascontiguousarray(o[0, -1])
     for _ in range(warmup):
@@ -64,6 +81,9 @@ def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: in
         est.finish(last)
     tp = np.empty(calls)
     tf = np.empty(calls)
+    floor = min(calls, MIN_CALLS)
+    end = None if budget_s is None else time.perf_counter_ns() + int(budget_s * 1e9)
+    n = calls
     with _no_gc():
         for i in range(calls):
             t0 = time.perf_counter_ns()
@@ -72,11 +92,15 @@ def measure_split(est, L: int, calls: int = 10_000, warmup: int = 1000, seed: in
             est.finish(last)
             tf[i] = time.perf_counter_ns() - t1
             tp[i] = t1 - t0
-    return {**_stats(tf), "calls": calls, **_stats(tp, "prepare_")}
+            if end is not None and i + 1 >= floor and t0 > end:
+                n = i + 1
+                break
+    return {**_stats(tf[:n]), "calls": n, **_stats(tp[:n], "prepare_")}
 
 
 def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10_000,
-              progress=None, skipped=None) -> dict:
+              progress=None, skipped=None, budget_s: float | None = None,
+              warmup: int = 1000) -> dict:
     """``{"MODEL/BACKEND": {"p50_us", "p99_us", "p999_us", "calls"}}`` for every model
     (default: all registered) on each of ``backends`` it has; models that run only on numpy
     (the classical receivers) are ``MODEL/numpy``. Backends that fail to open are left out
@@ -102,7 +126,8 @@ def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10
                     skipped[f"{name}/{b}"] = str(exc)
                 continue
             L = est.window or 20
-            out[f"{name}/{b}"] = measure(est, L, calls)
+            out[f"{name}/{b}"] = measure(est, L, calls, warmup, budget_s=budget_s)
             if hasattr(est, "prepare"):
-                out[f"{name}/{b}-split"] = measure_split(est, L, calls)
+                out[f"{name}/{b}-split"] = measure_split(est, L, calls, warmup,
+                                                         budget_s=budget_s)
     return out

@@ -12,10 +12,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..estimators.base import INFERENCE_BATCH
 from ..windows import WindowSet
 
 
-def rollout_errors(predict, ws: WindowSet, idx: np.ndarray, batch: int = 4096) -> np.ndarray:
+def rollout_errors(predict, ws: WindowSet, idx: np.ndarray,
+                   batch: int = INFERENCE_BATCH) -> np.ndarray:
     """Per-step MSE [H] (N^2) of free-running rollouts of ``predict`` (force [B, L, 3],
     operator [B, L, 6] -> [B, 3], numpy) from the windows ``idx`` of ``ws``."""
     L, H = ws.L, ws.H
@@ -33,13 +35,14 @@ def rollout_errors(predict, ws: WindowSet, idx: np.ndarray, batch: int = 4096) -
 
 
 def module_predict(module):
-    """``predict`` for a torch module in eval / inference mode."""
+    """``predict`` for a torch module in eval / inference mode, on the module's device."""
     module.eval()
+    dev = next(module.parameters()).device
 
     def predict(f, o):
         with torch.inference_mode():
-            return module(torch.from_numpy(np.ascontiguousarray(f)),
-                          torch.from_numpy(np.ascontiguousarray(o))).numpy()
+            return module(torch.from_numpy(np.ascontiguousarray(f)).to(dev),
+                          torch.from_numpy(np.ascontiguousarray(o)).to(dev)).cpu().numpy()
 
     return predict
 

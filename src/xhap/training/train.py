@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .. import compute
 from ..config import Config, rng_for, seed_sequence, to_dict
 from ..errors import XhapError
 from ..estimators import Normalizer, get
@@ -67,7 +68,8 @@ def rollout(module, xt, xo, y, eps: float, gen: torch.Generator):
         p = module(window, xo[:, h:h + L])
         preds.append(p)
         if h + 1 < H:
-            use_true = torch.rand(p.shape[0], 1, generator=gen) < eps
+            # drawn on the CPU generator whatever the device: the same draws everywhere
+            use_true = (torch.rand(p.shape[0], 1, generator=gen) < eps).to(p.device)
             nxt = torch.where(use_true, y[:, h], p.detach())
             window = torch.cat([window[:, 1:], nxt.unsqueeze(1)], dim=1)
     return torch.stack(preds, dim=1)
@@ -117,11 +119,12 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
         batches = bar
     run_loss, nb = 0.0, 0
     H = ws.H
+    dev = next(module.parameters()).device
     weights = None if tc.horizon_decay == 1.0 or H == 1 else horizon_weights(H, tc.horizon_decay)
     for i in batches:
         if deadline is not None and nb and time.perf_counter() > deadline:
             break
-        xt, xo, y = (torch.from_numpy(a) for a in ws.gather(order[i:i + tc.batch_size]))
+        xt, xo, y = (torch.from_numpy(a).to(dev) for a in ws.gather(order[i:i + tc.batch_size]))
         e = eps
         if deadline is not None:
             e = max(0.0, min(eps, 1.0 - (time.perf_counter() - t_start) / (deadline - t_start)))
@@ -226,6 +229,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     out.mkdir(parents=True, exist_ok=True)
     if tc.threads:
         torch.set_num_threads(tc.threads)
+    dev = compute.device()
     t_start = time.perf_counter()
 
     norm = Normalizer.fit(split.train)
@@ -243,6 +247,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         chosen = _start(name, split, cfg, val_ws, val_idx, weights)
 
     module, arch = _build(name, cfg, chosen, norm, fresh=not resume)
+    module.to(dev)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
     prov = provenance or {"dataset": fingerprint(split.train + split.val)}
@@ -254,6 +259,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     start, history, best, best_epoch, bad = 0, [], float("inf"), -1, 0
     if resume:
         W.load_state(module, tensors, last)
+        module.to(dev)
         _load_optim(out / "last.optim.safetensors", opt)
         sched.load_state_dict(man["scheduler"])
         start, history = man["epoch"] + 1, man["history"]

@@ -56,3 +56,43 @@ def train_into(name: str, ds, cfg: Config, out: str | Path, epochs: int | None =
     man.update({"val_stride": VAL_STRIDE, "metrics": evaluate(est, val),
                 "history": r.history, "train_seconds": r.seconds})
     return spec.save(est, target, man)
+
+
+def train_task(config_json: str, name: str, out: str, epochs: int | None,
+               resume: bool) -> str:
+    """One model of ``xhap train --all`` in an executor worker (top-level, so it pickles):
+    the worker opens the dataset itself from the config (the built-in cache or
+    ``data.source``, which a cluster's workers must see at the same path)."""
+    import json
+
+    from .. import compute
+    from ..config import from_dict
+    from ..datasets import open_dataset
+
+    cfg = from_dict(json.loads(config_json))
+    compute.use(cfg.compute.device, cfg.compute.threads)
+    ds = open_dataset(cfg)
+    return str(train_into(name, ds, cfg, out, epochs=epochs, resume=resume, progress=False))
+
+
+def train_all(names, cfg: Config, out: str | Path, epochs: int | None = None,
+              resume: bool = False, workers: int = 1, scheduler: str | None = None) -> list[str]:
+    """Train or fit ``names`` through :class:`xhap.executor.Executor`: in this process
+    (``workers = 1``, no scheduler), in a local pool, or on a Dask cluster; each model's
+    draws come from its own seed streams, so every placement trains the same weights. With
+    several local workers and ``train.threads = 0`` each gets its share of the cores."""
+    import json
+    import os
+
+    from ..config import to_dict
+    from ..executor import Executor
+
+    ex = Executor(workers, scheduler)
+    if ex.parallel and not scheduler and cfg.train.threads == 0:
+        cfg = cfg.replace(**{"train.threads": max(1, (os.cpu_count() or 1) // ex.workers)})
+    spec = json.dumps(to_dict(cfg))
+    try:
+        return ex.starmap(train_task, [(spec, n, str(out), epochs, resume) for n in names],
+                          progress="training" if ex.parallel else None)
+    finally:
+        ex.close()

@@ -1,0 +1,103 @@
+"""Scores kept on disk, so that the same receiver is never scored twice on the same data.
+
+A score (``xhap evaluate``'s Table II metrics or burst horizon of one receiver) is stored under
+a key made of everything it depends on: the receiver (its name, class, window and every weight,
+hashed), the exact input arrays it was scored on (hashed), the settings of the call, and the
+xhap source code itself (a hash of every ``.py`` file of the package, so a code change never
+reads a stale score). Files live in ``$XHAP_CACHE/scores/`` (:func:`xhap.io.cache_home`), one
+JSON per score, written atomically; a file that does not parse is ignored and rewritten.
+Latency is a measurement of the machine, never cached. ``[compute] cache = false`` or
+``--no-cache`` turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .io import cache_home, write_json
+
+VERSION = 1
+
+
+@lru_cache(maxsize=1)
+def code_hash() -> str:
+    """sha256 of every ``.py`` file of the installed package (path and bytes, sorted)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def _update(h, obj) -> None:
+    if isinstance(obj, np.ndarray):
+        a = np.ascontiguousarray(obj)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    elif isinstance(obj, dict):
+        for k in sorted(obj, key=str):
+            h.update(str(k).encode())
+            _update(h, obj[k])
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            _update(h, v)
+    else:
+        h.update(repr(obj).encode())
+
+
+def receiver_hash(est) -> str:
+    """What a receiver's predictions depend on: name, class, window, weights."""
+    h = hashlib.sha256()
+    _update(h, [getattr(est, "name", ""), type(est).__qualname__, getattr(est, "window", None)])
+    module = getattr(est, "module", None)
+    if module is not None:
+        _update(h, {k: v.detach().cpu().numpy() for k, v in module.state_dict().items()})
+    for attr in ("state", "hyper"):
+        fn = getattr(est, attr, None)
+        if callable(fn):
+            _update(h, fn())
+    return h.hexdigest()
+
+
+def data_hash(*arrays) -> str:
+    h = hashlib.sha256()
+    _update(h, list(arrays))
+    return h.hexdigest()
+
+
+class ScoreCache:
+    """``get_or(kind, est, data, settings, compute)``: the stored score, else ``compute()``
+    stored. ``enabled=False``: always compute, never read or write."""
+
+    def __init__(self, enabled: bool = True, root: Path | None = None):
+        self.enabled = enabled
+        self.root = root or cache_home() / "scores"
+        self.hits = 0
+
+    def key(self, kind: str, est, data: str, settings: dict) -> str:
+        h = hashlib.sha256()
+        _update(h, [VERSION, kind, code_hash(), receiver_hash(est), data, settings])
+        return h.hexdigest()[:32]
+
+    def get_or(self, kind: str, est, data: str, settings: dict, compute):
+        if not self.enabled:
+            return compute()
+        path = self.root / f"{kind}-{self.key(kind, est, data, settings)}.json"
+        try:
+            value = json.loads(path.read_text())["value"]
+            self.hits += 1
+            return value
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        value = compute()
+        try:
+            write_json(path, {"kind": kind, "value": value})
+        except OSError:
+            pass                      # a read-only cache costs the reuse, not the result
+        return value

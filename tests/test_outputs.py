@@ -1,0 +1,97 @@
+"""Outputs never replace inputs or other files silently (issue 23, item 1): each case compares
+the *contents* of the user's files before and after, not their names."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xhap.cli.main import main
+from xhap.errors import XhapError
+from xhap.outputs import check_file, check_folder, fresh_folder
+
+
+def _digest(d: Path) -> dict:
+    return {str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def _trace(path: Path) -> Path:
+    n = 50
+    np.savez(path, t=np.arange(n) / 1e3, pos=np.zeros((n, 3)), vel=np.zeros((n, 3)),
+             force=np.ones((n, 3)))
+    return path
+
+
+def _one_error(capsys, needle: str) -> None:
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_plot_never_replaces_its_input_or_an_existing_file(tmp_path, capsys):
+    rec = _trace(tmp_path / "good.npz")
+    other = tmp_path / "other.png"
+    other.write_bytes(b"mine")
+    before = _digest(tmp_path)
+    assert main(["data", "plot", str(rec), "--out", str(rec)]) == 2
+    _one_error(capsys, "is an input")
+    assert main(["data", "plot", str(rec), "--out", str(rec), "--force"]) == 2   # never
+    _one_error(capsys, "is an input")
+    assert main(["data", "plot", str(rec), "--out", str(other)]) == 2
+    _one_error(capsys, "--force replaces it")
+    assert _digest(tmp_path) == before
+    assert main(["data", "plot", str(rec), "--out", str(other), "--force"]) == 0
+    assert other.read_bytes()[:4] == b"\x89PNG" and _digest(tmp_path)["good.npz"] == \
+        before["good.npz"]
+
+
+@pytest.mark.parametrize("fmt", ["npz", "csv"])
+def test_generate_never_writes_into_a_folder_holding_files(tmp_path, capsys, fmt):
+    d = tmp_path / "recordings"
+    d.mkdir()
+    _trace(d / "rb_tap_rep0.npz")
+    before = _digest(tmp_path)
+    argv = ["data", "generate", "--out", str(d), "--activities", "rb_tap", "--repetitions", "1",
+            "--duration-s", "1", "--format", fmt]
+    assert main(argv) == 2
+    _one_error(capsys, "not empty")
+    assert _digest(tmp_path) == before
+
+
+def test_generate_fills_a_new_folder_whole(tmp_path):
+    d = tmp_path / "new"
+    assert main(["data", "generate", "--out", str(d), "--activities", "rb_tap",
+                 "--repetitions", "1", "--duration-s", "1", "--format", "csv"]) == 0
+    assert sorted(p.name for p in d.iterdir()) == ["rb_tap_rep0.csv"]
+    assert [p.name for p in tmp_path.iterdir()] == ["new"]        # no temporary sibling left
+
+
+def test_export_refuses_an_existing_file(tmp_path, capsys):
+    out = tmp_path / "user.onnx"
+    out.write_bytes(b"my model")
+    assert main(["export", "--model", "xhap", "--out", str(out)]) == 2
+    _one_error(capsys, "--force replaces it")
+    assert out.read_bytes() == b"my model"
+
+
+def test_helpers(tmp_path):
+    f = tmp_path / "a.txt"
+    f.write_text("x")
+    with pytest.raises(XhapError, match="is an input"):
+        check_file(tmp_path / "." / "a.txt", inputs=[f], force=True)
+    link = tmp_path / "link.txt"
+    link.symlink_to(f)
+    with pytest.raises(XhapError, match="is an input"):
+        check_file(link, inputs=[f], force=True)
+    with pytest.raises(XhapError, match="overlaps"):
+        check_folder(tmp_path / "sub", inputs=[tmp_path])
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError):
+        with fresh_folder(out) as tmp:
+            (tmp / "half").write_text("written")
+            raise RuntimeError("interrupted")
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a.txt",
+                                                                               "link.txt"]
