@@ -309,3 +309,13 @@ def test_model_best_follows_the_selection_split(dataset, capsys):
     assert name == ref["overall"] and verdict == ref
     r = Restorer.best(ds, world="robot")
     assert r.estimator.name == select_best(ds, world="robot")[0]
+
+
+def test_train_on_the_executor_gives_the_serial_weights(dataset, tmp_path, capsys):
+    """``train --workers 2`` (a process pool) writes the weights a serial run writes."""
+    a, b = tmp_path / "serial", tmp_path / "pool"
+    for out, extra in ((a, []), (b, ["--workers", "2"])):
+        rc, _, _ = _cli(capsys, "train", "--data", str(dataset), "--model", "ridge",
+                        "--out", str(out), *extra)
+        assert rc == 0
+    assert (a / "ridge.safetensors").read_bytes() == (b / "ridge.safetensors").read_bytes()
