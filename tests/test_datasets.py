@@ -319,3 +319,9 @@ def test_train_on_the_executor_gives_the_serial_weights(dataset, tmp_path, capsy
                         "--out", str(out), *extra)
         assert rc == 0
     assert (a / "ridge.safetensors").read_bytes() == (b / "ridge.safetensors").read_bytes()
+
+
+def test_evaluate_refuses_a_stride_that_leaves_a_handful_of_windows(dataset, capsys):
+    rc, _, err = _cli(capsys, "evaluate", "--data", str(dataset), "--models", "zoh",
+                      "--stride", "1e9")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "leaves" in err

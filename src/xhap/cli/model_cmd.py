@@ -126,6 +126,9 @@ def run_train(args) -> int:
     return 0
 
 
+MIN_WINDOWS = 100      # fewer and a restoration share is a handful of windows, not a rate
+
+
 def run_evaluate(args) -> int:
     from ..datasets import open_dataset
     from ..datasets.provenance import load_for
@@ -148,6 +151,9 @@ def run_evaluate(args) -> int:
             warn(w)
     L = cfg.data.window            # for the receivers that take any window
     val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
+    if val.target.shape[0] < MIN_WINDOWS:
+        raise XhapError(f"--stride {args.stride} leaves {val.target.shape[0]} test windows; "
+                        f"the metrics need at least {MIN_WINDOWS} (a smaller --stride)")
     if args.horizon_stride < 0:
         raise XhapError(f"--horizon-stride must be >= 0, got {args.horizon_stride}")
     cache = ScoreCache(cfg.compute.cache)

@@ -65,6 +65,9 @@ def run_export(args) -> int:
     return 0
 
 
+MAX_CALLS = 10_000_000     # 80 MB of timings per entry
+
+
 def run_latency(args) -> int:
     from ..estimators import resolve
     from ..realtime.backends import BACKENDS
@@ -82,6 +85,9 @@ def run_latency(args) -> int:
             os.sched_setaffinity(0, {args.cpu})
         except (OSError, ValueError, AttributeError) as exc:
             raise XhapError(f"--cpu {args.cpu}: cannot pin to that core ({exc})") from None
+    if args.calls > MAX_CALLS:
+        raise XhapError(f"--calls {args.calls} is more than {MAX_CALLS:,} (each call's time is "
+                        f"kept in memory; --budget-s bounds the time instead)")
     skipped: dict = {}
     res = bench_all(models, backends, args.calls, skipped=skipped,
                     budget_s=args.budget_s or None, warmup=args.warmup)

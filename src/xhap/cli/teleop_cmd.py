@@ -20,9 +20,12 @@ from .common import (
 def _addr(text: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     try:
-        return host or "127.0.0.1", int(port)
+        n = int(port)
     except ValueError:
         raise XhapError(f"expected HOST:PORT, got {text!r}") from None
+    if not 0 <= n <= 65535:
+        raise XhapError(f"port {n} in {text!r} is outside 0-65535")
+    return host or "127.0.0.1", n
 
 
 def _dataset(args):
