@@ -95,3 +95,42 @@ def test_helpers(tmp_path):
             raise RuntimeError("interrupted")
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["a.txt",
                                                                                "link.txt"]
+
+
+def test_run_folder_replaces_an_earlier_run_only_when_complete(tmp_path):
+    from xhap.outputs import RUN_MARKER, run_folder, seal
+
+    out = tmp_path / "out"
+    with run_folder(out) as tmp:
+        (tmp / "report.html").write_text("first")
+        seal(tmp, {"command": "test"})
+    first = _digest(out)
+    assert RUN_MARKER in first
+    with pytest.raises(KeyboardInterrupt):                 # Ctrl-C half-way through a rerun
+        with run_folder(out) as tmp:
+            (tmp / "report.html").write_text("second, half")
+            raise KeyboardInterrupt
+    assert _digest(out) == first                           # the earlier run byte for byte
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    with run_folder(out) as tmp:
+        (tmp / "report.html").write_text("second")
+        seal(tmp, {"command": "test"})
+    assert (out / "report.html").read_text() == "second"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_run_folder_refuses_a_folder_of_other_files_and_a_concurrent_run(tmp_path):
+    from xhap.outputs import run_folder
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    with pytest.raises(XhapError, match="not an xhap run"):
+        with run_folder(mine):
+            pass
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    out = tmp_path / "out"
+    with run_folder(out):
+        with pytest.raises(XhapError, match="another run"):
+            with run_folder(out):
+                pass

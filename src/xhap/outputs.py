@@ -83,3 +83,91 @@ def fresh_folder(out, what: str = "--out"):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+RUN_MARKER = "run.json"          # written last into a run folder: its presence means complete
+
+
+def _lock(out: Path, what: str) -> Path:
+    """Take ``.NAME.lock`` beside ``out`` (this process's pid in it), or refuse when a live
+    process holds it; a lock left by a killed run is taken over."""
+    lock = out.parent / f".{out.name}.lock"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            alive = False
+            if pid > 0:
+                try:
+                    os.kill(pid, 0)
+                    alive = True
+                except ProcessLookupError:
+                    alive = False
+                except PermissionError:
+                    alive = True
+            if alive:
+                raise XhapError(f"{what} {out} is being written by another run (process {pid}; "
+                                f"{lock})") from None
+            lock.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return lock
+    raise XhapError(f"{what} {out}: cannot take the lock {lock}")
+
+
+@contextmanager
+def run_folder(out, force: bool = False, what: str = "--out"):
+    """Yield a temporary sibling of the run folder ``out`` to fill; when the block completes
+    (call :func:`seal` in it last) the previous folder is replaced by it, else the temporary
+    one is removed and the previous folder stays byte for byte as it was. ``out`` may be new,
+    empty, or an earlier xhap run (it holds ``run.json``, or a ``results.json`` from before
+    run.json existed); another non-empty folder is refused unless ``force``. A second run on
+    the same folder while this one is running is refused (a lock file beside it)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise XhapError(f"{what} {out} exists and is not a folder")
+    ours = (out / RUN_MARKER).is_file() or (out / "results.json").is_file()
+    if out.is_dir() and any(out.iterdir()) and not ours and not force:
+        raise XhapError(f"{what} {out} holds files that are not an xhap run (no {RUN_MARKER}); "
+                        f"choose a new folder, or --force replaces it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out, what)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        yield tmp
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            old.rmdir()
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def seal(folder, meta: dict) -> Path:
+    """Write ``run.json`` into ``folder`` last: ``meta`` (command, config hash, versions,
+    start and end) and every file with its size and sha256."""
+    import hashlib
+    import json
+
+    from .io import write_json
+
+    folder = Path(folder)
+    files = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p.name != RUN_MARKER:
+            files[str(p.relative_to(folder))] = {
+                "bytes": p.stat().st_size, "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+    return write_json(folder / RUN_MARKER, {**json.loads(json.dumps(meta, default=str)),
+                                            "files": files})

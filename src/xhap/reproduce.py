@@ -3,6 +3,8 @@ CSV per experiment. A loop over :data:`xhap.experiments.EXPERIMENTS`."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import platform
 import time
 from pathlib import Path
@@ -12,6 +14,7 @@ from .config import QUICK, Config, to_dict
 from .errors import warn
 from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, plan
 from .io import write_csv, write_json
+from .outputs import run_folder, seal
 
 
 def versions() -> dict:
@@ -25,16 +28,27 @@ def versions() -> dict:
 
 
 def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | None = None,
-            weights_dir: str | None = None, only=None, progress=print) -> dict:
+            weights_dir: str | None = None, only=None, progress=print,
+            force: bool = False, command: str = "") -> dict:
     """Run the experiments named in ``only`` (keys or CLI names; default all) and what they
-    need; write results.json, one CSV per experiment, the figures (PNG) and report.html into
-    ``out``. Returns the results.json content."""
-    from .report import write_report
-
+    need; write results.json, one CSV per experiment, the figures (PNG), report.html and, last,
+    run.json (the files and their sha256) into ``out``. The folder is filled beside it and
+    renamed into place when complete (:func:`xhap.outputs.run_folder`): an interrupted run
+    leaves the previous one as it was; ``out`` must be new, empty or an earlier run, unless
+    ``force``. Returns the results.json content."""
     if quick:
         cfg = cfg.replace(**QUICK)
     out = Path(out)
+    with run_folder(out, force) as tmp:
+        return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, only, progress, command)
+
+
+def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, only, progress,
+             command) -> dict:
+    from .report import write_report
+
     t0 = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
     def step(name):
         progress(f"[{time.perf_counter() - t0:6.1f} s] {name}")
@@ -42,8 +56,8 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
     todo = plan(EXPERIMENTS, set(only) if only else {e.key for e in EXPERIMENTS})
     origin = weights_dir or "the shipped weights"
     if cfg.data.source and not weights_dir:
-        weights_dir = str(out / "weights")
-        origin = auto_train(cfg, weights_dir, step)
+        weights_dir = str(tmp / "weights")
+        origin = auto_train(cfg, weights_dir, step).replace(weights_dir, str(out / "weights"))
     step("loading the dataset and the estimators")
     rt = Runtime.create(cfg, weights_dir=weights_dir, progress=progress)
     ex = Executor(cfg.experiments.workers, scheduler)
@@ -54,6 +68,7 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
             done[e.key] = e.run(rt, ex, done)
     finally:
         ex.close()
+    rt.warnings[:] = [w.replace(str(tmp), str(out)) for w in rt.warnings]   # the final path
     for w in rt.warnings:
         warn(w)
     res: dict = {"quick": quick, **{k: r.to_json() for k, r in done.items()},
@@ -61,15 +76,18 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
                  "dataset": rt.dataset.index(), "weights": origin,
                  "warnings": list(rt.warnings), "seconds": time.perf_counter() - t0}
     step("writing report.html, the CSVs and results.json")
-    out.mkdir(parents=True, exist_ok=True)
     subject = (f"built-in {cfg.data.world} world" if rt.dataset.root is None
                else f"dataset {rt.dataset.name}")
-    write_report(list(done.values()), ReportContext(cfg, quick), out, res["versions"],
+    write_report(list(done.values()), ReportContext(cfg, quick), tmp, res["versions"],
                  intro=intro(rt, origin), subject=subject)
     for r in done.values():
         t = r.table()
-        write_csv(out / f"{t.name}.csv", list(t.header), t.rows)
-    write_json(out / "results.json", res)           # last: its presence means the run finished
+        write_csv(tmp / f"{t.name}.csv", list(t.header), t.rows)
+    write_json(tmp / "results.json", res)
+    seal(tmp, {"command": command or "run_all", "config_sha256": hashlib.sha256(
+        json.dumps(res["config"], sort_keys=True).encode()).hexdigest(),
+        "versions": res["versions"], "started": started,
+        "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z")})          # last: the run is complete
     step(f"done: {out / 'report.html'}")
     return res
 

@@ -68,6 +68,8 @@ def register(sub) -> None:
     p.add_argument("--stride", type=positive_int("--stride"), default=10,
                    help="evaluate every STRIDE-th validation window (default 10)")
     p.add_argument("--out", metavar="DIR", help="also write evaluate.json and table.csv")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files that are not an xhap run")
     p.add_argument("--latency-calls", type=positive_int("--latency-calls"), default=500,
                    help="batch-1 calls per model for the latency columns (default 500; "
                         "xhap bench latency measures them properly)")
@@ -136,6 +138,7 @@ def run_evaluate(args) -> int:
     from ..evaluation import best_receivers, evaluate, horizon, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
+    from ..outputs import check_folder, run_folder, seal
     from ..realtime.cost import latency
     from ..score_cache import ScoreCache, data_hash
 
@@ -143,6 +146,9 @@ def run_evaluate(args) -> int:
         raise XhapError("--models names no model")
     names = resolve(args.models.split(",") if args.models is not None else None, "--models")
     cfg = config_from(args, **data_override(args))
+    if args.out and not args.force and Path(args.out).is_dir() and not any(
+            (Path(args.out) / f).is_file() for f in ("run.json", "evaluate.json")):
+        check_folder(Path(args.out))          # refused before the work, not after it
     ds = open_dataset(cfg)
     ests = {}
     for n in names:
@@ -174,11 +180,13 @@ def run_evaluate(args) -> int:
     best = best_receivers(models, {n: get(n).kind for n in models})
     out = {"dataset": ds.name, "split": "test", "models": models, "best": best}
     if args.out:
-        d = Path(args.out)
-        write_json(d / "evaluate.json", out)
-        write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "window", "latency_p50_us"],
-                  [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
-                    m["latency_p50_us"]] for n, m in models.items()])
+        with run_folder(Path(args.out), args.force) as d:    # complete or absent
+            write_json(d / "evaluate.json", out)
+            write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "window",
+                                        "latency_p50_us"],
+                      [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
+                        m["latency_p50_us"]] for n, m in models.items()])
+            seal(d, {"command": "xhap evaluate", "dataset": ds.name})
     if args.json:
         emit(args, out)
     else:

@@ -24,6 +24,15 @@ def _common(p) -> None:
     add_config_arg(p)
     add_device_arg(p)
     add_no_cache_arg(p)
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files that are not an xhap run")
+
+
+def _command() -> str:
+    import shlex
+    import sys
+
+    return shlex.join(["xhap", *sys.argv[1:]])
 
 
 def register(sub) -> None:
@@ -40,7 +49,7 @@ def run_reproduce(args) -> int:
     from ..reproduce import run_all
 
     run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
-            args.weights_dir)
+            args.weights_dir, force=args.force, command=_command())
     return 0
 
 
@@ -48,5 +57,5 @@ def run_experiment(args) -> int:
     from ..reproduce import run_all
 
     run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
-            args.weights_dir, {args.name})
+            args.weights_dir, {args.name}, force=args.force, command=_command())
     return 0
