@@ -105,3 +105,28 @@ def test_resume_rejects_other_model(tmp_path):
     train("xhap", split, cfg, tmp_path, progress=False)
     with pytest.raises(XhapError, match="of model 'xhap'"):
         train("tcn", split, cfg, tmp_path, progress=False, resume=True)
+
+
+def test_resume_refuses_a_checkpoint_interrupted_between_its_files(tmp_path):
+    """Ctrl-C between last.safetensors and last.json, or between the optimiser state and
+    last.*: the pieces disagree, and --resume says so instead of training on."""
+    from safetensors.torch import save_file
+
+    from xhap.errors import XhapError
+
+    split, cfg = _toy_split(), _cfg(**{"train.epochs": 3})
+    train("xhap", split, cfg, tmp_path, progress=False, stop_after=1)
+    last = tmp_path / "last.safetensors"
+    good = last.read_bytes()
+    tensors, man = W.read(last)
+    save_file({k: v + 1.0 if v.is_floating_point() else v for k, v in tensors.items()},
+              str(last))                               # new tensors, the old manifest
+    with pytest.raises(XhapError, match="does not match the manifest"):
+        train("xhap", split, cfg, tmp_path, progress=False, resume=True)
+    last.write_bytes(good)
+    optim = tmp_path / "last.optim.safetensors"
+    ot, om = W.read(optim)
+    W.save(optim, {k: v * 2 for k, v in ot.items()}, {k: v for k, v in om.items()
+                                                      if k not in ("format", "sha256")})
+    with pytest.raises(XhapError, match="optimiser state"):
+        train("xhap", split, cfg, tmp_path, progress=False, resume=True)

@@ -7,6 +7,7 @@ names the model asked for and that every tensor has the expected shape.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -31,7 +32,10 @@ def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], manife
              v.detach().contiguous().cpu()) for k, v in tensors.items()}
     with atomic_path(path, suffix=".safetensors") as tmp:
         save_file(t, str(tmp))
-    write_json(manifest_path(path), {"format": FORMAT, **manifest})
+        digest = hashlib.sha256(Path(tmp).read_bytes()).hexdigest()
+    # the manifest names its tensors' hash: a write interrupted between the two files (new
+    # tensors, old manifest) is caught by read(), never loaded as a consistent pair
+    write_json(manifest_path(path), {"format": FORMAT, **manifest, "sha256": digest})
     return path
 
 
@@ -49,6 +53,10 @@ def read(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
         manifest = json.loads(mpath.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise XhapError(f"{mpath}: corrupt manifest: {exc}") from None
+    want = manifest.get("sha256") if isinstance(manifest, dict) else None
+    if want is not None and hashlib.sha256(path.read_bytes()).hexdigest() != want:
+        raise XhapError(f"{path}: corrupt or replaced weights file: its sha256 does not match "
+                        f"the manifest {mpath.name} (a write interrupted between the two?)")
     try:
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:

@@ -260,7 +260,11 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     if resume:
         W.load_state(module, tensors, last)
         module.to(dev)
-        _load_optim(out / "last.optim.safetensors", opt)
+        optim = out / "last.optim.safetensors"
+        if man.get("optim_sha256") not in (None, W.read(optim)[1].get("sha256")):
+            raise XhapError(f"{optim}: the optimiser state is not the one {last.name} was saved "
+                            f"with (an interrupted checkpoint?); nothing to resume safely")
+        _load_optim(optim, opt)
         sched.load_state_dict(man["scheduler"])
         start, history = man["epoch"] + 1, man["history"]
         best = man.get("best_score", man["best_val_mse"])
@@ -312,11 +316,12 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         else:
             bad += 1
         _save_optim(out / "last.optim.safetensors", opt)
+        optim_sha = W.read(out / "last.optim.safetensors")[1]["sha256"]
         W.save(last, module.state_dict(),
                {**manifest_base, "epoch": epoch, "history": history, "best_score": best,
                 "best_val_mse": best,
                 "best_epoch": best_epoch, "bad_epochs": bad, "scheduler": sched.state_dict(),
-                "torch_rng": torch.get_rng_state().tolist(),
+                "torch_rng": torch.get_rng_state().tolist(), "optim_sha256": optim_sha,
                 "metrics": {"val_mse": one, "val_score": val}})
         done_this_call += 1
         if deadline is not None and time.perf_counter() > deadline:
