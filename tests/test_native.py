@@ -232,3 +232,16 @@ def test_a_broken_kernel_fails_the_native_tests(tmp_path):
     assert r.returncode == 1, r.stdout[-2000:]
     assert "FAILED" in r.stdout and "SKIPPED" not in r.stdout
     assert "deliberately broken" in r.stdout
+
+
+def test_a_truncated_cached_kernel_is_rebuilt_not_loaded(capsys):
+    path = native.build()
+    whole = path.read_bytes()
+    path.write_bytes(whole[:4096])                    # a crash half-way through a copy
+    capsys.readouterr()
+    again = native.build()
+    assert again == path and len(again.read_bytes()) > 4096
+    assert "rebuilding" in capsys.readouterr().err
+    native.build()                                    # the rebuilt one is trusted again
+    assert "rebuilding" not in capsys.readouterr().err
+    assert native.load_library(again).xhap_has_avx512() in (0, 1)

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import XhapError
-from ...io import atomic_path, cache_home
+from ...errors import XhapError, warn
+from ...io import atomic_path, cache_home, write_text
 
 # XHAP_NATIVE_SOURCE: compile another kernel source (developers, and the test that a broken
 # kernel fails the native tests instead of skipping them)
@@ -115,8 +115,15 @@ def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
     key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
                          + platform.machine().encode() + _cpu_id().encode()).hexdigest()[:16]
     out = cache_dir() / f"xhap_kernel-{key}.so"
+    stamp = out.with_name(out.name + ".sha256")   # written after the library: it is whole
     if out.exists() and not force:
-        return out
+        try:
+            ok = stamp.read_text().strip() == hashlib.sha256(out.read_bytes()).hexdigest()
+        except OSError:
+            ok = False
+        if ok:
+            return out
+        warn(f"{out}: the cached native kernel is truncated or altered; rebuilding it")
     with atomic_path(out, suffix=".so") as tmp:
         try:
             res = subprocess.run([cc, *flags, "-o", str(tmp), str(SOURCE), "-lm"],
@@ -126,6 +133,8 @@ def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
         if res.returncode != 0:
             first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
             raise CompileError(f"compiling the native kernel failed: {first}")
+        digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
+    write_text(stamp, digest + "\n")
     return out
 
 
