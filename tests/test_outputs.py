@@ -134,3 +134,24 @@ def test_run_folder_refuses_a_folder_of_other_files_and_a_concurrent_run(tmp_pat
         with pytest.raises(XhapError, match="another run"):
             with run_folder(out):
                 pass
+
+
+def test_a_damaged_dataset_cache_is_simulated_again(tmp_path, capsys):
+    from xhap.config import Config
+    from xhap.traces.dataset import default_dataset
+
+    cfg = Config().replace(**{"data.cache_dir": str(tmp_path), "data.duration_s": 2.0,
+                              "data.activities": ["rb_tap", "dyn_push"], "data.repetitions": 1,
+                              "data.val_repetitions": [], "data.test_repetitions": []})
+    first = default_dataset(cfg)
+    (f_tap,) = tmp_path.rglob("rb_tap_rep0.npz")
+    (f_push,) = tmp_path.rglob("dyn_push_rep0.npz")
+    capsys.readouterr()
+    f_push.write_bytes(f_tap.read_bytes())          # another valid session swapped in
+    f_tap.write_bytes(f_tap.read_bytes()[:200])     # truncated
+    again = default_dataset(cfg)
+    assert "simulating them again" in capsys.readouterr().err
+    for a, b in zip(first, again):
+        assert a.activity == b.activity and np.array_equal(a.force, b.force)
+    default_dataset(cfg)
+    assert "again" not in capsys.readouterr().err                # intact now: trusted

@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..config import Config, DataConfig, rng_for
-from ..io import cache_home
+from ..io import cache_home, write_json
 from .formats import load_npz, save_npz
 from .params import SimParams, sample_params
 from .schema import Trace
@@ -99,11 +99,62 @@ def default_dataset(cfg: Config | None = None, progress=None) -> list[Trace]:
     prefix = "dataset" if d.world == "robot" else f"dataset-{d.world}"
     root = cache_root(d) / f"{prefix}-{dataset_key(cfg.seed, d)}"
     want = [(a, r) for a in d.activities for r in range(d.repetitions)]
-    missing = [(a, r) for a, r in want if not (root / session_name(a, r)).exists()]
+    index = _read_index(root)
+    n_index = dict(index)
+    status = {(a, r): _check(root / session_name(a, r), index) for a, r in want}
+    bad = [root / session_name(*k) for k, v in status.items() if v == "bad"]
+    if bad:
+        from ..errors import warn
+
+        warn(f"{len(bad)} cached session(s) truncated or replaced (e.g. {bad[0]}); "
+             f"simulating them again")
+    missing = [k for k, v in status.items() if v in ("missing", "bad")]
     if missing:
         if progress:
             progress(f"simulating {len(missing)} sessions into {root}")
         acts = sorted({a for a, _ in missing})
         generate(root, acts, d.repetitions, cfg.seed, d.duration_s, world=d.world,
                  device=d.device, profile=d.profile)
+        for a in acts:
+            for r in range(d.repetitions):
+                index[session_name(a, r)] = _stamp(root / session_name(a, r))
+    if index != n_index:
+        write_json(root / INDEX, index)
     return [load_npz(root / session_name(a, r)) for a, r in want]
+
+
+INDEX = "index.json"    # each cached session's size, mtime and sha256, written after it
+
+
+def _read_index(root: Path) -> dict:
+    try:
+        ix = json.loads((root / INDEX).read_text())
+        return ix if isinstance(ix, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _stamp(path: Path) -> dict:
+    st = path.stat()
+    return {"bytes": st.st_size, "mtime_ns": st.st_mtime_ns,
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def _check(path: Path, index: dict) -> str:
+    """"ok", "missing" or "bad": a cached session is the one this cache wrote if its size and
+    mtime are as recorded (else its sha256). A file of a cache written before the index
+    existed is read once and, if whole, recorded (``index`` is updated in place)."""
+    if not path.exists():
+        return "missing"
+    rec = index.get(path.name)
+    if isinstance(rec, dict):
+        st = path.stat()
+        if rec.get("bytes") == st.st_size and rec.get("mtime_ns") == st.st_mtime_ns:
+            return "ok"
+        return "ok" if rec.get("sha256") == _stamp(path)["sha256"] else "bad"
+    try:
+        load_npz(path)
+    except Exception:                  # any unreadable file is simply simulated again
+        return "bad"
+    index[path.name] = _stamp(path)
+    return "ok"
