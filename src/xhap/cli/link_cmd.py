@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..errors import XhapError
 from .common import SNR_DB, add_config_arg, add_json_arg, config_from, emit, finite, positive_int
 
 
@@ -82,7 +83,19 @@ def register(sub) -> None:
     p.set_defaults(func=run_calibrate)
 
 
+# docs/benchmarks.md: ~2e7 packet-steps/s streamed on the 2-core reference machine
+STEPS_PER_S = 2e7
+MAX_STEPS = 10**13          # about 6 days of simulation there
+
+
+MIN_EXPECTED_LOSSES = 10   # a PLR target the run resolves: ~10 losses allowed at the target
+
+
 def run_plr(args) -> int:
+    if args.steps > MAX_STEPS:
+        days = args.steps / STEPS_PER_S / 86400
+        raise XhapError(f"--steps {args.steps:.3g} would take about {days:,.0f} days at "
+                        f"~{STEPS_PER_S:.0e} steps/s; at most {MAX_STEPS:.0e}")
     cfg = _cfg(args, seed=args.seed, **_exec_override(args))
     from ..link import analytic_plr, simulate_plr
 
@@ -101,6 +114,12 @@ def run_min_snr(args) -> int:
     cfg = _cfg(args, seed=args.seed, **{"search.target_plr": args.target_plr,
                                         "search.steps": args.steps, "search.seeds": args.seeds},
                **_exec_override(args))
+    s = cfg.search
+    if s.target_plr * s.steps < MIN_EXPECTED_LOSSES:
+        raise XhapError(f"a target PLR of {s.target_plr:.3g} cannot be observed in {s.steps:,} "
+                        f"steps (it allows {s.target_plr * s.steps:.3g} losses; at least "
+                        f"{MIN_EXPECTED_LOSSES} are needed): use --steps >= "
+                        f"{MIN_EXPECTED_LOSSES / s.target_plr:.3g}")
     from ..link import min_snr
 
     with _executor(cfg) as ex:
