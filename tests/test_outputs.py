@@ -155,3 +155,21 @@ def test_a_damaged_dataset_cache_is_simulated_again(tmp_path, capsys):
         assert a.activity == b.activity and np.array_equal(a.force, b.force)
     default_dataset(cfg)
     assert "again" not in capsys.readouterr().err                # intact now: trusted
+
+
+def test_an_oversized_text_trace_is_refused_before_it_is_read(tmp_path, monkeypatch, capsys):
+    """The limit, not the machine's memory, decides: a 3 MiB CSV under a 1 MiB limit."""
+    import time
+
+    d = tmp_path / "recordings"
+    d.mkdir()
+    from xhap.traces.formats import COLUMNS
+
+    row = ",".join(["0.001"] * len(COLUMNS)) + "\n"
+    (d / "big.csv").write_text('# xhap-trace 1 {}\n' + ",".join(COLUMNS) + "\n"
+                               + row * 300_000)
+    monkeypatch.setenv("XHAP_MAX_TRACE_MB", "1")
+    t = time.perf_counter()
+    assert main(["data", "inspect", str(d / "big.csv")]) == 2
+    assert time.perf_counter() - t < 5
+    _one_error(capsys, "XHAP_MAX_TRACE_MB")

@@ -44,8 +44,40 @@ def read_table(path: str | Path, comment: str = "#") -> tuple[list[str] | None, 
     Raises :class:`TraceFileError` for an empty file, a row with the wrong number of fields
     (truncated), a field that is not a number, or NaN/inf, naming the line and column.
     """
-    fast = _read_fast(Path(path), comment)
-    return fast if fast is not None else read_table_strict(path, comment)
+    path = Path(path)
+    size = path.stat().st_size if path.is_file() else 0
+    limit = max_table_bytes()
+    if size > limit:
+        raise TraceFileError(f"{path}: {size / 2**20:,.0f} MiB is more than the "
+                             f"{limit / 2**20:,.0f} MiB a text trace may have (parsing takes "
+                             f"about 4x its size in memory; XHAP_MAX_TRACE_MB raises it): split "
+                             f"it, or convert it to NPZ")
+    fast = _read_fast(path, comment)
+    if fast is not None:
+        return fast
+    if size > STRICT_LIMIT:
+        raise TraceFileError(f"{path}: not a plain table (comments or blank lines inside, or a "
+                             f"malformed row) and {size / 2**20:,.0f} MiB: only files under "
+                             f"{STRICT_LIMIT / 2**20:.0f} MiB are read line by line; remove "
+                             f"those lines (or convert it to NPZ)")
+    return read_table_strict(path, comment)
+
+
+# Text traces are parsed whole: the fast reader holds the bytes, the table and the array (about
+# 4x the file); the line-by-line reader builds Python floats (about 30x), so it takes only
+# small files. 256 MiB is ~45 minutes of a 1 kHz, 9-column recording.
+MAX_TABLE_MB = 256
+STRICT_LIMIT = 32 * 2**20
+
+
+def max_table_bytes() -> int:
+    import os
+
+    try:
+        mb = float(os.environ.get("XHAP_MAX_TRACE_MB", MAX_TABLE_MB))
+    except ValueError:
+        mb = MAX_TABLE_MB
+    return int(mb * 2**20)
 
 
 def _read_fast(path: Path, comment: str):
