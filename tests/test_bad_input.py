@@ -52,6 +52,8 @@ def files(tmp_path_factory):
              force=np.zeros((2, 3)))
     np.savez(d / "strcontact.npz", t=np.arange(4) / 1e3, pos=np.zeros((4, 3)),
              vel=np.zeros((4, 3)), force=np.zeros((4, 3)), contact=np.array(["a"] * 4))
+    np.savez(d / "good.npz", t=np.arange(50) / 1e3, pos=np.zeros((50, 3)),
+             vel=np.zeros((50, 3)), force=np.ones((50, 3)))
     (d / "bad.toml").write_text("[link]\nrho = 2.0\n")
     (d / "broken.toml").write_text("[link\n")
     (d / "dir").mkdir()
@@ -99,7 +101,9 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                       ([str(f / "text.txt"), "--out", out + ".png", "--seconds", "-1"],
                        "must be >"),
                       ([str(f / "text.txt"), "--out", out + ".png", "--start-s", INF],
-                       "must be finite")],
+                       "must be finite"),
+                      ([str(f / "good.npz"), "--out", str(f / "good.npz")], "is an input"),
+                      ([str(f / "good.npz"), "--out", "/proc/x.png"], "cannot write there")],
         "models": [(["--bogus"], "unrecognized arguments")],
         "train": [(["--model", "nope", "--out", out], "unknown model"),
                   (["--model", "zoh", "--out", out], "nothing to train"),
@@ -123,6 +127,7 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                      (["--latency-calls", "x"], "must be an integer")],
         "link plr": [(["--snr-db", NAN], "must be finite"),
                      (["--snr-db", "20", "--steps", "1e17"], "would take about"),
+                     (["--snr-db", "-inf"], "must be finite"),
                      (["--snr-db", "1e300"], "must be <="),
                      (["--snr-db=-1e300"], "must be >="),
                      (["--snr-db", "20", "--steps", "0"], "must be positive"),
@@ -195,6 +200,12 @@ def _hashes() -> dict:
             for p in sorted(WEIGHTS_DIR.rglob("*")) if p.is_file()}
 
 
+def _contents(d: Path) -> dict:
+    """Every file under ``d`` with its sha256: an input overwritten in place shows here."""
+    return {str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(d.rglob("*")) if p.is_file()}
+
+
 def _run(argv: list[str]) -> tuple[int, str]:
     err, out = io.StringIO(), io.StringIO()
     with redirect_stderr(err), redirect_stdout(out), warnings.catch_warnings():
@@ -212,7 +223,7 @@ def test_every_command_is_in_the_harness(files):
 
 def test_every_bad_input_is_one_line_exit_2_nothing_written(files, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    before_w, before_f = _hashes(), sorted(os.listdir(files))
+    before_w, before_f = _hashes(), _contents(files)
     failures = []
     for cmd, items in cases(files).items():
         for argv, needle in items:
@@ -225,7 +236,7 @@ def test_every_bad_input_is_one_line_exit_2_nothing_written(files, tmp_path, mon
                 failures.append(f"xhap {' '.join(full)} -> exit {code}: {err.strip()!r}")
     assert not failures, "\n".join(failures)
     assert _hashes() == before_w                       # the shipped weights untouched
-    assert sorted(os.listdir(files)) == before_f       # nothing new beside the inputs
+    assert _contents(files) == before_f                # the inputs byte for byte, nothing new
     assert os.listdir(tmp_path) == []                  # nothing in the working folder
 
 
