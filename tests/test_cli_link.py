@@ -29,6 +29,13 @@ def test_link_min_snr_json(capsys):
     assert code == 0
     d = json.loads(out)
     assert {"min_snr_db", "seeds", "spread_db"} <= d.keys() and d["seeds"] == 2
+    # against the closed form: the SNR at which the stationary mean PLR is the target
+    # (20,000 steps allow 20 losses, so the estimate carries a few tenths of a dB of noise)
+    from xhap.config import Config
+    from xhap.link.calibrate import analytic_min_snr
+
+    assert abs(d["min_snr_db"] - analytic_min_snr(Config().link, 1e-3)) < 1.5
+    assert min(d["per_seed_db"]) <= d["min_snr_db"] <= max(d["per_seed_db"])
 
 
 def test_coverage_json_and_curve(capsys, tmp_path):

@@ -212,6 +212,18 @@ def test_bench_latency_cli_json():
     bad = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
                           "--backends", "cuda"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown backend" in bad.stderr
+    for size, phrase in (("1e12", "is more than"), ("0", "must be positive"),
+                         ("2.5", "must be an integer")):
+        bad = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
+                              "--calls", size], capture_output=True, text=True)
+        assert bad.returncode == 2 and phrase in bad.stderr and "Traceback" not in bad.stderr
+    # a time budget ends the timing after MIN_CALLS calls (150 ms of native calls > 10 ms)
+    out = subprocess.run([sys.executable, "-m", "xhap.cli.main", "bench", "latency",
+                          "--models", "xhap", "--backends", "native", "--calls", "5000",
+                          "--budget-s", "0.01", "--json"], capture_output=True, text=True)
+    from xhap.realtime.latency import MIN_CALLS
+
+    assert out.returncode == 0 and json.loads(out.stdout)["xhap/native"]["calls"] == MIN_CALLS
 
 
 def test_refused_flags_fall_back_to_portable(tmp_path, monkeypatch):

@@ -100,13 +100,17 @@ def test_compare_phrases():
 
 
 def test_every_estimator_has_a_colour():
-    from matplotlib.colors import is_color_like
+    from matplotlib.colors import is_color_like, to_hex
 
     from xhap.estimators import names
     from xhap.report.figures import color
 
-    for n in [*names(), "baseline", "some-new-model"]:
+    shown = [*names(), "baseline"]
+    for n in [*shown, "some-new-model"]:
         assert is_color_like(color(n)), n
+    # one figure draws all of them: no two may share a colour, and a name keeps its colour
+    assert len({to_hex(color(n)) for n in shown}) == len(shown)
+    assert to_hex(color("some-new-model")) == to_hex(color("some-new-model"))
 
 
 def test_best_receiver_spread_uses_the_window_count():

@@ -32,18 +32,31 @@ def test_wire_round_trip_and_size():
 @given(st.lists(st.one_of(st.binary(max_size=80),
                           st.tuples(st.integers(0, 400), st.integers(0, 300))), max_size=400))
 def test_receiver_accounts_for_every_datagram(items):
+    """Against a naive model of the rules: the first valid arrival of a sequence number not
+    behind the operator's tick is held until that tick; what ``take`` renders is exactly it."""
     rx = Receiver(300)
-    tick = 0
+    tick, seen, held, rendered = 0, set(), {}, 0
     for it in items:
         if isinstance(it, tuple):
             seq, tick = it
-            data = wire.encode(seq, 0, (1.0, 2.0, 3.0))
+            data = wire.encode(seq, 0, (1.0, 2.0 + seq, 3.0))
         else:
             data = it
         rx.handle(data, tick)
-        if it and isinstance(it, tuple) and rx.take(tick) is not None:
-            pass
+        try:
+            s, _, force = wire.decode(data)
+        except wire.BadPacket:
+            s = None
+        if s is not None and s < 300 and s <= tick + rx.window and s not in seen:
+            seen.add(s)
+            if s >= tick:
+                held[s] = force
+        if isinstance(it, tuple):
+            want = held.pop(tick, None)
+            assert rx.take(tick) == want
+            rendered += want is not None
     assert rx.c.accounted() == rx.c.datagrams == len(items)
+    assert rx.c.accepted == rendered and rx.c.pending == len(held)
 
 
 def test_operator_survives_fuzz_over_loopback():
