@@ -173,3 +173,13 @@ def test_an_oversized_text_trace_is_refused_before_it_is_read(tmp_path, monkeypa
     assert main(["data", "inspect", str(d / "big.csv")]) == 2
     assert time.perf_counter() - t < 5
     _one_error(capsys, "XHAP_MAX_TRACE_MB")
+
+
+def test_reproduce_refuses_inputs_inside_the_folder_it_replaces(tmp_path, capsys):
+    w = tmp_path / "out" / "weights"
+    w.mkdir(parents=True)
+    (w / "xhap.safetensors").write_bytes(b"user weights")
+    before = _digest(tmp_path)
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--weights-dir", str(w)]) == 2
+    _one_error(capsys, "inside --out")
+    assert _digest(tmp_path) == before

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from . import __version__
 from .config import QUICK, Config, to_dict
-from .errors import warn
+from .errors import XhapError, warn
 from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, plan
 from .io import write_csv, write_json
 from .outputs import run_folder, seal
@@ -39,6 +39,10 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
     if quick:
         cfg = cfg.replace(**QUICK)
     out = Path(out)
+    for what, p in (("--weights-dir", weights_dir), ("--data", cfg.data.source)):
+        if p and (Path(p).resolve() == out.resolve() or out.resolve() in Path(p).resolve().parents):
+            raise XhapError(f"{what} {p} is inside --out {out}, which this run replaces when it "
+                            f"completes: choose another --out (or move {p})")
     with run_folder(out, force) as tmp:
         return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, only, progress, command)
 
