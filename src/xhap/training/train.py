@@ -258,18 +258,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
 
     start, history, best, best_epoch, bad = 0, [], float("inf"), -1, 0
     if resume:
-        W.load_state(module, tensors, last)
-        module.to(dev)
-        optim = out / "last.optim.safetensors"
-        if man.get("optim_sha256") not in (None, W.read(optim)[1].get("sha256")):
-            raise XhapError(f"{optim}: the optimiser state is not the one {last.name} was saved "
-                            f"with (an interrupted checkpoint?); nothing to resume safely")
-        _load_optim(optim, opt)
-        sched.load_state_dict(man["scheduler"])
-        start, history = man["epoch"] + 1, man["history"]
-        best = man.get("best_score", man["best_val_mse"])
-        best_epoch, bad = man["best_epoch"], man["bad_epochs"]
-        torch.set_rng_state(torch.tensor(man["torch_rng"], dtype=torch.uint8))
+        start, history, best, best_epoch, bad = _resume(module, opt, sched, tensors, man, last)
     else:
         best = _first_best(module, chosen, select, out / "best.safetensors", manifest_base)
         if progress:
@@ -333,6 +322,22 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     if writer is not None:
         writer.close()
     return TrainResult(out, best_epoch, best, history, time.perf_counter() - t_start)
+
+
+def _resume(module, opt, sched, tensors, man: dict, last: Path) -> tuple:
+    """Load the checkpoint ``last`` into the module, optimiser, scheduler and torch's RNG;
+    returns (first epoch, history, best score, best epoch, bad epochs). The optimiser state
+    must be the one ``last`` was saved with (its sha256 in the manifest)."""
+    W.load_state(module, tensors, last)
+    optim = last.parent / "last.optim.safetensors"
+    if man.get("optim_sha256") not in (None, W.read(optim)[1].get("sha256")):
+        raise XhapError(f"{optim}: the optimiser state is not the one {last.name} was saved "
+                        f"with (an interrupted checkpoint?); nothing to resume safely")
+    _load_optim(optim, opt)
+    sched.load_state_dict(man["scheduler"])
+    torch.set_rng_state(torch.tensor(man["torch_rng"], dtype=torch.uint8))
+    return (man["epoch"] + 1, man["history"], man.get("best_score", man["best_val_mse"]),
+            man["best_epoch"], man["bad_epochs"])
 
 
 def _build(name: str, cfg: Config, chosen: S.Start, norm: Normalizer, fresh: bool):
