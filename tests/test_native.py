@@ -182,7 +182,8 @@ def test_build_is_cached(tmp_path, monkeypatch):
     p1 = native.build()
     mtime = p1.stat().st_mtime_ns
     assert native.build() == p1 and p1.stat().st_mtime_ns == mtime
-    assert [q.name for q in p1.parent.iterdir()] == [p1.name]   # no temporary left behind
+    # the library and its sha256 stamp, no temporary left behind
+    assert sorted(q.name for q in p1.parent.iterdir()) == [p1.name, p1.name + ".sha256"]
 
 
 @pytest.mark.slow
@@ -249,7 +250,12 @@ def test_a_broken_kernel_fails_the_native_tests(tmp_path):
 def test_a_truncated_cached_kernel_is_rebuilt_not_loaded(capsys):
     path = native.build()
     whole = path.read_bytes()
-    path.write_bytes(whole[:4096])                    # a crash half-way through a copy
+    # a crash half-way through a copy: a new, shorter file in its place (written beside and
+    # renamed: this process has the old one mapped, and truncating that in place would
+    # pull the pages from under it)
+    part = path.with_name(path.name + ".part")
+    part.write_bytes(whole[:4096])
+    os.replace(part, path)
     capsys.readouterr()
     again = native.build()
     assert again == path and len(again.read_bytes()) > 4096
