@@ -325,3 +325,20 @@ def test_evaluate_refuses_a_stride_that_leaves_a_handful_of_windows(dataset, cap
     rc, _, err = _cli(capsys, "evaluate", "--data", str(dataset), "--models", "zoh",
                       "--stride", "1e9")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "leaves" in err
+
+
+def test_a_swapped_prepared_cache_entry_is_rebuilt(dataset, tmp_path, monkeypatch, capsys):
+    import os
+
+    monkeypatch.setenv("XHAP_CACHE", str(tmp_path))
+    cfg = Config().replace(**{"data.source": str(dataset), "data.cache_dir": str(tmp_path)})
+    first = open_dataset(cfg)
+    a, b = sorted((tmp_path / "prepared").glob("*.npz"))[:2]
+    swap = a.with_name("swap.tmp")
+    swap.write_bytes(b.read_bytes())                  # another valid session in a's place
+    os.replace(swap, a)
+    capsys.readouterr()
+    again = open_dataset(cfg)
+    assert "rebuilding it" in capsys.readouterr().err
+    for x, y in zip(first.traces, again.traces):
+        assert np.array_equal(x.force, y.force)

@@ -99,3 +99,28 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _stamp_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def write_stamp(path: str | os.PathLike) -> Path:
+    """Record ``path``'s sha256 beside it (``NAME.sha256``), after the file is complete: a cache
+    entry is trusted only while :func:`stamp_ok` finds the two agree."""
+    import hashlib
+
+    path = Path(path)
+    return write_text(_stamp_path(path), hashlib.sha256(path.read_bytes()).hexdigest() + "\n")
+
+
+def stamp_ok(path: str | os.PathLike) -> bool:
+    """``path`` exists and is byte for byte what :func:`write_stamp` recorded."""
+    import hashlib
+
+    path = Path(path)
+    try:
+        want = _stamp_path(path).read_text().strip()
+        return want == hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return False

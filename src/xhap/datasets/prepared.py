@@ -12,7 +12,8 @@ import hashlib
 import json
 from pathlib import Path
 
-from ..io import cache_home
+from ..errors import warn
+from ..io import cache_home, stamp_ok, write_stamp
 from ..traces.formats import load_csv, load_npz, save_npz
 from ..traces.loaders import load_kinaesthetic, load_tum
 from ..traces.schema import Trace
@@ -56,14 +57,24 @@ def load_entry(e: Entry, rate_hz: float, cache_dir: Path | None = None,
     root = (cache_dir or cache_home()) / "prepared"
     path = root / f"{cache_key(e, rate_hz)}.npz"
     if path.exists():
-        try:
-            return load_npz(path), True
-        except TraceFileError:
-            pass                        # a damaged cache entry is rebuilt
+        # the entry this cache wrote, byte for byte; one from before the stamps is read once
+        # and stamped if whole
+        unstamped = not path.with_name(path.name + ".sha256").exists()
+        if unstamped or stamp_ok(path):
+            try:
+                tr = load_npz(path)
+                if unstamped:
+                    write_stamp(path)
+                return tr, True
+            except TraceFileError:
+                pass
+        warn(f"{path}: prepared-session cache entry is damaged or replaced; rebuilding it "
+             f"from {e.path}")
     tr = _convert(_read(e, rate_hz), e)
     if abs(tr.rate_hz - rate_hz) > tolerance * rate_hz:
         raise TraceFileError(f"{e.path}: sampled at {tr.rate_hz:.1f} Hz, the dataset at "
                              f"{rate_hz:g} Hz (sessions at different rates)")
     tr.meta.update({"format": e.format, "source_path": str(e.path)})
     save_npz(tr, path)
+    write_stamp(path)
     return tr, False

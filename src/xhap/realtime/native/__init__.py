@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import XhapError, warn
-from ...io import atomic_path, cache_home, write_text
+from ...io import atomic_path, cache_home, stamp_ok, write_stamp
 
 # XHAP_NATIVE_SOURCE: compile another kernel source (developers, and the test that a broken
 # kernel fails the native tests instead of skipping them)
@@ -115,13 +115,8 @@ def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
     key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
                          + platform.machine().encode() + _cpu_id().encode()).hexdigest()[:16]
     out = cache_dir() / f"xhap_kernel-{key}.so"
-    stamp = out.with_name(out.name + ".sha256")   # written after the library: it is whole
     if out.exists() and not force:
-        try:
-            ok = stamp.read_text().strip() == hashlib.sha256(out.read_bytes()).hexdigest()
-        except OSError:
-            ok = False
-        if ok:
+        if stamp_ok(out):                          # the stamp is written after the library
             return out
         warn(f"{out}: the cached native kernel is truncated or altered; rebuilding it")
     with atomic_path(out, suffix=".so") as tmp:
@@ -133,8 +128,7 @@ def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
         if res.returncode != 0:
             first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
             raise CompileError(f"compiling the native kernel failed: {first}")
-        digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
-    write_text(stamp, digest + "\n")
+    write_stamp(out)
     return out
 
 
