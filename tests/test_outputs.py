@@ -183,3 +183,34 @@ def test_reproduce_refuses_inputs_inside_the_folder_it_replaces(tmp_path, capsys
     assert main(["reproduce", "--out", str(tmp_path / "out"), "--weights-dir", str(w)]) == 2
     _one_error(capsys, "inside --out")
     assert _digest(tmp_path) == before
+
+
+def test_ctrl_c_at_random_points_leaves_the_previous_run_byte_identical(tmp_path):
+    """SIGINT a real ``xhap experiment`` at random moments: the earlier run folder is either
+    untouched or, where the run finished first, replaced by a complete one; never a mix, and
+    no temporary folder is left beside it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "xhap", "experiment", "data", "--quick", "--out", str(out)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    before = _digest(out)
+    for delay in np.random.default_rng(7).uniform(0.5, 5.0, size=3):
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=120)
+        now = _digest(out)
+        if now != before:                        # it finished (the swap) before the signal:
+            import json  # then it is a whole run, sealed
+
+            sealed = json.loads((out / "run.json").read_text())["files"]
+            assert {k: v["sha256"] for k, v in sealed.items()} == \
+                {k: v for k, v in now.items() if k != "run.json"}
+            before = now
+        else:
+            assert p.returncode != 0             # interrupted: the earlier run, untouched
+        assert not [q for q in tmp_path.iterdir() if q.name.endswith(".partial")]

@@ -43,11 +43,12 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
         if p and (Path(p).resolve() == out.resolve() or out.resolve() in Path(p).resolve().parents):
             raise XhapError(f"{what} {p} is inside --out {out}, which this run replaces when it "
                             f"completes: choose another --out (or move {p})")
-    with run_folder(out, force) as tmp:
-        return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, only, progress, command)
+    todo = plan(EXPERIMENTS, set(only) if only else {e.key for e in EXPERIMENTS})
+    with run_folder(out, force) as tmp:      # (an unknown experiment is refused before this)
+        return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, todo, progress, command)
 
 
-def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, only, progress,
+def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, todo, progress,
              command) -> dict:
     from .report import write_report
 
@@ -57,7 +58,6 @@ def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, only, pro
     def step(name):
         progress(f"[{time.perf_counter() - t0:6.1f} s] {name}")
 
-    todo = plan(EXPERIMENTS, set(only) if only else {e.key for e in EXPERIMENTS})
     origin = weights_dir or "the shipped weights"
     if cfg.data.source and not weights_dir:
         weights_dir = str(tmp / "weights")
