@@ -69,17 +69,33 @@ def fresh_folder(out, what: str = "--out"):
     written, and a concurrent run that got there first makes this one fail with one line."""
     out = Path(out)
     check_folder(out, what=what)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    try:
+    with _filled_beside(out) as tmp:
         yield tmp
         try:
             if out.is_dir():
                 out.rmdir()                 # empty (checked); fails if someone filled it
-            os.rename(tmp, out)
         except OSError:
             raise XhapError(f"{what} {out} was filled by another run meanwhile; nothing "
                             f"written") from None
+
+
+@contextmanager
+def _filled_beside(out: Path):
+    """A temporary sibling of ``out``: renamed onto ``out`` (replacing a previous folder
+    there) when the block completes, removed when it fails. The previous folder is moved
+    aside first and deleted only after the new one is in place."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        yield tmp
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            old.rmdir()
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -120,14 +136,10 @@ def _lock(out: Path, what: str) -> Path:
     raise XhapError(f"{what} {out}: cannot take the lock {lock}")
 
 
-@contextmanager
-def run_folder(out, force: bool = False, what: str = "--out"):
-    """Yield a temporary sibling of the run folder ``out`` to fill; when the block completes
-    (call :func:`seal` in it last) the previous folder is replaced by it, else the temporary
-    one is removed and the previous folder stays byte for byte as it was. ``out`` may be new,
-    empty, or an earlier xhap run (it holds ``run.json``, or a ``results.json`` from before
-    run.json existed); another non-empty folder is refused unless ``force``. A second run on
-    the same folder while this one is running is refused (a lock file beside it)."""
+def check_run_folder(out, force: bool = False, what: str = "--out") -> Path:
+    """``out`` may receive a run: new, empty, or an earlier xhap run (it holds ``run.json``, or
+    a ``results.json`` from before run.json existed); another non-empty folder only with
+    ``force``. Commands call it before their work, :func:`run_folder` again at the start."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise XhapError(f"{what} {out} exists and is not a folder")
@@ -135,22 +147,22 @@ def run_folder(out, force: bool = False, what: str = "--out"):
     if out.is_dir() and any(out.iterdir()) and not ours and not force:
         raise XhapError(f"{what} {out} holds files that are not an xhap run (no {RUN_MARKER}); "
                         f"choose a new folder, or --force replaces it")
+    return out
+
+
+@contextmanager
+def run_folder(out, force: bool = False, what: str = "--out"):
+    """Yield a temporary sibling of the run folder ``out`` to fill; when the block completes
+    (call :func:`seal` in it last) the previous folder is replaced by it, else the temporary
+    one is removed and the previous folder stays byte for byte as it was
+    (:func:`check_run_folder` says which ``out`` may be replaced). A second run on the same
+    folder while this one is running is refused (a lock file beside it)."""
+    out = check_run_folder(out, force, what)
     out.parent.mkdir(parents=True, exist_ok=True)
     lock = _lock(out, what)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
     try:
-        yield tmp
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            old.rmdir()
-            os.rename(out, old)
-        os.rename(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with _filled_beside(out) as tmp:
+            yield tmp
     finally:
         lock.unlink(missing_ok=True)
 

@@ -138,7 +138,7 @@ def run_evaluate(args) -> int:
     from ..evaluation import best_receivers, evaluate, horizon, windows_for
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
-    from ..outputs import check_folder, run_folder, seal
+    from ..outputs import check_run_folder, run_folder, seal
     from ..realtime.cost import latency
     from ..score_cache import ScoreCache, data_hash
 
@@ -146,9 +146,8 @@ def run_evaluate(args) -> int:
         raise XhapError("--models names no model")
     names = resolve(args.models.split(",") if args.models is not None else None, "--models")
     cfg = config_from(args, **data_override(args))
-    if args.out and not args.force and Path(args.out).is_dir() and not any(
-            (Path(args.out) / f).is_file() for f in ("run.json", "evaluate.json")):
-        check_folder(Path(args.out))          # refused before the work, not after it
+    if args.out:
+        check_run_folder(args.out, args.force)     # refused before the work, not after it
     ds = open_dataset(cfg)
     ests = {}
     for n in names:
