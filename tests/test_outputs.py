@@ -214,3 +214,65 @@ def test_ctrl_c_at_random_points_leaves_the_previous_run_byte_identical(tmp_path
         else:
             assert p.returncode != 0             # interrupted: the earlier run, untouched
         assert not [q for q in tmp_path.iterdir() if q.name.endswith(".partial")]
+
+
+class _DS:
+    """The part of a Dataset that training into a weights folder reads."""
+
+    name, fingerprint, root = "toy", "toy-fp", None
+
+    def __init__(self, split):
+        self.split = split
+
+    def index(self):
+        return {"splits": {}, "split_by": {}}
+
+
+def test_train_never_replaces_a_trained_model_and_an_interrupt_keeps_the_earlier_one(
+        tmp_path, monkeypatch):
+    """A second training into the same --out is refused unless --force; an interrupted one
+    (forced) leaves the earlier model and checkpoints byte-identical and can be resumed from
+    NAME.partial; a completed one replaces both."""
+    import importlib
+
+    from test_training import _cfg, _toy_split
+
+    train_mod = importlib.import_module("xhap.training.train")
+    from xhap.training.workflow import check_out, train_into
+
+    ds, cfg = _DS(_toy_split()), _cfg(**{"train.epochs": 2})
+    w = tmp_path / "runs"
+    train_into("tcn", ds, cfg, w, progress=False)
+    train_into("ridge", ds, cfg, w, progress=False)
+    before = _digest(w)
+    assert {"tcn.safetensors", "tcn.json", "tcn/last.safetensors", "ridge.safetensors"} <= \
+        set(before) and not (w / "tcn.partial").exists()
+    for n in ("tcn", "ridge"):
+        with pytest.raises(XhapError, match="already holds a trained"):
+            train_into(n, ds, cfg, w, progress=False)
+    assert _digest(w) == before
+
+    real = train_mod.train
+
+    def killed(*a, **kw):                 # Ctrl-C after one epoch's checkpoint
+        real(*a, **{**kw, "stop_after": 1})
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_mod, "train", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train_into("tcn", ds, cfg.replace(seed=5), w, progress=False, force=True)
+    after = _digest(w)
+    assert {k: v for k, v in after.items() if not k.startswith("tcn.partial/")} == before
+    assert "tcn.partial/last.safetensors" in after
+    with pytest.raises(XhapError, match="interrupted training"):
+        check_out(w, ["tcn"])
+    monkeypatch.setattr(train_mod, "train", real)
+    train_into("tcn", ds, cfg.replace(seed=5), w, progress=False, resume=True)
+    final = _digest(w)
+    assert not (w / "tcn.partial").exists() and not list(w.glob(".*"))   # no lock, no temp
+    assert final["tcn.safetensors"] != before["tcn.safetensors"]
+    assert final["ridge.safetensors"] == before["ridge.safetensors"]
+    # the resumed run ends where a straight run with that seed ends
+    straight = tmp_path / "straight"
+    train_into("tcn", ds, cfg.replace(seed=5), straight, progress=False)
+    assert _digest(straight)["tcn.safetensors"] == final["tcn.safetensors"]

@@ -88,32 +88,47 @@ def _filled_beside(out: Path):
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
     try:
         yield tmp
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            old.rmdir()
-            os.rename(out, old)
-        os.rename(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_folder(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 
+def replace_folder(src: Path, dst: Path) -> Path:
+    """Rename the folder ``src`` onto ``dst`` (same parent filesystem). A previous ``dst`` is
+    moved aside first and deleted only after ``src`` is in place, so at every moment ``dst``
+    is either the old folder or the new one, never a mix."""
+    src, dst = Path(src), Path(dst)
+    old = None
+    if dst.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.", suffix=".old", dir=dst.parent))
+        old.rmdir()
+        os.rename(dst, old)
+    try:
+        os.rename(src, dst)
+    except BaseException:
+        if old is not None and not dst.exists():
+            os.rename(old, dst)                 # put the previous folder back
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return dst
+
+
 RUN_MARKER = "run.json"          # written last into a run folder: its presence means complete
 
 
-def _lock(out: Path, what: str) -> Path:
+def lock(out, what: str = "--out") -> Path:
     """Take ``.NAME.lock`` beside ``out`` (this process's pid in it), or refuse when a live
     process holds it; a lock left by a killed run is taken over."""
-    lock = out.parent / f".{out.name}.lock"
+    out = Path(out)
+    path = out.parent / f".{out.name}.lock"
     for _ in range(2):
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             try:
-                pid = int(lock.read_text().strip() or 0)
+                pid = int(path.read_text().strip() or 0)
             except (OSError, ValueError):
                 pid = 0
             alive = False
@@ -127,13 +142,13 @@ def _lock(out: Path, what: str) -> Path:
                     alive = True
             if alive:
                 raise XhapError(f"{what} {out} is being written by another run (process {pid}; "
-                                f"{lock})") from None
-            lock.unlink(missing_ok=True)
+                                f"{path})") from None
+            path.unlink(missing_ok=True)
             continue
         with os.fdopen(fd, "w") as fh:
             fh.write(str(os.getpid()))
-        return lock
-    raise XhapError(f"{what} {out}: cannot take the lock {lock}")
+        return path
+    raise XhapError(f"{what} {out}: cannot take the lock {path}")
 
 
 def check_run_folder(out, force: bool = False, what: str = "--out") -> Path:
@@ -159,12 +174,12 @@ def run_folder(out, force: bool = False, what: str = "--out"):
     folder while this one is running is refused (a lock file beside it)."""
     out = check_run_folder(out, force, what)
     out.parent.mkdir(parents=True, exist_ok=True)
-    lock = _lock(out, what)
+    held = lock(out, what)
     try:
         with _filled_beside(out) as tmp:
             yield tmp
     finally:
-        lock.unlink(missing_ok=True)
+        held.unlink(missing_ok=True)
 
 
 def seal(folder, meta: dict) -> Path:

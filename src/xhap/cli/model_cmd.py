@@ -36,7 +36,11 @@ def register(sub) -> None:
     p.add_argument("--out", default="runs", metavar="DIR",
                    help="weights go to DIR/MODEL.safetensors, checkpoints to DIR/MODEL/ "
                         "(default: runs); read them back with --weights-dir DIR")
-    p.add_argument("--resume", action="store_true", help="continue from DIR/MODEL/last")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted (DIR/MODEL.partial) or ended (DIR/MODEL) "
+                        "training from its last checkpoint")
+    p.add_argument("--force", action="store_true",
+                   help="replace a model trained into DIR before (or an interrupted training)")
     p.add_argument("--tensorboard", action="store_true", help="log to DIR/MODEL/tb")
     p.add_argument("--workers", type=positive_int("--workers", allow_zero=True), default=1,
                    help="train the models of --all side by side in N local processes (0: one "
@@ -100,7 +104,7 @@ def run_models(args) -> int:
 def run_train(args) -> int:
     from ..datasets import open_dataset
     from ..training import train_into, trainable
-    from ..training.workflow import train_all
+    from ..training.workflow import check_out, train_all
 
     if args.budget_min is not None and args.budget_min <= 0:
         raise XhapError(f"--budget-min must be positive, got {args.budget_min:g}")
@@ -110,6 +114,7 @@ def run_train(args) -> int:
                                                       "train.output": args.output,
                                                       "train.base": args.base,
                                                       "train.init": args.init})
+    check_out(args.out, names, args.force, args.resume)    # before the dataset is opened
     ds = open_dataset(cfg, progress=print)
     print(f"dataset: {ds.describe()}")
     if args.workers != 1 or args.scheduler:
@@ -117,13 +122,13 @@ def run_train(args) -> int:
             raise XhapError("--tensorboard logs one model at a time: use it without "
                             "--workers / --scheduler")
         paths = train_all(names, cfg, args.out, args.epochs, args.resume, args.workers,
-                          args.scheduler)
+                          args.scheduler, force=args.force)
         for n, path in zip(names, paths):
             print(f"{n}: {path}")
         return 0
     for n in names:
         path = train_into(n, ds, cfg, args.out, epochs=args.epochs, resume=args.resume,
-                          tensorboard=args.tensorboard)
+                          tensorboard=args.tensorboard, force=args.force)
         print(f"{n}: {path}")
     return 0
 
@@ -140,6 +145,7 @@ def run_evaluate(args) -> int:
     from ..metrics import TABLE_KEYS
     from ..outputs import check_run_folder, run_folder, seal
     from ..realtime.cost import latency
+    from ..resources import require_memory
     from ..score_cache import ScoreCache, data_hash
 
     if args.models is not None and not args.models.replace(",", "").strip():
@@ -155,6 +161,11 @@ def run_evaluate(args) -> int:
         for w in notes:
             warn(w)
     L = cfg.data.window            # for the receivers that take any window
+    n_win = sum(max(0, len(t) - L) // args.stride + 1 for t in ds.split.test)
+    # the windows (force, operator, target; float64 at worst) and each receiver's estimates
+    require_memory(n_win * ((9 * L + 3) * 8 + 24 * len(ests)),
+                   f"evaluating {n_win:,} test windows (--stride {args.stride})",
+                   "a larger --stride")
     val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
     if val.target.shape[0] < MIN_WINDOWS:
         raise XhapError(f"--stride {args.stride} leaves {val.target.shape[0]} test windows; "

@@ -88,6 +88,10 @@ def run_latency(args) -> int:
     if args.calls > MAX_CALLS:
         raise XhapError(f"--calls {args.calls} is more than {MAX_CALLS:,} (each call's time is "
                         f"kept in memory; --budget-s bounds the time instead)")
+    from ..resources import require_memory
+
+    # each call's time and, for a split forward, its prepare's: float64 each, one entry at a time
+    require_memory(16 * args.calls, f"--calls {args.calls:,}", "ask for fewer calls")
     skipped: dict = {}
     res = bench_all(models, backends, args.calls, skipped=skipped,
                     budget_s=args.budget_s or None, warmup=args.warmup)

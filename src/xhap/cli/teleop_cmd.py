@@ -58,7 +58,10 @@ def _loss_mask(args, n):
     from ..config import rng_for
     from ..link.gilbert_elliott import gilbert_elliott
     from ..link.simulate import lost_steps
+    from ..resources import require_memory
 
+    # a bool per packet, and at worst (every packet lost) an int64 index or a float64 draw each
+    require_memory(17 * n, f"--packets {n:,}", "ask for fewer packets")
     cfg = config_from(args)
     if args.loss == "gilbert-elliott":
         return gilbert_elliott(n, rng_for(cfg.seed, "gilbert-elliott"))

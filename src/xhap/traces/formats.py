@@ -50,8 +50,24 @@ def _array(z, key: str, path: Path, ndim: int) -> np.ndarray:
     return a
 
 
+def _npz_bytes(path: Path) -> int:
+    """The arrays' size once unpacked (from the zip directory, before anything is read): a
+    small file can hold gigabytes of zeros. 0 when it is not a zip (np.load then says why)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return sum(i.file_size for i in z.infolist())
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return 0
+
+
 def load_npz(path: str | Path) -> Trace:
+    from ..resources import require_memory
+
     path = Path(path)
+    # the arrays as stored plus their float64 copies
+    require_memory(2 * _npz_bytes(path), f"loading the NPZ trace {path}", "split it")
     try:
         with np.load(path, allow_pickle=False) as z:
             missing = [k for k in ("t", "pos", "vel", "force") if k not in z.files]

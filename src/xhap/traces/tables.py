@@ -52,6 +52,10 @@ def read_table(path: str | Path, comment: str = "#") -> tuple[list[str] | None, 
                              f"{limit / 2**20:,.0f} MiB a text trace may have (parsing takes "
                              f"about 4x its size in memory; XHAP_MAX_TRACE_MB raises it): split "
                              f"it, or convert it to NPZ")
+    from ..resources import require_memory
+
+    require_memory(4 * size, f"reading the text trace {path} ({size / 2**20:,.0f} MiB)",
+                   "convert it to NPZ, or split it")
     fast = _read_fast(path, comment)
     if fast is not None:
         return fast
