@@ -276,3 +276,21 @@ def test_train_never_replaces_a_trained_model_and_an_interrupt_keeps_the_earlier
     straight = tmp_path / "straight"
     train_into("tcn", ds, cfg.replace(seed=5), straight, progress=False)
     assert _digest(straight)["tcn.safetensors"] == final["tcn.safetensors"]
+
+
+def test_coverage_curve_writes_a_run_folder(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "coverage_curve.csv").write_text("my own numbers\n")
+    before = _digest(mine)
+    argv = ["coverage", "curve", "--snr-req-db", "30"]
+    assert main([*argv, "--out", str(mine)]) == 2
+    _one_error(capsys, "not an xhap run")
+    assert _digest(mine) == before
+    run = tmp_path / "run"
+    assert main([*argv, "--out", str(run)]) == 0
+    first = _digest(run)
+    assert {"coverage_curve.csv", "coverage_curve.png", "run.json"} == set(first)
+    assert main([*argv, "20", "--out", str(run)]) == 0          # an earlier run: replaced
+    assert _digest(run)["coverage_curve.csv"] != first["coverage_curve.csv"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

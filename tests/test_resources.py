@@ -85,3 +85,49 @@ def test_a_2_gb_text_trace_is_refused_in_under_5_s(tmp_path):
     err = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(err) == 1 and "2,048 MiB" in err[0] and "Traceback" not in r.stderr
     assert took < 5, took
+
+
+def _peak_rss_mb(argv: list[str]) -> tuple[int, str, float]:
+    """Run ``xhap argv`` and return (exit code, stderr, that process's own peak RSS in MB,
+    from wait4's rusage: only this child, not the test's other children)."""
+    import tempfile
+
+    with tempfile.TemporaryFile() as err:
+        p = subprocess.Popen([sys.executable, "-m", "xhap", *argv], stdout=subprocess.DEVNULL,
+                             stderr=err)
+        _, status, usage = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        return p.returncode, err.read().decode(), usage.ru_maxrss / 1024
+
+
+def test_the_size_cases_refuse_without_taking_the_memory(tmp_path):
+    """The issue's table's size rows, each a real process: exit 2, one line, and a peak RSS
+    that is the interpreter's, not the size's (they asked for TiB; the bound is 400 MB)."""
+    n = 2_000_000
+    bomb = tmp_path / "bomb.npz"
+    np.savez_compressed(bomb, t=np.zeros(n), pos=np.zeros((n, 3)), vel=np.zeros((n, 3)),
+                        force=np.zeros((n, 3)))
+    big = tmp_path / "rec" / "push_rep0.csv"
+    big.parent.mkdir()
+    with open(big, "wb") as fh:
+        fh.write((MAGIC + "{}\n" + ",".join(COLUMNS) + "\n").encode())
+        fh.truncate(2 * 2**30)
+    rows = [(["link", "plr", "--snr-db", "20", "--steps", "1e17"], "would take about"),
+            (["bench", "latency", "--calls", "1e12"], "is more than"),
+            (["teleop", "emulate", "--listen", "127.0.0.1:0", "--to", "127.0.0.1:9",
+              "--packets", "1e15"], "of memory"),
+            (["link", "min-snr", "--target-plr", "1e-300"], "cannot be observed"),
+            (["data", "index", str(big.parent)], "MiB"),
+            (["data", "inspect", str(big)], "MiB")]
+    env_rows = [(["data", "inspect", str(bomb)], "of memory")]
+    for argv, needle in rows + env_rows:
+        if (argv, needle) in env_rows:
+            os.environ["XHAP_MAX_MEMORY"] = "64M"
+        try:
+            rc, err, mb = _peak_rss_mb(argv)
+        finally:
+            os.environ.pop("XHAP_MAX_MEMORY", None)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert rc == 2 and len(lines) == 1 and needle in lines[0], (argv, err)
+        assert mb < 400, (argv, mb)

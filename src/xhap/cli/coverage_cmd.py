@@ -31,7 +31,10 @@ def register(sub) -> None:
     csub = cov.add_subparsers(dest="coverage_cmd", metavar="{curve}")
     p = csub.add_parser("curve", help="p_cov versus distance as CSV and PNG")
     _cov_options(p, multi=True)
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="a run folder: new, or an earlier run (replaced when this one completes)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files that are not an xhap run")
     p.set_defaults(func=run_curve)
     cov.set_defaults(func=run_dmax, _parser=cov)
 
@@ -57,15 +60,12 @@ def run_dmax(args) -> int:
 def run_curve(args) -> int:
     from ..coverage.budget import coverage_curve, d_max
     from ..io import write_csv
+    from ..outputs import check_run_folder, run_folder, seal
     from ..plotting import save_figure
 
     cfg = _cfg(args)
     c = cfg.coverage
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        from ..errors import XhapError
-
-        raise XhapError(f"{out}: exists and is not a folder")
+    out = check_run_folder(Path(args.out), args.force)    # refused before the work
     curves = []
     for s in args.snr_req_db:
         d, p = coverage_curve(s, c)
@@ -83,7 +83,9 @@ def run_curve(args) -> int:
         ax.set_ylim(0, 1.02)
         ax.legend()
 
-    csv_path = write_csv(out / "coverage_curve.csv", header, rows)
-    png_path = save_figure(out / "coverage_curve.png", draw)
-    print(f"wrote {csv_path} and {png_path}")
+    with run_folder(out, args.force) as tmp:               # complete or absent
+        write_csv(tmp / "coverage_curve.csv", header, rows)
+        save_figure(tmp / "coverage_curve.png", draw)
+        seal(tmp, {"command": "xhap coverage curve", "snr_req_db": list(args.snr_req_db)})
+    print(f"wrote {out / 'coverage_curve.csv'} and {out / 'coverage_curve.png'}")
     return 0
