@@ -138,7 +138,7 @@ def build_groups(n_groups: int, L: int, H: int, decay: float,
         rng = rng_for(FAMILY_SEED, "windows", g)
         fit_idx = np.sort(rng.choice(len(train), min(50_000, len(train)), replace=False))
         xt, xo, y = train.gather(fit_idx)
-        ridge = Ridge(L).fit(xt, xo[:, :L], y[:, 0])
+        ridge = Ridge(L).fit_arrays(xt, xo[:, :L], y[:, 0])
         val_idx = np.sort(rng.choice(len(val), min(600, len(val)), replace=False))
         ridge_val = SEL.score(SEL.rollout_errors(ridge.predict, val, val_idx), weights)
         groups.append(Group(Normalizer.fit(tr_train), ridge, train, val, val_idx, ridge_val))

@@ -14,7 +14,9 @@ from xhap.report import paper
 
 
 def table(res: dict) -> str:
-    T = res["config"]["experiments"]["headline_threshold"]
+    c = res["config"]
+    T = (c["restoration"]["headline"] if "restoration" in c       # results from before
+         else c["experiments"]["headline_threshold"])              # [restoration] existed
     ms = res["min_snr"][paper.MIN_SNR_MCS]["paper"]
     names = list(ms)
     at = {n: min(ms[n], key=lambda r: abs(r["threshold"] - T)) for n in names}

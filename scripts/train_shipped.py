@@ -52,15 +52,6 @@ def departures(recipe: dict, n_train: int, history: list | None = None,
             "trained on the simulated built-in dataset, not the Phantom Omni recordings"]
 
 
-def fix_history(manifest: dict) -> dict:
-    """Manifests written before the fix read each epoch's lr after the scheduler stepped:
-    restore the rate each epoch trained at (StepLR: lr0 * gamma ** (epoch // step))."""
-    tr = manifest.get("train", {})
-    for h in manifest.get("history", []):
-        h["lr"] = tr["lr"] * tr["lr_gamma"] ** (h["epoch"] // tr["lr_step"])
-    return manifest
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--models", default="xhap,tcn,convlstmtran,ridge,kalman")

@@ -17,35 +17,89 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _top_level_imports(path: Path, name: str, modules: set[str]) -> set[str]:
-    """Modules of the package imported at module level (not inside functions or
-    ``if TYPE_CHECKING``): what runs when the module is imported."""
-    pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+def _targets(node, pkg: str, modules: set[str], name: str) -> set[str]:
     out = set()
-    for node in ast.parse(path.read_text()).body:
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = pkg.split(".")
-                base = base[:len(base) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
-            for alias in node.names:
-                sub = f"{target}.{alias.name}"
-                out.add(sub if sub in modules else target)
-        elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
+    if isinstance(node, ast.ImportFrom):
+        if node.level:
+            base = pkg.split(".")
+            base = base[:len(base) - node.level + 1]
+            target = ".".join(base + ([node.module] if node.module else []))
+        else:
+            target = node.module or ""
+        for alias in node.names:
+            sub = f"{target}.{alias.name}"
+            out.add(sub if sub in modules else target)
+    elif isinstance(node, ast.Import):
+        out.update(a.name for a in node.names)
     return {m for m in out if m in modules and m != name}
 
 
-def test_no_import_cycle_inside_the_package():
+def _imports(path: Path, name: str, modules: set[str]) -> tuple[set[str], list[tuple]]:
+    """(modules of the package imported at module level, [(function, module, line)] imported
+    inside functions: what runs later, which a module-level check cannot see)."""
+    pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    tree = ast.parse(path.read_text())
+    top = set()
+    for node in tree.body:
+        top |= _targets(node, pkg, modules, name)
+    local = []
+    for f in ast.walk(tree):
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(f):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    local += [(f.name, t, node.lineno) for t in _targets(node, pkg, modules,
+                                                                         name)]
+    return top, local
+
+
+# The layers, lowest first (docs/architecture.md draws them): a module imports from its own
+# layer or below, at module level or inside a function, never above.
+LAYERS = [
+    ("xhap", "xhap.errors", "xhap.activities", "xhap.numerics", "xhap.registry",
+     "xhap.configschema", "xhap.recipes", "xhap.config_link", "xhap.config", "xhap.io",
+     "xhap.resources", "xhap.compute", "xhap.executor", "xhap.outputs", "xhap.plotting",
+     "xhap.metrics", "xhap.score_cache"),
+    ("xhap.traces",), ("xhap.windows", "xhap.features"), ("xhap.datasets",),
+    ("xhap.estimators",), ("xhap.training", "xhap.evaluation"), ("xhap.restoration",),
+    ("xhap.link", "xhap.coverage"), ("xhap.realtime",), ("xhap.report",),
+    ("xhap.experiments",), ("xhap.reproduce",), ("xhap.cli", "xhap.__main__"),
+]
+
+
+def _layer(module: str) -> int:
+    best = None
+    for i, group in enumerate(LAYERS):
+        for pre in group:
+            hit = module == pre or (pre != "xhap" and module.startswith(pre + "."))
+            if hit and (best is None or len(pre) > best[1]):
+                best = (i, len(pre))
+    assert best is not None, f"{module} is in no layer of tests/test_architecture.py"
+    return best[0]
+
+
+def _graph():
     paths = {_module_name(p): p for p in SRC.rglob("*.py")}
-    graph = {n: _top_level_imports(p, n, set(paths)) for n, p in paths.items()}
+    return {n: _imports(p, n, set(paths)) for n, p in paths.items()}
+
+
+def test_imports_go_down_the_layers_at_every_level():
+    up = []
+    for n, (top, local) in _graph().items():
+        up += [f"{n} imports {t} (module level)" for t in top if _layer(t) > _layer(n)]
+        up += [f"{n}.{f} imports {t} (line {ln})" for f, t, ln in local
+               if _layer(t) > _layer(n)]
+    assert not up, "upward imports:\n" + "\n".join(up)
+
+
+def test_no_import_cycle_inside_the_package():
+    """No cycle among all imports, module level and function level alike (a cycle closed
+    inside a function is still a cycle: the two modules cannot be understood apart)."""
+    full = {n: top | {t for _, t, _ in local} for n, (top, local) in _graph().items()}
     state: dict = {}
 
     def visit(n, stack):
         state[n] = "open"
-        for m in sorted(graph[n]):
+        for m in sorted(full[n]):
             if state.get(m) == "open":
                 cycle = stack[stack.index(m):] + [m]
                 pytest.fail("import cycle: " + " -> ".join(cycle))
@@ -53,12 +107,20 @@ def test_no_import_cycle_inside_the_package():
                 visit(m, stack + [m])
         state[n] = "done"
 
-    for n in sorted(graph):
+    for n in sorted(full):
         if n not in state:
             visit(n, [n])
-    # the cycle the architecture issue named is gone
-    assert "xhap.estimators.registry" not in graph["xhap.config"]
-    assert "xhap.config" not in graph["xhap.windows"]
+    assert "xhap.estimators.registry" not in full["xhap.config"]
+    assert "xhap.config" not in full["xhap.windows"]
+
+
+def test_function_level_imports_are_counted():
+    """Function-level imports of the package's own modules are for import cost (torch,
+    scipy, matplotlib behind a command that may not need them); the count is kept in sight
+    so that a new one is a decision, not a habit (raise LIMIT in the same commit)."""
+    LIMIT = 125
+    n = sum(len(local) for _, local in _graph().values())
+    assert n <= LIMIT, f"{n} function-level imports of package modules (limit {LIMIT})"
 
 
 def test_modules_and_functions_stay_small():
@@ -76,7 +138,7 @@ def test_experiment_list_is_consistent():
 
     keys = [e.key for e in EXPERIMENTS]
     assert keys == ["data", "model_table", "min_snr", "coverage", "fec_models", "mcs", "burst",
-                    "capacity"]
+                    "capacity", "losses"]
     assert len({e.name for e in EXPERIMENTS}) == len(EXPERIMENTS)
     # coverage pulls in what it needs, in list order
     assert [e.key for e in plan(EXPERIMENTS, {"coverage"})] == ["min_snr", "coverage"]

@@ -43,7 +43,7 @@ def _cfg(**kw):
 def _ridge(traces, L):
     ws = WindowSet(traces, L, 1)
     xt, xo, y = ws.gather(np.arange(len(ws)))
-    return Ridge(L).fit(xt, xo, y[:, 0]), (xt, xo, y[:, 0])
+    return Ridge(L).fit_arrays(xt, xo, y[:, 0]), (xt, xo, y[:, 0])
 
 
 @pytest.mark.parametrize("model", ["xhap", "tcn", "convlstmtran"])
@@ -142,7 +142,7 @@ def test_pretrained_start_takes_the_core_and_keeps_this_datasets_base(tmp_path, 
     S.load_core(m, chosen[1])
     for k, v in pre.core.state_dict().items():
         assert torch.equal(m.core.state_dict()[k], v)
-    assert torch.equal(m.anchor.W, torch.from_numpy(ridge.W))     # the base stays this data's
+    assert torch.equal(m.anchor.W, torch.from_numpy(ridge.W_))     # the base stays this data's
 
 
 def test_horizon_weights_and_weighted_loss():

@@ -200,7 +200,7 @@ def test_requirement_at_l_div_is_the_min_snr_experiments():
     rt = Runtime.create(Config().replace(**{
         "data.duration_s": 20.0, "data.trim_head": 1000, "data.trim_tail": 1000,
         "experiments.estimators": ["zoh"], "experiments.steps": 20_000,
-        "experiments.seeds": 2, "experiments.thresholds": [0.1], "experiments.deployable": False,
+        "experiments.seeds": 2, "restoration.min_snr": [0.1], "experiments.deployable": False,
         "experiments.min_snr_mcs": ["qpsk:0.602"], "experiments.tol_db": 0.2}))
     done = {"min_snr": min_snr.run(rt)}
     known = from_min_snr(rt, done, [BASELINE, "zoh"])
@@ -209,5 +209,5 @@ def test_requirement_at_l_div_is_the_min_snr_experiments():
     for (n, c, s), v in known.items():
         assert capacity.requirement(rt, n, c, s) == v
     # another threshold: nothing to reuse
-    other = rt.cfg.replace(**{"experiments.capacity_threshold": 0.2})
+    other = rt.cfg.replace(**{"restoration.capacity": 0.2})
     assert from_min_snr(_Rt(other, ["zoh"]), done, ["zoh"]) == {}

@@ -105,7 +105,7 @@ def test_ridge_recovers_linear_map():
     f = rng.normal(size=(n, L, 3))
     o = rng.normal(size=(n, L, 6))
     y = f[:, -1] + 0.3 * o[:, -1, 3:] - 0.1 * f[:, -2]
-    est = Ridge(L, alpha=1e-6).fit(f, o, y)
+    est = Ridge(L, alpha=1e-6).fit_arrays(f, o, y)
     assert np.abs(est.predict(f, o) - y).max() < 1e-6
 
 
@@ -161,12 +161,12 @@ def test_kalman_fit_averages_noise_and_tracks_a_ramp():
     rng = np.random.default_rng(0)
     level = rng.normal(size=(3000, 1, 3))
     noisy = level + rng.normal(size=(3000, 12, 3)) * 0.05
-    k = Kalman(11).fit(noisy[:, :-1], None, noisy[:, -1])
+    k = Kalman(11).fit_arrays(noisy[:, :-1], None, noisy[:, -1])
     mse_k = ((k.predict(noisy[:, :-1], None) - noisy[:, -1]) ** 2).mean()
     mse_hold = ((noisy[:, -2] - noisy[:, -1]) ** 2).mean()
     assert mse_k < 0.8 * mse_hold                # the hold doubles the noise; averaging does not
     ramp = np.arange(11)[None, :, None] * np.array([0.1, -0.2, 0.05])
-    k2 = Kalman(11).fit(np.repeat(ramp, 4, 0), None, np.repeat(11 * ramp[:, 1], 4, 0))
+    k2 = Kalman(11).fit_arrays(np.repeat(ramp, 4, 0), None, np.repeat(11 * ramp[:, 1], 4, 0))
     assert np.allclose(k2.predict(ramp, None), 11 * np.array([0.1, -0.2, 0.05]), atol=1e-3)
 
 

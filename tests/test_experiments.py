@@ -16,7 +16,8 @@ from xhap.experiments.capacity_model import admitted, drop_snrs, res_per_copy
 
 SMALL = {"experiments.estimators": ["zoh", "linear"], "experiments.steps": 20_000,
          "experiments.sweep_steps": 20_000, "experiments.seeds": 2,
-         "experiments.thresholds": [0.05, 0.2], "search.target_plr": 1e-3,
+         "restoration.min_snr": [0.05, 0.2], "restoration.headline": 0.05,
+         "restoration.coverage": 0.05, "search.target_plr": 1e-3,
          "experiments.stream_samples": 5000,
          "experiments.burst_lengths": [1, 3]}
 
@@ -267,7 +268,8 @@ def test_min_snr_marks_a_bound_only_at_lo_db(rt):
     assert lo < res.curve("qpsk:0.602", "baseline").per_seed_db[0][0]
     cfg = rt.cfg.replace(**{"search.lo_db": lo, "experiments.min_snr_mcs": ["qpsk:0.602"],
                             "experiments.seeds": 1, "experiments.deployable": False,
-                            "experiments.estimators": ["zoh"], "experiments.thresholds": [0.05]})
+                            "experiments.estimators": ["zoh"], "restoration.min_snr": [0.05],
+                            "restoration.headline": 0.05, "restoration.coverage": 0.05})
     high = min_snr.run(Runtime.create(cfg), Executor(1))
     zoh = high.curve("qpsk:0.602", "zoh")
     assert zoh.at_lo_bound[0] and zoh.mean_db[0] == lo

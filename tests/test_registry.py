@@ -41,8 +41,8 @@ class Hold:
 
 @pytest.fixture
 def toys():
-    register(FixedSpec("halfhold", "fixed", "half the last force", ("numpy",), factory=HalfHold))
-    register(FixedSpec("hold", "fixed", "zoh again", ("numpy",), factory=Hold))
+    register(FixedSpec("halfhold", "half the last force", ("numpy",), factory=HalfHold))
+    register(FixedSpec("hold", "zoh again", ("numpy",), factory=Hold))
     try:
         yield
     finally:

@@ -72,7 +72,7 @@ def test_min_snr_at_the_search_lower_end_is_marked_as_a_bound():
 def test_headline_threshold_comes_from_the_config():
     res = MinSnrResult((_curve("baseline", 30.0, 0.1, T=(0.1, 0.2)),
                         _curve("xhap", 25.0, 0.1, T=(0.1, 0.2))))
-    cfg = Config().replace(**{"experiments.headline_threshold": 0.2})
+    cfg = Config().replace(**{"restoration.headline": 0.2})
     html = res.section(ReportContext(cfg))
     assert "T_thr = 0.2 N" in html and "at 0.2 N" in html
     assert "(paper 10.91 dB)" not in html        # the paper states its gain at 0.1 N only

@@ -87,18 +87,20 @@ def test_a_2_gb_text_trace_is_refused_in_under_5_s(tmp_path):
     assert took < 5, took
 
 
-def _peak_rss_mb(argv: list[str]) -> tuple[int, str, float]:
-    """Run ``xhap argv`` and return (exit code, stderr, that process's own peak RSS in MB,
-    from wait4's rusage: only this child, not the test's other children)."""
-    import tempfile
+LAUNCH = ("import resource, subprocess, sys\n"
+          "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)\n"
+          "sys.stderr.buffer.write(r.stderr)\n"
+          "print(r.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
 
-    with tempfile.TemporaryFile() as err:
-        p = subprocess.Popen([sys.executable, "-m", "xhap", *argv], stdout=subprocess.DEVNULL,
-                             stderr=err)
-        _, status, usage = os.wait4(p.pid, 0)
-        p.returncode = os.waitstatus_to_exitcode(status)
-        err.seek(0)
-        return p.returncode, err.read().decode(), usage.ru_maxrss / 1024
+
+def _peak_rss_mb(argv: list[str]) -> tuple[int, str, float]:
+    """Run ``xhap argv`` and return (exit code, stderr, its peak RSS in MB). A small launcher
+    process starts it and reads RUSAGE_CHILDREN: a child forked from the test process itself
+    would count the test's own pages (GBs by the end of the suite) as its RSS."""
+    r = subprocess.run([sys.executable, "-c", LAUNCH, sys.executable, "-m", "xhap", *argv],
+                       capture_output=True, text=True)
+    rc, kb = r.stdout.split()
+    return int(rc), r.stderr, int(kb) / 1024
 
 
 def test_the_size_cases_refuse_without_taking_the_memory(tmp_path):

@@ -6,10 +6,10 @@ import json
 import pytest
 
 from xhap.config import Config
-from xhap.estimators import WEIGHTS_DIR, get, load
+from xhap.estimators import WEIGHTS_DIR, get, load, names
 from xhap.evaluation import default_split, evaluate, windows_of
 from xhap.metrics import TABLE_KEYS
-from xhap.training.train import fingerprint
+from xhap.windows import fingerprint
 
 
 @pytest.fixture(scope="module", params=["virtual", "robot"])
@@ -19,7 +19,7 @@ def world_split(request):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["xhap", "tcn", "convlstmtran", "ridge", "kalman"])
+@pytest.mark.parametrize("name", [n for n in names() if get(n).has_weights])
 def test_shipped_weights_reproduce_manifest(name, world_split):
     world, split, fp = world_split
     man = json.loads((WEIGHTS_DIR / world / f"{name}.json").read_text())

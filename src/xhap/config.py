@@ -19,100 +19,21 @@ import numpy as np
 
 from . import configschema
 from .activities import ACTIVITIES
+from .config_link import (  # noqa: F401  (the link sections, re-exported)
+    MCS_BITS,
+    CoverageConfig,
+    FecConfig,
+    LinkConfig,
+    LossConfig,
+    SearchConfig,
+    parse_mcs,
+)
 from .configschema import bounds as _range
 from .configschema import choice as _choice
 from .configschema import merge as _merge
 from .configschema import to_dict, to_toml, undot
 from .errors import ConfigError, XhapError
 from .recipes import BASES, INITS, OUTPUTS, PRETRAINED_BELOW_MIN, QUICK, RECIPES  # noqa: F401
-
-MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
-
-
-@dataclass(frozen=True)
-class FecConfig:
-    """The FEC model: ``heuristic`` (the paper's shape, ``G = gain_db * (1 - R) * ramp(SNR)``
-    on top of uncoded BER -> PER) or ``nr-ldpc`` (5G NR LDPC BLER from the shipped Sionna
-    table, xhap.link.nr_ldpc); see docs/link-model.md."""
-
-    model: str = field(default="heuristic", metadata=_choice("heuristic", "nr-ldpc"))
-    gain_db: float = field(default=6.93, metadata=_range(0.0, 60.0))
-    snr_lo_db: float = field(default=-5.0, metadata=_range(-50.0, 50.0))
-    snr_hi_db: float = field(default=5.0, metadata=_range(-50.0, 80.0))
-
-    def validate(self, prefix: str) -> None:
-        if self.snr_hi_db <= self.snr_lo_db:
-            raise ConfigError(f"{prefix}.snr_hi_db", "must be greater than snr_lo_db")
-
-
-@dataclass(frozen=True)
-class LinkConfig:
-    """Link-level model of paper Sec. III (Table III defaults)."""
-
-    snr_process: str = field(default="ar1", metadata=_choice("ar1", "literal"))
-    rho: float = field(default=0.95, metadata=_range(0.0, 1.0, hi_open=True))
-    sigma_sh_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
-    fading: str = field(default="rayleigh", metadata=_choice("rayleigh", "none"))
-    l_div: int = field(default=3, metadata=_range(1, 64))
-    mcs: str = field(default="qpsk", metadata=_choice(*MCS_BITS))
-    code_rate: float = field(default=0.602, metadata=_range(0.0, 1.0, lo_open=True))
-    packet_bits: int = field(default=256, metadata=_range(1, 1_000_000))
-    snr_definition: str = field(default="es_n0", metadata=_choice("es_n0", "eb_n0"))
-    fec: FecConfig = field(default_factory=FecConfig)
-    # a long run is made of segments of this many steps, each from its own seed and a
-    # stationary start (~9.3 h of packets at 1 kHz): the unit split across workers
-    segment_steps: int = field(default=1 << 25, metadata=_range(1000, 10**12))
-
-    @property
-    def bits_per_symbol(self) -> int:
-        return MCS_BITS[self.mcs]
-
-    @property
-    def spectral_efficiency(self) -> float:
-        """eta = b(M) * R in bit/s/Hz (paper Eq. 7)."""
-        return self.bits_per_symbol * self.code_rate
-
-
-@dataclass(frozen=True)
-class SearchConfig:
-    """Minimum-SNR search (bisection over mean SNR with common random numbers)."""
-
-    target_plr: float = field(default=1e-5, metadata=_range(0.0, 1.0, True, True))
-    steps: int = field(default=1_000_000, metadata=_range(1, 10**10))
-    seeds: int = field(default=5, metadata=_range(1, 1000))
-    lo_db: float = field(default=-10.0, metadata=_range(-100.0, 100.0))
-    hi_db: float = field(default=60.0, metadata=_range(-100.0, 150.0))
-    tol_db: float = field(default=0.01, metadata=_range(1e-6, 10.0))
-
-    def validate(self, prefix: str) -> None:
-        if self.hi_db <= self.lo_db:
-            raise ConfigError(f"{prefix}.hi_db", "must be greater than lo_db")
-
-
-@dataclass(frozen=True)
-class CoverageConfig:
-    """3GPP TR 38.901 UMa link budget and coverage (paper Sec. VI-A, Table III)."""
-
-    fc_ghz: float = field(default=1.8, metadata=_range(0.5, 100.0))
-    bandwidth_hz: float = field(default=20e6, metadata=_range(1e3, 1e10))
-    ptx_dbm: float = field(default=43.0, metadata=_range(-50.0, 80.0))
-    gtx_dbi: float = field(default=8.0, metadata=_range(-30.0, 50.0))
-    grx_dbi: float = field(default=0.0, metadata=_range(-30.0, 50.0))
-    noise_figure_db: float = field(default=7.0, metadata=_range(0.0, 30.0))
-    noise_floor: str = field(default="paper", metadata=_choice("paper", "ktb"))
-    noise_floor_dbm: float = field(default=-90.0, metadata=_range(-200.0, 0.0))
-    h_bs_m: float = field(default=25.0, metadata=_range(10.0, 150.0))
-    h_ut_m: float = field(default=1.5, metadata=_range(1.0, 22.5))
-    nlos_model: str = field(default="standard", metadata=_choice("standard", "optional"))
-    sigma_los_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
-    sigma_nlos_db: float = field(default=6.0, metadata=_range(0.0, 30.0))
-    target: float = field(default=0.99, metadata=_range(0.0, 1.0, True, True))
-    d_min_m: float = field(default=10.0, metadata=_range(1.0, 5000.0))
-    d_max_m: float = field(default=5000.0, metadata=_range(10.0, 1e5))
-
-    def validate(self, prefix: str) -> None:
-        if self.d_max_m <= self.d_min_m:
-            raise ConfigError(f"{prefix}.d_max_m", "must be greater than d_min_m")
 
 
 @dataclass(frozen=True)
@@ -235,6 +156,51 @@ def with_recipe(raw: dict[str, Any], base: dict[str, Any] | None = None) -> dict
 
 
 @dataclass(frozen=True)
+class RestorationConfig:
+    """The restoration thresholds T_thr (N): ``thresholds`` is the grid, every value any
+    experiment may use; each experiment takes its own from it (validated: a pick off the grid
+    is one ConfigError line). The min-SNR search computes ``min_snr`` (paper mode) and
+    ``deployable`` (deployable mode); ``headline`` (what the report's tables and sentences
+    quote; the paper's 0.1 N) and ``coverage`` (coverage and FEC-model distances) are read off
+    that curve, so they must be among ``min_snr``; ``capacity``, ``mcs`` and ``burst`` restore
+    at their own points of the grid. Table II's restoration columns are the paper's
+    definition of that table (0.05 N and 10 % relative: :data:`xhap.metrics.TABLE_THRESHOLDS`)."""
+
+    thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3, 0.5, 0.8),
+                                          metadata=_range(0.0, 100.0, lo_open=True))
+    min_snr: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3)
+    deployable: tuple[float, ...] = (0.1,)
+    headline: float = 0.1
+    coverage: float = 0.1
+    capacity: float = 0.1
+    mcs: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 0.8)
+    burst: tuple[float, ...] = (0.1, 0.2)
+
+    def validate(self, prefix: str) -> None:
+        grid = set(self.thresholds)
+        for key in ("min_snr", "deployable", "mcs", "burst", "capacity"):
+            v = getattr(self, key)
+            off = [t for t in (v if isinstance(v, tuple) else (v,)) if t not in grid]
+            if off:
+                raise ConfigError(f"{prefix}.{key}", f"{off[0]:g} is not on the threshold grid "
+                                  f"{prefix}.thresholds = {list(self.thresholds)}")
+            if isinstance(v, tuple) and not v:
+                raise ConfigError(f"{prefix}.{key}", "needs at least one threshold")
+        for key in ("headline", "coverage"):
+            if getattr(self, key) not in self.min_snr:
+                raise ConfigError(f"{prefix}.{key}", f"{getattr(self, key):g} is read off the "
+                                  f"min-SNR curve: it must be one of {prefix}.min_snr = "
+                                  f"{list(self.min_snr)}")
+
+
+# the threshold keys of [experiments] before [restoration] existed, and where they went
+MOVED = {"thresholds": "min_snr", "deployable_thresholds": "deployable",
+         "coverage_threshold": "coverage", "headline_threshold": "headline",
+         "mcs_thresholds": "mcs", "burst_thresholds": "burst",
+         "capacity_threshold": "capacity"}
+
+
+@dataclass(frozen=True)
 class ExperimentsConfig:
     """The paper's experiments (Sec. VI); ``xhap reproduce --quick`` shrinks them."""
 
@@ -242,26 +208,15 @@ class ExperimentsConfig:
     estimators: tuple[str, ...] = ()
     steps: int = field(default=1_000_000, metadata=_range(1000, 10**10))
     seeds: int = field(default=3, metadata=_range(1, 1000))
-    thresholds: tuple[float, ...] = field(default=(0.05, 0.1, 0.2, 0.3),
-                                          metadata=_range(0.0, 100.0))
     sweep_steps: int = field(default=200_000, metadata=_range(1000, 10**10))
     tol_db: float = field(default=0.1, metadata=_range(1e-4, 5.0))
     min_snr_mcs: tuple[str, ...] = ("qpsk:0.602", "16qam:0.658")
     deployable: bool = True
-    deployable_thresholds: tuple[float, ...] = field(default=(0.1,),
-                                                     metadata=_range(0.0, 100.0))
-    coverage_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
-    # the T_thr (N) that the report's headline tables and sentences quote (paper: 0.1 N)
-    headline_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     mcs_list: tuple[str, ...] = ("qpsk:0.602", "16qam:0.378", "16qam:0.658")
     mcs_snrs_db: tuple[float, ...] = (20.0, 30.0)
-    mcs_thresholds: tuple[float, ...] = field(
-        default=(0.05, 0.1, 0.2, 0.3, 0.5, 0.8),
-        metadata=_range(0.0, 100.0))
     burst_lengths: tuple[int, ...] = field(default=(1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
                                            metadata=_range(1, 10_000))
     burst_snrs_db: tuple[float, ...] = (20.0, 30.0)
-    burst_thresholds: tuple[float, ...] = field(default=(0.1, 0.2), metadata=_range(0.0, 100.0))
     # users dropped in a UMa cell, each with the fewest diversity copies that meet the target
     # at its SNR (experiments.capacity; docs/experiments.md)
     capacity_model: str = field(default="uma-drops", metadata=_choice("uma-drops"))
@@ -275,7 +230,6 @@ class ExperimentsConfig:
         metadata=_range(10.0, 1e5))
     capacity_users: int = field(default=150, metadata=_range(1, 10**6))
     capacity_drops: int = field(default=20, metadata=_range(1, 10**5))
-    capacity_threshold: float = field(default=0.1, metadata=_range(0.0, 100.0))
     stream_samples: int = field(default=0, metadata=_range(0, 10**9))
     # Table II's latency columns: batch-1 calls per model (xhap bench latency measures more)
     latency_calls: int = field(default=500, metadata=_range(1, 10**7))
@@ -315,22 +269,6 @@ class ComputeConfig:
     cache: bool = True
 
 
-def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
-    """'qpsk:0.602' -> ('qpsk', 0.602), validated."""
-    try:
-        mcs, rate = item.split(":")
-        r = float(rate)
-    except ValueError:
-        raise ConfigError(key, f"expected 'MCS:RATE' such as 'qpsk:0.602', got {item!r}") from None
-    if mcs not in MCS_BITS:
-        raise ConfigError(key, f"unknown MCS {mcs!r} in {item!r}")
-    if not 0.0 < r <= 1.0:
-        raise ConfigError(key, f"code rate must be in (0, 1], got {r!r}")
-    return mcs, r
-
-
-
-
 @dataclass(frozen=True)
 class Config:
     """The whole configuration. ``seed`` is the root of every random draw."""
@@ -342,6 +280,7 @@ class Config:
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
+    restoration: RestorationConfig = field(default_factory=RestorationConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     compute: ComputeConfig = field(default_factory=ComputeConfig)
 
@@ -378,6 +317,11 @@ def rng_for(seed: int, *stream: int | str) -> np.random.Generator:
 
 def from_dict(raw: dict[str, Any], cls: type = Config, prefix: str = "") -> Any:
     """Build and validate ``cls`` (default :class:`Config`) from a nested dict."""
+    if cls is Config:
+        for key in (raw.get("experiments") or {}):
+            if key in MOVED:
+                raise ConfigError(f"experiments.{key}", f"moved to restoration.{MOVED[key]} "
+                                  f"(one [restoration] section holds every threshold)")
     return configschema.from_dict(raw, cls, prefix)
 
 

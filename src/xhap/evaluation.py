@@ -13,7 +13,7 @@ import numpy as np
 
 from .config import Config
 from .estimators.spec import window_of
-from .metrics import by_activity
+from .metrics import ABS_KEYS, TABLE_THRESHOLDS, by_activity
 from .windows import Split, WindowSet
 
 VAL_STRIDE = 10  # every 10th validation window: 50,000 windows for the default dataset
@@ -106,8 +106,7 @@ def horizon(est, traces, default_window: int, steps=HORIZON_STEPS, stride: int =
         d = pred[mask][:, idx].astype(np.float64) - y[mask][:, idx]
         e = np.abs(d).mean(axis=2)                       # [n, steps] the paper's criterion
         return {"steps": list(steps), "mse": (d ** 2).mean(axis=(0, 2)).tolist(),
-                "restoration_005": (e <= 0.05).mean(axis=0).tolist(),
-                "restoration_01": (e <= 0.1).mean(axis=0).tolist()}
+                **{k: (e <= TABLE_THRESHOLDS[k]).mean(axis=0).tolist() for k in ABS_KEYS}}
 
     out = score(np.ones(len(acts), bool))
     out["per_activity"] = {a: score(acts == a) for a in dict.fromkeys(acts.tolist())}
@@ -150,8 +149,8 @@ def select_best(ds, weights_dir: str | None = None, world: str | None = None,
     Where the split has no selection part of its own (``ds.split.val_is_test``: the built-in
     data and user data split today), the selection and the reported sessions are the same;
     callers say so (``teleop --model best`` warns)."""
-    from .datasets.provenance import load_for
     from .estimators import get, resolve
+    from .estimators.loading import load_for
 
     ests = {n: load_for(n, weights_dir, ds, world)[0] for n in resolve(names)}
     w = windows_for(ests.values(), ds.split.val, default_window, stride=stride)

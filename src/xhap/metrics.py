@@ -18,6 +18,12 @@ import numpy as np
 
 TABLE_KEYS = ("mse", "restoration_005", "restoration_01", "rel_restoration_10",
               "rel_restoration_20")
+# The thresholds of Table II's restoration columns, by key: the paper's definition of that table
+# (absolute error in N, relative error as a fraction), so they are named here once, beside the
+# keys that carry them, not configured (the link experiments' T_thr grid is [restoration]).
+TABLE_THRESHOLDS = {"restoration_005": 0.05, "restoration_01": 0.1,
+                    "rel_restoration_10": 0.10, "rel_restoration_20": 0.20}
+ABS_KEYS = ("restoration_005", "restoration_01")     # on the absolute error
 
 
 def abs_error(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
@@ -42,11 +48,11 @@ def table_metrics(pred, true, tau: float = 0.01) -> dict[str, float]:
     pred, true = np.asarray(pred, np.float64), np.asarray(true, np.float64)
     e = abs_error(pred, true)
     r = rel_error(pred, true, tau)
-    return {"mse": float(((pred - true) ** 2).mean()),
-            "restoration_005": float((e <= 0.05).mean()),
-            "restoration_01": float((e <= 0.1).mean()),
-            "rel_restoration_10": float((r <= 0.10).mean()) if r.size else 0.0,
-            "rel_restoration_20": float((r <= 0.20).mean()) if r.size else 0.0}
+    out = {"mse": float(((pred - true) ** 2).mean())}
+    for k, T in TABLE_THRESHOLDS.items():
+        v = e if k in ABS_KEYS else r
+        out[k] = float((v <= T).mean()) if v.size else 0.0
+    return out
 
 
 def by_activity(pred, true, activities, tau: float = 0.01) -> dict:
@@ -73,7 +79,8 @@ def restoration_curve(pred, true, thresholds) -> np.ndarray:
     return np.searchsorted(e, np.asarray(thresholds), side="right") / max(e.size, 1)
 
 
-def easy_hard(pred, true, threshold: float | None = 0.05, smooth: int = 50,
+def easy_hard(pred, true, threshold: float | None = TABLE_THRESHOLDS["restoration_005"],
+              smooth: int = 50,
               hard_share: float = 0.1) -> dict:
     """Split samples into hard (the ``smooth``-sample moving mean of the abs error above
     ``threshold``) and easy regions and report the mean |force rate| and |force jerk| (N/step,

@@ -46,8 +46,8 @@ RECIPES: dict[str, dict[str, Any]] = {
 # ``xhap reproduce --quick``: the experiments shrunk to about two minutes
 QUICK = {
     "experiments.steps": 100_000, "experiments.seeds": 2, "experiments.sweep_steps": 50_000,
-    "experiments.thresholds": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
-    "experiments.mcs_thresholds": [0.05, 0.1, 0.2, 0.5],
+    "restoration.min_snr": [0.05, 0.1, 0.2], "experiments.tol_db": 0.1,
+    "restoration.mcs": [0.05, 0.1, 0.2, 0.5],
     "experiments.burst_lengths": [1, 2, 4, 8], "experiments.capacity_drops": 5,
     "experiments.capacity_bandwidths_mhz": [5.0, 10.0, 20.0],
     "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],

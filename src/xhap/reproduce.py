@@ -12,7 +12,7 @@ from pathlib import Path
 from . import __version__
 from .config import QUICK, Config, to_dict
 from .errors import XhapError, warn
-from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, plan
+from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, default_set, plan
 from .io import write_csv, write_json
 from .outputs import run_folder, seal
 
@@ -43,7 +43,15 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
         if p and (Path(p).resolve() == out.resolve() or out.resolve() in Path(p).resolve().parents):
             raise XhapError(f"{what} {p} is inside --out {out}, which this run replaces when it "
                             f"completes: choose another --out (or move {p})")
-    todo = plan(EXPERIMENTS, set(only) if only else {e.key for e in EXPERIMENTS})
+    from .link.loss import check, loss_model
+
+    check(cfg.link)
+    snr = loss_model(cfg.link).snr_driven
+    default, left_out = default_set(EXPERIMENTS, snr)
+    for e in left_out if not only else ():
+        warn(f"experiment {e.name!r} searches or sweeps the mean SNR: left out under "
+             f"link.loss.model = {cfg.link.loss.model!r} ('losses' runs instead)")
+    todo = plan(EXPERIMENTS, set(only) if only else default, snr, cfg.link.loss.model)
     with run_folder(out, force) as tmp:      # (an unknown experiment is refused before this)
         return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, todo, progress, command)
 

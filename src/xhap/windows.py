@@ -16,6 +16,7 @@ and no Python loop over windows. Sessions are never mixed inside a window.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -136,3 +137,13 @@ class WindowSet:
                 return torch.from_numpy(xt[0]), torch.from_numpy(xo[0]), torch.from_numpy(y[0])
 
         return _DS()
+
+
+def fingerprint(traces) -> str:
+    """A short hash of sessions (activity and every 97th force sample): what weights trained on
+    them saw (a dataset's and a weights manifest's ``dataset`` field)."""
+    h = hashlib.sha256()
+    for t in traces:
+        h.update(str(t.meta.get("activity")).encode())
+        h.update(np.ascontiguousarray(t.force[::97], np.float32).tobytes())
+    return h.hexdigest()[:16]

@@ -98,12 +98,13 @@ def run_plr(args) -> int:
                         f"~{STEPS_PER_S:.0e} steps/s; at most {MAX_STEPS:.0e}")
     cfg = _cfg(args, seed=args.seed, **_exec_override(args))
     from ..link import analytic_plr, simulate_plr
+    from ..link.snr_process import process_for
 
     with _executor(cfg) as ex:
         res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed, progress=True,
                            executor=ex)
     out = res.to_dict()
-    if cfg.link.snr_process == "ar1":
+    if process_for(cfg.link).stationary:        # the marginal analytic_plr integrates
         out["analytic_plr"] = analytic_plr(args.snr_db, cfg.link)
     rows = [(k, v) for k, v in out.items()]
     emit(args, out, rows)

@@ -138,13 +138,13 @@ MIN_WINDOWS = 100      # fewer and a restoration share is a handful of windows, 
 
 def run_evaluate(args) -> int:
     from ..datasets import open_dataset
-    from ..datasets.provenance import load_for
     from ..estimators import get, resolve
-    from ..evaluation import best_receivers, evaluate, horizon, windows_for
+    from ..estimators.loading import load_for
+    from ..evaluation import best_receivers, evaluate, windows_for
+    from ..experiments.model_table import horizon_scores, row
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..outputs import check_run_folder, run_folder, seal
-    from ..realtime.cost import latency
     from ..resources import require_memory
     from ..score_cache import ScoreCache, data_hash
 
@@ -177,15 +177,13 @@ def run_evaluate(args) -> int:
     on_test = (data_hash(*[a for t in ds.split.test for a in (t.force, t.operator)],
                          [t.activity for t in ds.split.test]) if cache.enabled else "")
     models = {}
-    for n, e in ests.items():
-        m = cache.get_or("table2", e, on_val, {"window": L},
-                         lambda e=e: evaluate(e, val, default_window=L))
-        m.update({k: v for k, v in latency(e, L, calls=args.latency_calls).items()
-                  if k != "latency_p999_us"})
+    for n, e in ests.items():          # each row as Table II builds it (model_table.row)
+        acc = cache.get_or("table2", e, on_val, {"window": L},
+                           lambda e=e: evaluate(e, val, default_window=L))
+        m = row(e, acc, acc["windows"], L, args.latency_calls)
         if args.horizon_stride:
-            m["horizon"] = cache.get_or(
-                "horizon", e, on_test, {"window": L, "stride": args.horizon_stride},
-                lambda e=e: horizon(e, ds.split.test, L, stride=args.horizon_stride))
+            m["horizon"] = horizon_scores(cache, e, ds.split.test, on_test, L,
+                                          args.horizon_stride)
         models[n] = m
     best = best_receivers(models, {n: get(n).kind for n in models})
     out = {"dataset": ds.name, "split": "test", "models": models, "best": best}

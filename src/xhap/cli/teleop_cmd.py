@@ -55,18 +55,15 @@ def _trace(args, ds=None):
 def _loss_mask(args, n):
     import numpy as np
 
-    from ..config import rng_for
-    from ..link.gilbert_elliott import gilbert_elliott
-    from ..link.simulate import lost_steps
+    from ..link.loss import loss_model
     from ..resources import require_memory
 
     # a bool per packet, and at worst (every packet lost) an int64 index or a float64 draw each
     require_memory(17 * n, f"--packets {n:,}", "ask for fewer packets")
-    cfg = config_from(args)
-    if args.loss == "gilbert-elliott":
-        return gilbert_elliott(n, rng_for(cfg.seed, "gilbert-elliott"))
+    loss = {"link": "snr"}.get(args.loss, args.loss)       # "link": its name before the registry
+    cfg = config_from(args, **{"link.loss.model": loss})
     mask = np.zeros(n, dtype=bool)          # streamed: a long session holds only its mask
-    mask[lost_steps(cfg.link, args.snr_db, n, cfg.seed, "teleop")] = True
+    mask[loss_model(cfg.link).lost_steps(n, cfg.seed, "teleop", args.snr_db)] = True
     return mask
 
 
@@ -101,7 +98,7 @@ def _window(args, est) -> int:
 def _estimator(args, ds=None):
     """The estimator on its backend (weights from --weights-dir when given); a warning when
     its weights were trained on other data than ``ds``."""
-    from ..datasets.provenance import foreign_weights, weights_path
+    from ..estimators.loading import foreign_weights, weights_path
     from ..realtime.backends import open_estimator
 
     cfg = config_from(args, **data_override(args))
@@ -133,7 +130,10 @@ def register(sub) -> None:
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
     p.add_argument("--to", required=True, metavar="HOST:PORT")
     p.add_argument("--snr-db", type=finite("--snr-db", -100.0, 200.0), default=20.0)
-    p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
+    p.add_argument("--loss", metavar="MODEL",
+                   help="a registered loss model (link.loss.model; default snr, the link "
+                        "model at --snr-db): snr, gilbert-elliott (link.loss.p_gb ...), trace "
+                        "(link.loss.trace)")
     p.add_argument("--packets", type=positive_int("--packets"), default=10 ** 6)
     _common(p, trace=False)
     p.set_defaults(func=run_emulate)
@@ -150,7 +150,10 @@ def register(sub) -> None:
     p.set_defaults(func=run_operator)
     p = tsub.add_parser("demo", help="all three on loopback; compare with the offline engine")
     p.add_argument("--snr-db", type=finite("--snr-db", -100.0, 200.0), default=20.0)
-    p.add_argument("--loss", choices=["link", "gilbert-elliott"], default="link")
+    p.add_argument("--loss", metavar="MODEL",
+                   help="a registered loss model (link.loss.model; default snr, the link "
+                        "model at --snr-db): snr, gilbert-elliott (link.loss.p_gb ...), trace "
+                        "(link.loss.trace)")
     p.add_argument("--model", default="xhap",
                    help="an estimator, or 'best': the one the selection split favours")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")

@@ -22,12 +22,12 @@ from pathlib import Path
 from ..config import Config
 from ..errors import XhapError
 from ..traces.schema import Trace
-from ..windows import Split, prepare
+from ..windows import Split, fingerprint, prepare
 from .discover import discover
 from .entry import Entry
 from .manifest import read_manifest
 from .prepared import load_entry
-from .provenance import foreign_weights, load_for, provenance, weights_path
+from .provenance import provenance
 from .split import split_sessions
 
 BUILTIN = "built-in"
@@ -46,8 +46,6 @@ class Dataset:
     @cached_property
     def fingerprint(self) -> str:
         """What weights trained on this split saw (training and selection sessions)."""
-        from ..training.train import fingerprint
-
         return fingerprint(self.split.train + self.split.val)
 
     @property
@@ -151,5 +149,5 @@ def open_dataset(cfg: Config, source: str | Path | None = None, progress=None) -
     return Dataset(name, path, entries, traces, split, skipped, cached)
 
 
-__all__ = ["Dataset", "Entry", "open_dataset", "discover", "read_manifest", "foreign_weights",
-           "load_for", "provenance", "weights_path", "BUILTIN"]
+__all__ = ["Dataset", "Entry", "open_dataset", "discover", "read_manifest", "provenance",
+           "BUILTIN"]

@@ -1,18 +1,8 @@
-"""Weights and the data they were trained on: where a weights folder's file for a model is,
-what a manifest records of its dataset, and the warning when weights meet other data.
-
-Every command that reads ``--weights-dir`` goes through :func:`weights_path` (or
-:func:`load_for`), so a missing folder, a missing file and foreign weights are treated the same
-everywhere: the folder must exist; a model without a file in it uses the shipped weights of
-the world, with a warning; weights whose dataset fingerprint differs from the data's get a
-warning naming both datasets.
-"""
+"""What a weights manifest records of the data it was trained on (:func:`provenance`). Loading
+weights for a dataset, and the warning when they meet other data, is
+:mod:`xhap.estimators.loading` (estimators sit above datasets; a dataset is passed in)."""
 
 from __future__ import annotations
-
-from pathlib import Path
-
-from ..errors import XhapError
 
 
 def provenance(ds) -> dict:
@@ -21,45 +11,3 @@ def provenance(ds) -> dict:
     return {"dataset": ds.fingerprint, "dataset_name": ds.name,
             "dataset_root": None if ds.root is None else str(ds.root),
             "splits": ix["splits"], "split_by": ix["split_by"]}
-
-
-def foreign_weights(name: str, est, ds) -> str | None:
-    """One warning line when ``est``'s weights were trained on other data than ``ds``'s split
-    (their manifest's fingerprint differs); None when they match or it has no weights."""
-    man = getattr(est, "manifest", None) or {}
-    fp = man.get("dataset")
-    if not fp or fp == ds.fingerprint:
-        return None
-    other = man.get("dataset_name") or "another dataset"
-    return (f"{name} weights were trained on {other} (fingerprint {fp}), not on {ds.name} "
-            f"(fingerprint {ds.fingerprint}): expect them to do worse here than on their own "
-            f"data (retrain: xhap train --data ...)")
-
-
-def weights_path(name: str, weights_dir: str | Path | None) -> tuple[Path | None, list[str]]:
-    """(``weights_dir/NAME.safetensors``, or None for the shipped weights; the warnings).
-    A ``weights_dir`` that does not exist is an error; a model without a file there (or
-    without weights at all) uses the shipped ones."""
-    from ..estimators import get
-
-    if not weights_dir:
-        return None, []
-    if not Path(weights_dir).is_dir():
-        raise XhapError(f"{weights_dir}: weights folder not found")
-    if not get(name).has_weights:
-        return None, []
-    path = Path(weights_dir) / f"{name}.safetensors"
-    if not path.exists():
-        return None, [f"no {path}: {name} uses the shipped weights"]
-    return path, []
-
-
-def load_for(name: str, weights_dir=None, ds=None, world: str | None = None):
-    """(``name`` with weights from ``weights_dir`` or shipped for ``world``, the warnings to
-    print: a missing file, or weights trained on other data than ``ds``)."""
-    from ..estimators import get
-
-    path, notes = weights_path(name, weights_dir)
-    est = get(name).load(path, world)
-    w = foreign_weights(name, est, ds) if ds is not None else None
-    return est, notes + ([w] if w else [])

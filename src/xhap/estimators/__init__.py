@@ -13,6 +13,7 @@ from .base import Normalized, TorchEstimator
 from .normalize import Normalizer
 from .registry import REGISTRY, get, list_models, load, names, register, resolve, unregister
 from .spec import (
+                   DEFAULT_WORLD,
                    WEIGHTS_DIR,
                    Estimator,
                    FittedSpec,
@@ -20,6 +21,7 @@ from .spec import (
                    LearnedSpec,
                    Spec,
                    require_window,
+                   shipped_path,
                    window_of,
 )
 

@@ -16,6 +16,7 @@ from torch import nn
 
 from ..config import BASES, OUTPUTS
 from .normalize import Normalizer
+from .receiver import Receiver
 
 
 class RidgeAnchor(nn.Module):
@@ -140,16 +141,22 @@ def zero_correction(module: Normalized) -> Normalized:
 INFERENCE_BATCH = 512
 
 
-class TorchEstimator:
+class TorchEstimator(Receiver):
     """Numpy front end of a :class:`Normalized` module (inference mode, batched); satisfies
     :class:`~xhap.estimators.spec.Estimator`. ``module`` stays on the CPU (the latency probe
     and the native and ONNX exports read it); with ``[compute] device`` an accelerator, batches
-    run on a copy there (:mod:`xhap.compute`)."""
+    run on a copy there (:mod:`xhap.compute`). Its learning is the training loop of
+    :mod:`xhap.training` (``xhap train``), which checkpoints, resumes and selects on the
+    selection split; ``factory`` builds a fresh module of the same hyperparameters
+    (:meth:`clone`)."""
+
+    kind = "learned"
 
     def __init__(self, name: str, module: Normalized, window: int,
-                 batch: int = INFERENCE_BATCH, manifest: dict | None = None):
+                 batch: int = INFERENCE_BATCH, manifest: dict | None = None, factory=None):
         self.name, self.module, self.window, self.batch = name, module.eval(), window, batch
         self.manifest = manifest or {}
+        self.factory = factory
         self.device: str | None = None       # None: the process's (xhap.compute.device())
         self._on: tuple[str, nn.Module] | None = None
 
@@ -180,3 +187,16 @@ class TorchEstimator:
 
     def num_params(self) -> int:
         return self.module.num_params()
+
+    def get_params(self) -> dict:
+        """The hyperparameters: the window, what the output means and its base receiver
+        (the architecture is the model's config dataclass, fixed per window)."""
+        return {"window": self.window, "output": self.module.output, "base": self.module.base,
+                "batch": self.batch}
+
+    def clone(self) -> TorchEstimator:
+        """A fresh, untrained estimator with the same hyperparameters."""
+        if self.factory is None:
+            raise ValueError(f"{self.name}: built without a factory, cannot clone")
+        return TorchEstimator(self.name, self.factory(), self.window, self.batch,
+                              factory=self.factory)

@@ -11,30 +11,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .receiver import FittedReceiver, FixedReceiver
 from .spec import FittedSpec, FixedSpec
 
 
-class ZeroOrderHold:
-    name = "zoh"
-    window = None          # any window
-    manifest: dict = {}
-
-    def num_params(self) -> int:
-        return 0
-
+class ZeroOrderHold(FixedReceiver):
     def predict(self, force, operator):
         # a copy, never a view of the caller's window (callers push the result back into it)
         return np.array(force[:, -1], dtype=np.float32)
 
 
-class LinearExtrapolation:
-    name = "linear"
-    window = None
-    manifest: dict = {}
-
-    def num_params(self) -> int:
-        return 0
-
+class LinearExtrapolation(FixedReceiver):
     def predict(self, force, operator):
         f = np.asarray(force, dtype=np.float32)
         if f.shape[1] < 2:
@@ -42,20 +29,13 @@ class LinearExtrapolation:
         return 2 * f[:, -1] - f[:, -2]
 
 
-class Ridge:
-    """y - f[t-1] = standardised features @ W + b; ``alpha`` is the L2 penalty."""
+class Ridge(FittedReceiver):
+    """y - f[t-1] = standardised features @ W_ + b_; ``alpha`` is the L2 penalty."""
 
-    name = "ridge"
-
-    def __init__(self, window: int, alpha: float = 1.0):
-        self.window, self.alpha = window, alpha
-        self.mean = self.std = self.W = self.b = None
+    def __init__(self, window: int = 20, alpha: float = 1.0):
+        self.window, self.alpha = int(window), float(alpha)
+        self.mean_ = self.std_ = self.W_ = self.b_ = None
         self.manifest: dict = {}
-
-    # -- what the registry's FittedSpec needs ------------------------------------------------
-    @classmethod
-    def create(cls, window: int, train_cfg=None) -> Ridge:
-        return cls(window, train_cfg.ridge_alpha if train_cfg is not None else 1.0)
 
     @classmethod
     def from_manifest(cls, manifest: dict) -> Ridge:
@@ -76,37 +56,39 @@ class Ridge:
         rel = f - f[:, -1:, :]                 # history relative to the last force
         return np.concatenate([rel.reshape(len(f), -1), f[:, -1], o.reshape(len(o), -1)], axis=1)
 
-    def fit(self, force, operator, y) -> Ridge:
+    def fit_arrays(self, force, operator, y) -> Ridge:
         X = self._features(force, operator)
-        self.mean = X.mean(0)
-        self.std = np.maximum(X.std(0), 1e-9)
-        Z = (X - self.mean) / self.std
+        self.mean_ = X.mean(0)
+        self.std_ = np.maximum(X.std(0), 1e-9)
+        Z = (X - self.mean_) / self.std_
         t = np.asarray(y, dtype=np.float64) - np.asarray(force[:, -1], dtype=np.float64)
-        self.b = t.mean(0)
+        self.b_ = t.mean(0)
         A = Z.T @ Z + self.alpha * np.eye(Z.shape[1])
-        self.W = np.linalg.solve(A, Z.T @ (t - self.b))
+        self.W_ = np.linalg.solve(A, Z.T @ (t - self.b_))
         return self
 
     def predict(self, force, operator):
-        if self.W is None:
+        if self.W_ is None:
             raise RuntimeError("ridge estimator is not fitted")
-        Z = (self._features(force, operator) - self.mean) / self.std
-        return (np.asarray(force[:, -1], np.float64) + Z @ self.W + self.b).astype(np.float32)
+        Z = (self._features(force, operator) - self.mean_) / self.std_
+        return (np.asarray(force[:, -1], np.float64) + Z @ self.W_ + self.b_).astype(np.float32)
 
     def num_params(self) -> int:
-        return 0 if self.W is None else int(self.W.size + self.b.size)
+        return 0 if self.W_ is None else int(self.W_.size + self.b_.size)
 
     def state(self) -> dict[str, np.ndarray]:
-        return {"mean": self.mean, "std": self.std, "W": self.W, "b": self.b}
+        """The weights file's tensors (their names as shipped)."""
+        return {"mean": self.mean_, "std": self.std_, "W": self.W_, "b": self.b_}
 
     def load_state(self, st: dict[str, np.ndarray]) -> Ridge:
-        self.mean, self.std, self.W, self.b = (np.asarray(st[k], np.float64)
-                                               for k in ("mean", "std", "W", "b"))
+        self.mean_, self.std_, self.W_, self.b_ = (np.asarray(st[k], np.float64)
+                                                   for k in ("mean", "std", "W", "b"))
         return self
 
 
-ZOH = FixedSpec("zoh", "fixed", "zero-order hold (IEEE 1918.1.1 receiver)", ("numpy",),
+ZOH = FixedSpec("zoh", "zero-order hold (IEEE 1918.1.1 receiver)", ("numpy",),
                 factory=ZeroOrderHold)
-LINEAR = FixedSpec("linear", "fixed", "linear extrapolation of the last two forces", ("numpy",),
+LINEAR = FixedSpec("linear", "linear extrapolation of the last two forces", ("numpy",),
                    factory=LinearExtrapolation)
-RIDGE = FittedSpec("ridge", "fitted", "ridge regression on the window", ("numpy",), cls=Ridge)
+RIDGE = FittedSpec("ridge", "ridge regression on the window", ("numpy",), cls=Ridge,
+                   config_keys={"alpha": "ridge_alpha"})

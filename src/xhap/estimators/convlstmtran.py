@@ -84,6 +84,6 @@ def _last_step(layer: nn.TransformerEncoderLayer, h: torch.Tensor) -> torch.Tens
     return x[:, 0]
 
 
-SPEC = LearnedSpec("convlstmtran", "learned", "conv -> LSTM -> Transformer (Kokkinis 2025)",
+SPEC = LearnedSpec("convlstmtran", "conv -> LSTM -> Transformer (Kokkinis 2025)",
                    ("torch", "onnx"), core=ConvLSTMTran,
                    config_for=lambda window: ConvLSTMTranConfig(max_len=max(64, window)))

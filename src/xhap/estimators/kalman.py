@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .receiver import FittedReceiver
 from .spec import FittedSpec
 
 A = np.array([[1.0, 1.0], [0.0, 1.0]])
@@ -55,50 +56,57 @@ def predict_window(force: np.ndarray, K: np.ndarray) -> np.ndarray:
     return x0 + x1
 
 
-class Kalman:
-    name = "kalman"
+class Kalman(FittedReceiver):
+    """``ratio``: q / r, or None (default) to pick it on the training windows (``ratio_``)."""
 
-    def __init__(self, window: int, ratio: float = 1e-3):
-        self.window, self.ratio = int(window), float(ratio)
+    def __init__(self, window: int = 20, ratio: float | None = None):
+        self.window = int(window)
+        self.ratio = None if ratio is None else float(ratio)
         self.manifest: dict = {}
-        self._K = gains(self.window, self.ratio)
-
-    @classmethod
-    def create(cls, window: int, train_cfg=None) -> Kalman:
-        return cls(window)
+        self.ratio_ = self.gains_ = None
+        if self.ratio is not None:            # nothing to fit: the gains follow from it
+            self.ratio_, self.gains_ = self.ratio, gains(self.window, self.ratio)
 
     @classmethod
     def from_manifest(cls, manifest: dict) -> Kalman:
-        return cls(int(manifest["window"]), float(manifest.get("ratio", 1e-3)))
+        k = cls(int(manifest["window"]))
+        k.ratio_ = float(manifest.get("ratio", 1e-3))
+        return k
 
-    def fit(self, force, operator, y) -> Kalman:
-        """The q / r of the grid with the lowest one-step MSE on these windows."""
-        y = np.asarray(y, np.float64)
-        mse = [float(((predict_window(force, gains(self.window, q)) - y) ** 2).mean())
-               for q in RATIOS]
-        self.ratio = float(RATIOS[int(np.argmin(mse))])
-        self._K = gains(self.window, self.ratio)
+    def fit_arrays(self, force, operator, y) -> Kalman:
+        """The given ``ratio``, or the q / r of the grid with the lowest one-step MSE on
+        these windows."""
+        if self.ratio is None:
+            y = np.asarray(y, np.float64)
+            mse = [float(((predict_window(force, gains(self.window, q)) - y) ** 2).mean())
+                   for q in RATIOS]
+            self.ratio_ = float(RATIOS[int(np.argmin(mse))])
+        else:
+            self.ratio_ = self.ratio
+        self.gains_ = gains(self.window, self.ratio_)
         return self
 
     def predict(self, force, operator):
+        if self.gains_ is None:
+            raise RuntimeError("kalman estimator is not fitted")
         if np.shape(force)[1] != self.window:
             raise ValueError(f"kalman was fitted with window {self.window}")
-        return predict_window(force, self._K).astype(np.float32)
+        return predict_window(force, self.gains_).astype(np.float32)
 
     def num_params(self) -> int:
         return 2                          # q and r (they act through their ratio)
 
     def hyper(self) -> dict:
-        return {"ratio": self.ratio}
+        return {"ratio": self.ratio_}
 
     def state(self) -> dict[str, np.ndarray]:
-        return {"gains": self._K}
+        return {"gains": self.gains_}
 
     def load_state(self, st: dict[str, np.ndarray]) -> Kalman:
         K = np.asarray(st["gains"], np.float64)
         if K.shape != (self.window, 2):
             raise KeyError("gains")
-        self._K = K
+        self.gains_ = K
         return self
 
     @staticmethod
@@ -106,5 +114,5 @@ class Kalman:
         return 2
 
 
-SPEC = FittedSpec("kalman", "fitted", "constant-velocity Kalman filter on the force (q/r "
+SPEC = FittedSpec("kalman", "constant-velocity Kalman filter on the force (q/r "
                   "fitted)", ("numpy",), cls=Kalman)

@@ -17,8 +17,14 @@ REGISTRY: dict[str, Spec] = {}
 
 
 def register(spec: Spec) -> Spec:
+    """Add a receiver. Its kind is the spec's class; a receiver class that declares another
+    (``Receiver.kind``) is a programming error, refused here."""
     if spec.kind not in KINDS:
         raise ValueError(f"{spec.name}: kind must be one of {KINDS}")
+    own = getattr(spec.receiver_class, "kind", spec.kind)
+    if own != spec.kind:
+        raise ValueError(f"{spec.name}: a {type(spec).__name__} builds {own} receivers "
+                         f"({spec.receiver_class.__name__}.kind), not {spec.kind}")
     if spec.name in REGISTRY:
         raise ValueError(f"estimator {spec.name!r} is registered twice")
     REGISTRY[spec.name] = spec

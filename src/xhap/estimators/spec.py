@@ -6,9 +6,10 @@ SI units. Its ``window`` is the L it was trained or fitted with (from its weight
 load them:
 
 * :class:`FixedSpec`: no parameters (zero-order hold, linear extrapolation);
-* :class:`FittedSpec`: fitted in closed form on the training windows (ridge); the estimator
-  class provides ``create(window, train_cfg)``, ``fit(force, operator, y)``, ``state()``,
-  ``load_state(tensors)``, ``hyper()`` and ``count(window)``;
+* :class:`FittedSpec`: fitted in closed form on the training windows (ridge, kalman); the
+  class is a :class:`~xhap.estimators.receiver.FittedReceiver` (hyperparameters as keywords,
+  ``fit(split)``, ``state()``, ``load_state(tensors)``, ``hyper()``, ``count(window)``, a
+  ``from_manifest`` classmethod); ``config_keys`` maps a hyperparameter to its ``[train]`` key;
 * :class:`LearnedSpec`: a ``torch.nn.Module`` core trained by :mod:`xhap.training`, wrapped in
   :class:`~xhap.estimators.base.Normalized` and served by
   :class:`~xhap.estimators.base.TorchEstimator`.
@@ -22,16 +23,16 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import XhapError
 from . import weights as W
+from .receiver import KINDS  # noqa: F401  (re-exported: the registry checks against it)
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"   # WORLD/NAME.safetensors
 DEFAULT_WORLD = "virtual"       # the built-in world whose shipped weights load by default
-KINDS = ("learned", "fitted", "fixed")
 
 
 def shipped_path(name: str, world: str | None = None) -> Path:
@@ -73,10 +74,18 @@ def require_window(est: Estimator, L: int) -> int:
 
 @dataclass(frozen=True)
 class Spec:
+    """What the registry knows of one receiver. The kind is the spec's class (and the
+    receiver class's ``kind``, which :func:`~xhap.estimators.registry.register` checks)."""
+
+    kind: ClassVar[str] = ""
     name: str
-    kind: str
     description: str
     backends: tuple[str, ...]          # inference backends, preferred first
+
+    @property
+    def receiver_class(self):
+        """The class it builds (its ``kind`` must be this spec's), or None."""
+        return None
 
     def default_path(self, world: str | None = None) -> Path:
         return shipped_path(self.name, world)
@@ -114,7 +123,12 @@ class Spec:
 
 @dataclass(frozen=True)
 class FixedSpec(Spec):
+    kind: ClassVar[str] = "fixed"
     factory: Callable[[], Estimator] = None
+
+    @property
+    def receiver_class(self):
+        return self.factory if isinstance(self.factory, type) else None
 
     def build(self, window: int = 0, train_cfg=None) -> Estimator:
         return self.factory()
@@ -125,10 +139,19 @@ class FixedSpec(Spec):
 
 @dataclass(frozen=True)
 class FittedSpec(Spec):
+    kind: ClassVar[str] = "fitted"
     cls: Any = None
+    # hyperparameter -> the [train] key that sets it (the receiver class reads no config)
+    config_keys: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def receiver_class(self):
+        return self.cls
 
     def build(self, window: int, train_cfg=None) -> Estimator:
-        return self.cls.create(window, train_cfg)
+        hyper = {k: getattr(train_cfg, key) for k, key in self.config_keys.items()
+                 if train_cfg is not None}
+        return self.cls(window=window, **hyper)
 
     def load(self, path=None, world=None) -> Estimator:
         tensors, manifest, p = self._read(path, world)
@@ -150,6 +173,7 @@ class FittedSpec(Spec):
 
 @dataclass(frozen=True)
 class LearnedSpec(Spec):
+    kind: ClassVar[str] = "learned"
     core: Any = None                               # nn.Module class, built from its config
     config_for: Callable[[int], Any] = None        # window -> architecture config dataclass
 
@@ -168,7 +192,18 @@ class LearnedSpec(Spec):
         output = getattr(train_cfg, "output", "absolute")
         base = getattr(train_cfg, "base", None)
         base = None if base == "auto" else base
-        return TorchEstimator(self.name, self.module(window, output, base)[0], window)
+        return TorchEstimator(self.name, self.module(window, output, base)[0], window,
+                              factory=self._factory(window, output, base))
+
+    def _factory(self, window: int, output: str, base: str | None):
+        """A fresh module of the same hyperparameters (:meth:`TorchEstimator.clone`)."""
+        return lambda: self.module(window, output, base)[0]
+
+    @property
+    def receiver_class(self):
+        from .base import TorchEstimator
+
+        return TorchEstimator
 
     def load(self, path=None, world=None) -> Estimator:
         from ..config import BASES, OUTPUTS
@@ -184,7 +219,8 @@ class LearnedSpec(Spec):
             raise XhapError(f"{p}: manifest base {base!r} does not fit output {output!r}")
         module, _ = self.module(int(manifest["window"]), output, base)
         W.load_state(module, tensors, p)
-        est = TorchEstimator(self.name, module.eval(), int(manifest["window"]))
+        est = TorchEstimator(self.name, module.eval(), int(manifest["window"]),
+                             factory=self._factory(int(manifest["window"]), output, base))
         est.manifest = manifest
         return est
 

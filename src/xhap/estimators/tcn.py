@@ -118,6 +118,6 @@ def layers_for(window: int) -> int:
     return max(5, math.ceil(math.log2(max(window, 2))))
 
 
-SPEC = LearnedSpec("tcn", "learned", "dilated causal TCN with operator conditioning "
+SPEC = LearnedSpec("tcn", "dilated causal TCN with operator conditioning "
                    "(Borovykh 2018)", ("torch", "onnx"), core=TCN,
                    config_for=lambda window: TCNConfig(layers=layers_for(window)))

@@ -74,5 +74,5 @@ class XHap(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
 
-SPEC = LearnedSpec("xhap", "learned", "two GRU encoders + 8-head cross-attention (the paper's)",
+SPEC = LearnedSpec("xhap", "two GRU encoders + 8-head cross-attention (the paper's)",
                    ("native", "torch", "onnx"), core=XHap, config_for=lambda window: XHapConfig())

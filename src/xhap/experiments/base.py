@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
+from ..errors import XhapError
+
 BASELINE = "baseline"          # the no-restoration row of every link experiment
 
 
@@ -34,7 +36,7 @@ class ReportContext:
 
     @property
     def headline_threshold(self) -> float:
-        return self.cfg.experiments.headline_threshold
+        return self.cfg.restoration.headline
 
 
 class Result(Protocol):
@@ -59,16 +61,30 @@ class Experiment:
     title: str                                  # progress line
     run: Callable[..., Result]                  # run(runtime, executor, done) -> Result
     needs: tuple[str, ...] = ()                 # keys of the experiments it builds on
+    # it searches or sweeps the mean SNR: it needs an SNR-driven loss model (link.loss.model)
+    needs_snr: bool = False
+    # not in the default set under an SNR-driven loss model (it then adds nothing new)
+    optional: bool = False
 
 
-def plan(experiments, wanted: set[str]) -> list[Experiment]:
-    """The experiments of ``wanted`` (keys or CLI names) and what they need, in list order."""
+def default_set(experiments, snr_driven: bool = True) -> tuple[set[str], list[Experiment]]:
+    """(the keys ``xhap reproduce`` runs by default, the experiments it leaves out): every
+    one but the optional ones under an SNR-driven loss model; under another, those that do
+    not need the SNR, the optional ones included."""
+    if snr_driven:
+        return {e.key for e in experiments if not e.optional}, []
+    return ({e.key for e in experiments if not e.needs_snr},
+            [e for e in experiments if e.needs_snr])
+
+
+def plan(experiments, wanted: set[str], snr_driven: bool = True,
+         loss_model: str = "snr") -> list[Experiment]:
+    """The experiments of ``wanted`` (keys or CLI names) and what they need, in list order;
+    one that needs an SNR-driven loss model under another is refused."""
     by_key = {e.key: e for e in experiments}
     by_name = {e.name: e.key for e in experiments}
     unknown = [w for w in wanted if w not in by_key and w not in by_name]
     if unknown:
-        from ..errors import XhapError
-
         raise XhapError(f"unknown experiment {unknown[0]!r} (known: {', '.join(by_name)})")
     keys = {w if w in by_key else by_name[w] for w in wanted}
     grow = True
@@ -76,9 +92,10 @@ def plan(experiments, wanted: set[str]) -> list[Experiment]:
         extra = {n for k in keys for n in by_key[k].needs} - keys
         keys |= extra
         grow = bool(extra)
-    return [e for e in experiments if e.key in keys]
-
-
-def nearest(rows, value: float, key=lambda r: r):
-    """The element of ``rows`` whose ``key`` is closest to ``value``."""
-    return min(rows, key=lambda r: abs(key(r) - value))
+    out = [e for e in experiments if e.key in keys]
+    bad = [e for e in out if e.needs_snr and not snr_driven]
+    if bad:
+        raise XhapError(f"experiment {bad[0].name!r} searches or sweeps the mean SNR: it needs "
+                        f"an SNR-driven loss model (link.loss.model = 'snr'), not "
+                        f"{loss_model!r}; 'losses' runs under any")
+    return out

@@ -15,7 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..link.simulate import lost_steps
+from ..link.loss import loss_model
 from ..plotting import save_figure
 from ..report import compare, paper
 from ..report.figures import FLOOR, color
@@ -36,14 +36,15 @@ def force_bursts(lost: np.ndarray, b: int, steps: int) -> np.ndarray:
 
 def point(rt: Runtime, name: str, snr_db: float, mode: str) -> dict:
     cfg, E = rt.cfg, rt.cfg.experiments
-    onsets = lost_steps(cfg.link, snr_db, E.sweep_steps, cfg.seed, "burst")   # streamed
+    R = rt.cfg.restoration
+    onsets = loss_model(cfg.link).lost_steps(E.sweep_steps, cfg.seed, "burst", snr_db)
     rows = {}
     for b in E.burst_lengths:
         lost = force_bursts(onsets, b, E.sweep_steps)
         if name == BASELINE:
-            eff = [lost.size / E.sweep_steps] * len(E.burst_thresholds)
+            eff = [lost.size / E.sweep_steps] * len(R.burst)
         else:
-            k, r = rt.restorer(name).count(lost, list(E.burst_thresholds), mode)
+            k, r = rt.restorer(name).count(lost, list(R.burst), mode)
             eff = [(k - x) / E.sweep_steps for x in r]
         rows[str(b)] = {"raw_plr": lost.size / E.sweep_steps, "effective_plr": eff}
     return {"events": int(onsets.size), "by_length": rows}
@@ -60,6 +61,7 @@ class Point:
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> BurstResult:
     E = rt.cfg.experiments
+    R = rt.cfg.restoration
     ex = executor or Executor(1)
     modes = ["paper"] + (["deployable"] if E.deployable else [])
     tasks = [(n, s, mode) for s in E.burst_snrs_db for mode in modes
@@ -67,7 +69,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> BurstResult
     vals = ex.map(point, rt.spec, tasks)
     pts = tuple(Point(n, float(s), mode, v["events"], v["by_length"])
                 for (n, s, mode), v in zip(tasks, vals))
-    return BurstResult(tuple(E.burst_lengths), tuple(E.burst_thresholds), E.sweep_steps,
+    return BurstResult(tuple(E.burst_lengths), tuple(R.burst), E.sweep_steps,
                        rt.cfg.search.target_plr, pts)
 
 
@@ -239,4 +241,4 @@ class BurstResult:
         return s
 
 
-EXPERIMENT = Experiment("burst", "burst", "burst errors", run)
+EXPERIMENT = Experiment("burst", "burst", "burst errors", run, needs_snr=True)

@@ -5,7 +5,7 @@ The paper leaves the resource model open; ours (``capacity_model = "uma-drops"``
 
 1. **Requirements, once per receiver.** s_c, the minimum mean SNR at which the effective PLR
    meets ``search.target_plr`` with c = 1 .. L_div diversity copies (the min-SNR search of
-   :mod:`xhap.link.search`, restoration at ``capacity_threshold``, averaged over the seeds);
+   :mod:`xhap.link.search`, restoration at ``restoration.capacity``, averaged over the seeds);
    infinite where c copies do not reach the target below ``search.hi_db``; s_{L_div} is the
    min-SNR experiment's, reused. They serve every radius, bandwidth and drop.
 2. **Drops.** ``capacity_drops`` times, ``capacity_users`` users uniform over the area of a disc
@@ -52,14 +52,14 @@ def requirement(rt: Runtime, name: str, copies: int, seed_index: int) -> float:
     one seed; ``inf`` where the target is not reached below ``search.hi_db``."""
     link = dataclasses.replace(rt.cfg.link, l_div=copies)
     try:
-        return search_one(rt, name, link, rt.cfg.experiments.capacity_threshold, "paper",
+        return search_one(rt, name, link, rt.cfg.restoration.capacity, "paper",
                           seed_index)
     except XhapError:                       # not reached even at search.hi_db
         return math.inf
 
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> CapacityResult:
-    cfg, E = rt.cfg, rt.cfg.experiments
+    cfg, E, R = rt.cfg, rt.cfg.experiments, rt.cfg.restoration
     ex = executor or Executor(1)
     link = cfg.link
     per_copy = cm.res_per_copy(link)
@@ -96,7 +96,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CapacityRes
     j = bws.index(head_bw)
     head_r = cm.headline_radius(radii, {n: [r.at_ceiling(i, j) for i in range(len(radii))]
                                         for n, r in models.items()})
-    return CapacityResult(bws, radii, E.capacity_threshold, E.capacity_model, per_copy,
+    return CapacityResult(bws, radii, R.capacity, E.capacity_model, per_copy,
                           E.steps, cfg.search.target_plr, link.packet_bits, E.capacity_users,
                           E.capacity_drops, head_bw, head_r, models)
 
@@ -397,4 +397,4 @@ class CapacityResult:
         return " " + text[0].upper() + text[1:] + "."
 
 
-EXPERIMENT = Experiment("capacity", "capacity", "network capacity", run)
+EXPERIMENT = Experiment("capacity", "capacity", "network capacity", run, needs_snr=True)

@@ -118,20 +118,21 @@ def headline_bandwidths(cfg) -> tuple[tuple[float, ...], float]:
 
 def from_min_snr(rt, done: dict | None, names) -> dict:
     """{(name, L_div, seed): s} already measured by the min-SNR experiment: its search at the
-    configured link (MCS, code rate, L_div copies), ``capacity_threshold`` and paper mode is the
+    configured link (MCS, code rate, L_div copies), ``restoration.capacity`` and paper mode is the
     very search :func:`requirement` would run (same steps, tolerance and seeds), so it is
     reused, not repeated. Empty when that experiment did not run or measured another link."""
     ms = (done or {}).get("min_snr")
     cfg, E = rt.cfg, rt.cfg.experiments
+    R = rt.cfg.restoration
     if ms is None:
         return {}
     item = next((m for m in E.min_snr_mcs if link_for(cfg, *parse_mcs(m)) == cfg.link), None)
     out = {}
     for n in names:
         c = ms.curve(item, n) if item is not None else None
-        if c is None or E.capacity_threshold not in c.thresholds:
+        if c is None or R.capacity not in c.thresholds:
             continue
-        per_seed = c.per_seed_db[c.thresholds.index(E.capacity_threshold)]
+        per_seed = c.per_seed_db[c.thresholds.index(R.capacity)]
         if len(per_seed) == E.seeds:
             out.update({(n, cfg.link.l_div, s): float(v) for s, v in enumerate(per_seed)})
     return out

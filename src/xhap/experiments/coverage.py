@@ -1,6 +1,6 @@
 """Coverage probability versus cell-edge distance and d_max at the coverage target (fig.
 cell-edge), from the minimum SNRs of :mod:`.min_snr` (first MCS, paper mode, at
-``experiments.coverage_threshold``) through the 3GPP TR 38.901 UMa budget.
+``restoration.coverage``) through the 3GPP TR 38.901 UMa budget.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class Row:
 
 def run(rt: Runtime, executor=None, done=None) -> CoverageResult:
     cfg = rt.cfg
-    T = cfg.experiments.coverage_threshold
+    T = cfg.restoration.coverage
     ms = done["min_snr"]
     mcs = ms.mcs_list[0]
     rows = {}
@@ -127,4 +127,4 @@ class CoverageResult:
 
 
 EXPERIMENT = Experiment("coverage", "coverage", "coverage versus cell-edge distance", run,
-                        needs=("min_snr",))
+                        needs=("min_snr",), needs_snr=True)

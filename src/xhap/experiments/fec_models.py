@@ -1,7 +1,7 @@
 """The minimum SNR and the coverage under both FEC models, side by side with the paper's: the
 heuristic gain of the paper's reading (from :mod:`.min_snr`) and the 5G NR LDPC BLER table
 (``link.fec.model = "nr-ldpc"``, :mod:`xhap.link.nr_ldpc`), for every MCS of ``min_snr_mcs``
-that has a table, at ``coverage_threshold`` (paper mode), mean over the seeds.
+that has a table, at ``restoration.coverage`` (paper mode), mean over the seeds.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ OTHER = {"heuristic": "nr-ldpc", "nr-ldpc": "heuristic"}
 def point(rt: Runtime, name: str, mcs_item: str, fec: str, seed_index: int) -> float:
     link = link_for(rt.cfg, *parse_mcs(mcs_item))
     link = dataclasses.replace(link, fec=dataclasses.replace(link.fec, model=fec))
-    return search_one(rt, name, link, rt.cfg.experiments.coverage_threshold, "paper",
+    return search_one(rt, name, link, rt.cfg.restoration.coverage, "paper",
                       seed_index)
 
 
@@ -44,6 +44,7 @@ def _has_table(mcs_item: str, k: int) -> bool:
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsResult:
     cfg, E = rt.cfg, rt.cfg.experiments
+    R = rt.cfg.restoration
     ex = executor or Executor(1)
     own, other = cfg.link.fec.model, OTHER[cfg.link.fec.model]
     ms = done["min_snr"]
@@ -57,17 +58,17 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsRe
     rows = {}
     for m in items:
         for n in names:
-            mine = ms.curve(m, n).at(E.coverage_threshold)[0]
+            mine = ms.curve(m, n).at(R.coverage)[0]
             theirs = float(np.mean(got[(m, n)]))
             snr = {own: mine, other: theirs}
             # a value at search.lo_db is a bound (the target is met at the search's lower end)
-            bound = {own: ms.bounded(m, n, E.coverage_threshold),
+            bound = {own: ms.bounded(m, n, R.coverage),
                      other: any(at_lo_bound(v, cfg.search) for v in got[(m, n)])}
             rows[(m, n)] = Row(snr["heuristic"], snr["nr-ldpc"],
                                d_max(snr["heuristic"], cfg.coverage),
                                d_max(snr["nr-ldpc"], cfg.coverage),
                                bound["heuristic"], bound["nr-ldpc"])
-    return FecModelsResult(tuple(items), E.coverage_threshold, cfg.search.target_plr, rows)
+    return FecModelsResult(tuple(items), R.coverage, cfg.search.target_plr, rows)
 
 
 @dataclass(frozen=True)
@@ -162,4 +163,5 @@ class FecModelsResult:
                 f"the heuristic.")
 
 
-EXPERIMENT = Experiment("fec-models", "fec_models", "both FEC models", run, ("min_snr",))
+EXPERIMENT = Experiment("fec-models", "fec_models", "both FEC models", run, ("min_snr",),
+                        needs_snr=True)

@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..config import parse_mcs
-from ..link.simulate import lost_steps
+from ..link.loss import loss_model
 from ..plotting import save_figure
 from ..report import paper
 from ..report.figures import FLOOR, color
@@ -30,17 +30,19 @@ class Point:
 
 def point(rt: Runtime, name: str, mcs_item: str, snr_db: float, mode: str) -> dict:
     cfg, E = rt.cfg, rt.cfg.experiments
+    R = rt.cfg.restoration
     link = link_for(cfg, *parse_mcs(mcs_item))
-    lost = lost_steps(link, snr_db, E.sweep_steps, cfg.seed, "mcs")   # streamed
+    lost = loss_model(link).lost_steps(E.sweep_steps, cfg.seed, "mcs", snr_db)   # streamed
     raw = lost.size / E.sweep_steps
     if name == BASELINE:
-        return {"raw_plr": raw, "effective_plr": [raw] * len(E.mcs_thresholds)}
-    k, restored = rt.restorer(name).count(lost, list(E.mcs_thresholds), mode)
+        return {"raw_plr": raw, "effective_plr": [raw] * len(R.mcs)}
+    k, restored = rt.restorer(name).count(lost, list(R.mcs), mode)
     return {"raw_plr": raw, "effective_plr": [(k - r) / E.sweep_steps for r in restored]}
 
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> McsResult:
     E = rt.cfg.experiments
+    R = rt.cfg.restoration
     ex = executor or Executor(1)
     modes = ["paper"] + (["deployable"] if E.deployable else [])
     tasks = [(n, m, s, mode) for s in E.mcs_snrs_db for m in E.mcs_list for mode in modes
@@ -49,7 +51,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> McsResult:
     pts = tuple(Point(n, m, float(s), mode, float(v["raw_plr"]),
                       tuple(float(x) for x in v["effective_plr"]))
                 for (n, m, s, mode), v in zip(tasks, vals))
-    return McsResult(tuple(E.mcs_thresholds), E.sweep_steps, rt.cfg.search.target_plr, pts)
+    return McsResult(tuple(R.mcs), E.sweep_steps, rt.cfg.search.target_plr, pts)
 
 
 @dataclass(frozen=True)
@@ -134,4 +136,4 @@ class McsResult:
                     f"simulated traces (Table II above); {WHY_DATA}.")
 
 
-EXPERIMENT = Experiment("mcs", "mcs", "effective PLR versus threshold and MCS", run)
+EXPERIMENT = Experiment("mcs", "mcs", "effective PLR versus threshold and MCS", run, needs_snr=True)

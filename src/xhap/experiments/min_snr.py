@@ -17,12 +17,13 @@ from typing import ClassVar
 import numpy as np
 
 from ..config import parse_mcs
+from ..errors import XhapError
 from ..link.search import LO_BOUND_REASON, at_lo_bound, min_snr_single
 from ..plotting import save_figure
 from ..report import compare, paper
 from ..report.figures import color
 from ..report.html import para, section, table
-from .base import BASELINE, Experiment, ReportContext, Table, nearest
+from .base import BASELINE, Experiment, ReportContext, Table
 from .runtime import Executor, Runtime, link_for
 
 
@@ -41,11 +42,18 @@ class Curve:
     # the mean is an upper bound, not a measurement; () for none
     at_lo_bound: tuple[bool, ...] = ()
 
+    def has(self, T: float) -> bool:
+        return T in self.thresholds
+
     def _j(self, T: float) -> int:
-        return nearest(range(len(self.thresholds)), T, key=lambda j: self.thresholds[j])
+        if T not in self.thresholds:            # never the nearest: a value it did not compute
+            raise XhapError(f"the min-SNR curve of {self.model} ({self.mcs}, {self.mode}) has "
+                            f"no threshold {T:g} N (it has {list(self.thresholds)}; "
+                            f"restoration.min_snr / restoration.deployable)")
+        return self.thresholds.index(T)
 
     def at(self, T: float) -> tuple[float, float]:
-        """(mean, spread) at the threshold nearest ``T``."""
+        """(mean, spread) at threshold ``T``, which the search must have computed."""
         j = self._j(T)
         return self.mean_db[j], self.spread_db[j]
 
@@ -53,7 +61,7 @@ class Curve:
         return bool(self.at_lo_bound[j]) if j < len(self.at_lo_bound) else False
 
     def bound_at(self, T: float) -> bool:
-        """Whether the value at the threshold nearest ``T`` is the search's lower end."""
+        """Whether the value at threshold ``T`` is the search's lower end."""
         return self.bound(self._j(T))
 
     def rows(self) -> list[dict]:
@@ -93,12 +101,13 @@ def point(rt: Runtime, name: str, mcs_item: str, mode: str, seed_index: int,
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResult:
     E = rt.cfg.experiments
+    R = rt.cfg.restoration
     ex = executor or Executor(1)
     modes = ["paper"] + (["deployable"] if E.deployable else [])
     tasks, keys = [], []
     for m in E.min_snr_mcs:
         for mode in modes:
-            ths = tuple(E.thresholds) if mode == "paper" else tuple(E.deployable_thresholds)
+            ths = tuple(R.min_snr) if mode == "paper" else tuple(R.deployable)
             for n in [BASELINE, *rt.names] if mode == "paper" else rt.names:
                 for s in range(E.seeds):
                     tasks.append((n, m, mode, s, ths))
@@ -132,7 +141,7 @@ class MinSnrResult:
 
     def bounded(self, mcs: str, model: str, T: float, mode: str = "paper") -> bool:
         c = self.curve(mcs, model, mode)
-        return c is not None and c.bound_at(T)
+        return c is not None and c.has(T) and c.bound_at(T)
 
     @property
     def mcs_list(self) -> list[str]:
@@ -188,9 +197,10 @@ class MinSnrResult:
             for n in self.models(mcs):
                 mean, sd = self.curve(mcs, n).at(T)
                 dep = self.curve(mcs, n, "deployable")
+                dep = dep if dep is not None and dep.has(T) else None
                 pv = paper.min_snr(mcs, n, T)
                 bound = "≤ " if self.bounded(mcs, n, T) else ""
-                dbound = "≤ " if self.bounded(mcs, n, T, "deployable") else ""
+                dbound = "≤ " if dep is not None and dep.bound_at(T) else ""
                 rows.append([n, f"{bound}{mean:.2f} ± {sd:.2f}",
                              "-" if dep is None else f"{dbound}{dep.at(T)[0]:.2f}",
                              "-" if pv is None else f"{pv:.2f}",
@@ -256,4 +266,5 @@ class MinSnrResult:
         return s
 
 
-EXPERIMENT = Experiment("min-snr", "min_snr", "minimum SNR versus restoration threshold", run)
+EXPERIMENT = Experiment("min-snr", "min_snr", "minimum SNR versus restoration threshold", run,
+                        needs_snr=True)

@@ -9,6 +9,9 @@ import numpy as np
 from ..plotting import save_figure
 from ..report.figures import color
 
+ROLLING_SAMPLES = 5000
+FIGURE_ACTIVITIES = ("dyn_push", "rb_push_hold")
+
 
 def _excerpt_figures(ex: dict, out: Path) -> list[Path]:
     t = np.arange(len(ex["truth"])) / 1000.0
@@ -39,8 +42,6 @@ def _excerpt_figures(ex: dict, out: Path) -> list[Path]:
 
 
 def draw_all(res, out: Path) -> list[Path]:
-    from .model_table import FIGURE_ACTIVITIES, ROLLING_SAMPLES
-
     models = res.figure_data
     paths = _excerpt_figures(res.excerpt, out) if res.excerpt else []
 

@@ -18,6 +18,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..activities import ACTIVITY_LABELS
+from ..estimators import window_of
 from ..evaluation import VAL_STRIDE, best_receivers, horizon, windows_for
 from ..metrics import TABLE_KEYS, by_activity, easy_hard, restoration_curve, rolling_mse
 from ..realtime.cost import gpu_memory_mb, latency, peak_rss_mb
@@ -26,12 +27,11 @@ from ..report.html import WHY_DATA, para, section, table
 from ..score_cache import ScoreCache, data_hash
 from ..windows import WindowSet
 from .base import Experiment, ReportContext, Table
+from .model_figures import FIGURE_ACTIVITIES, ROLLING_SAMPLES, draw_all
 from .runtime import Runtime
 
 CURVE_T = np.round(np.linspace(0.0, 0.3, 31), 4)
-ROLLING_SAMPLES = 5000
 ROLLING_KEEP = 5
-FIGURE_ACTIVITIES = ("dyn_push", "rb_push_hold")
 EXCERPT_ACTIVITY = "dyn_push"
 EXCERPT_SAMPLES = 4000
 EASY_HARD_SAMPLES = 6_000       # consecutive samples per reported session (6 s)
@@ -72,7 +72,7 @@ def _easy_hard(rt: Runtime, name: str) -> dict:
 def _excerpt(rt: Runtime, hard_threshold: float = 0.05) -> dict | None:
     """4 s of the most active part of the dynamic pushing trace: truth and every estimate,
     and xHAP's hard regions (its 50-sample mean error above ``hard_threshold``)."""
-    act_list = [tr.activity for tr in rt.val]
+    act_list = [tr.activity for tr in rt.reported]
     if EXCERPT_ACTIVITY not in act_list:
         return None
     s = act_list.index(EXCERPT_ACTIVITY)
@@ -93,43 +93,55 @@ def _excerpt(rt: Runtime, hard_threshold: float = 0.05) -> dict | None:
 
 
 def _stream_positions(rt: Runtime, L: int, stride: int) -> np.ndarray:
-    """Positions in ``rt.stream`` of the targets of ``windows_for(..., rt.val, L, stride)``
+    """Positions in ``rt.stream`` of the targets of ``windows_for(..., rt.reported, L, stride)``
     (window k of a session targets its sample L + k)."""
-    ws = WindowSet(rt.val, L, 1, stride=stride)
+    ws = WindowSet(rt.reported, L, 1, stride=stride)
     return rt.stream.starts[ws.session] + L + ws.local
+
+
+def row(est, metrics: dict, windows: int, L: int, calls: int) -> dict:
+    """One Table II row: the accuracy ``metrics`` of ``est``'s one-step estimates
+    (:func:`xhap.metrics.by_activity`) with its parameters, window and batch-1 latency. The one
+    definition of a row: ``xhap reproduce``'s Table II and ``xhap evaluate`` both build theirs
+    here."""
+    m = dict(metrics)
+    m.update(params=est.num_params(), windows=int(windows), window=window_of(est, L))
+    m.update(latency(est, L, calls=calls))
+    return m
+
+
+def horizon_scores(cache: ScoreCache, est, traces, on: str, L: int, stride: int) -> dict:
+    """The burst horizon of ``est`` on ``traces`` (``on``: their data hash), from the score
+    cache when it has them."""
+    return cache.get_or("horizon", est, on, {"window": L, "stride": stride},
+                        lambda: horizon(est, traces, L, stride=stride))
 
 
 def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         stride: int = VAL_STRIDE) -> ModelTableResult:
     calls = latency_calls or rt.cfg.experiments.latency_calls
     ests = {n: rt.estimator(n) for n in rt.names}
-    w = windows_for(ests.values(), rt.val, rt.L, stride=stride)
+    w = windows_for(ests.values(), rt.reported, rt.L, stride=stride)
     y, acts = w.target, w.activity
     pos = _stream_positions(rt, w.L, stride)
     hs = rt.cfg.experiments.horizon_stride
     cache = ScoreCache(rt.cfg.compute.cache)
-    on_val = (data_hash(*[a for t in rt.val for a in (t.force, t.operator)],
-                        [t.activity for t in rt.val]) if cache.enabled and hs else "")
+    on_val = (data_hash(*[a for t in rt.reported for a in (t.force, t.operator)],
+                        [t.activity for t in rt.reported]) if cache.enabled and hs else "")
     rows, figs = {}, {}
     for name, est in ests.items():
         # the one-step predictions through the restorer's cache: the same windows as
         # evaluation.predict (bit-identical), and the searches' isolated losses at these
         # positions are then looked up, not recomputed
         pred = rt.restorer(name).cache.get(pos)
-        m = by_activity(pred, y, acts)
-        m["params"] = est.num_params()
-        m["windows"] = int(y.shape[0])
-        m["window"] = rt.window(name)
-        m.update(latency(est, rt.L, calls=calls))
+        m = row(est, by_activity(pred, y, acts), y.shape[0], rt.L, calls)
         m["gpu_mb"] = gpu_memory_mb(est, rt.L)
         rows[name] = m
         figs[name] = _figure_data(pred, y, acts, stride)
         figs[name]["easy_hard"] = _easy_hard(rt, name)
         if hs:
-            figs[name]["horizon"] = cache.get_or(
-                "horizon", est, on_val, {"window": rt.L, "stride": hs},
-                lambda est=est: horizon(est, rt.val, rt.L, stride=hs))
-    rate = rt.val[0].rate_hz if rt.val else 1000.0
+            figs[name]["horizon"] = horizon_scores(cache, est, rt.reported, on_val, rt.L, hs)
+    rate = rt.reported[0].rate_hz if rt.reported else 1000.0
     return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
                             stride * ROLLING_KEEP / rate,
                             _excerpt(rt, figs.get("xhap", {}).get("easy_hard", {}).get(
@@ -166,8 +178,6 @@ class ModelTableResult:
                            for n, m in self.table_rows.items()))
 
     def figures(self, out: Path) -> list[Path]:
-        from .model_figures import draw_all
-
         return draw_all(self, out)
 
     def section(self, ctx: ReportContext) -> str:

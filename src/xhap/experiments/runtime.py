@@ -20,10 +20,9 @@ from functools import lru_cache
 
 from ..config import Config, from_dict, to_dict
 from ..estimators import resolve, window_of
+from ..estimators.loading import load_for, not_trained
 from ..executor import Executor as BaseExecutor
 from ..restoration import Stream, StreamRestorer
-
-BASELINE = "baseline"
 
 
 @dataclass(frozen=True)
@@ -49,13 +48,17 @@ class Runtime:
         n = self.cfg.experiments.stream_samples
         # the reported sessions (the test split), cut to stream_samples each when set
         val = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in self.split.test]
-        self.val = val
+        self.reported = val             # the reported sessions (Split.val is selection)
         self.stream = Stream.from_traces(val)
         self.L = self.cfg.data.window          # for the receivers that take any window
-        self.names = resolve(self.cfg.experiments.estimators, "experiments.estimators")
         self._est: dict = {}
         self._rest: dict = {}
         self.warnings: list[str] = []          # one line each: foreign or missing weights
+        names = resolve(self.cfg.experiments.estimators, "experiments.estimators")
+        why = {n: not_trained(n, spec.weights_dir, self.cfg.data.world) for n in names}
+        self.not_trained = tuple(n for n in names if why[n])
+        self.warnings.extend(why[n] for n in self.not_trained)
+        self.names = tuple(n for n in names if not why[n])
 
     @classmethod
     def create(cls, cfg: Config, weights_dir: str | None = None, progress=None) -> Runtime:
@@ -68,8 +71,6 @@ class Runtime:
         """``name`` with weights from the weights folder (``NAME.safetensors``), else the
         shipped ones; weights trained on other data than this dataset's add a warning."""
         if name not in self._est:
-            from ..datasets.provenance import load_for
-
             self._est[name], notes = load_for(name, self.spec.weights_dir, self.dataset,
                                               self.cfg.data.world)
             self.warnings.extend(notes)

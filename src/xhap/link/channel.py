@@ -1,26 +1,11 @@
-"""The temporal SNR process (paper Sec. III-A), drawn once and reused at every mean SNR.
+"""The random part of a link realisation, drawn once and reused at every mean SNR.
 
-Default reading ``ar1``::
-
-    SNR_t(dB) = mu + S_t + F_t
-    S_t = rho S_{t-1} + sqrt(1 - rho^2) sigma_sh W_t,  S_0 ~ N(0, sigma_sh^2)   (stationary AR(1))
-    F_t = 10 log10( (1/L) sum_i |h_{t,i}|^2 ),  |h_{t,i}|^2 ~ Exp(1)            (Rayleigh, Eq. 33)
-
-S has stationary std sigma_sh and lag-1 correlation rho (Gudmundson's correlated shadowing);
-fading is independent per packet and per diversity branch and is combined on the linear scale.
-
-Literal reading ``literal`` (the paper's equation as printed)::
-
-    SNR_0 = mu,  SNR_t = rho SNR_{t-1} + (1 - rho) Z_t,
-    Z_t = S_t + F_t,  S_t ~ N(0, sigma_sh^2) iid
-
-It decays from mu to E[Z] (about -1 dB) and its low-pass filter leaves ~1.3 dB of fluctuation,
-so it cannot produce the deep fades that decide a 1e-5 PLR; it is kept for comparison only.
-
-Both are affine in mu: ``SNR_t = a_t mu + x_t`` with ``a_t = 1`` (ar1) or ``rho^t`` (literal).
-:class:`ChannelDraws` stores ``x_t`` and ``a_t`` together with the uniforms that decide each
-packet's Bernoulli outcome, so a search over mu reuses the same random numbers (common random
-numbers), which makes the loss count monotone in mu.
+The SNR process itself (``ar1``, the default, or the paper's ``literal`` equation) is a
+registered :class:`~xhap.link.snr_process.SnrProcess`; fading is Rayleigh per packet and per
+diversity branch, combined on the linear scale (Eq. 33), or none. Every process is affine in
+mu, ``SNR_t = a_t mu + x_t``: :class:`ChannelDraws` stores ``x_t`` and ``a_t`` together with
+the uniforms that decide each packet's Bernoulli outcome, so a search over mu reuses the same
+random numbers (common random numbers), which makes the loss count monotone in mu.
 """
 
 from __future__ import annotations
@@ -30,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import LinkConfig, seed_sequence
+from .snr_process import process_for
 
 
 @dataclass
@@ -178,39 +164,9 @@ def stream_channel(link: LinkConfig, steps: int, seed: int, stream: str | int = 
 def _chunk(link: LinkConfig, rng: _Streams, state: list, local: int, n: int, lc,
            lmax: int) -> ChannelDraws:
     """The draws of steps ``local .. local+n-1`` of a segment; ``state[0]`` carries the
-    filter state from the previous chunk (None at the segment's start)."""
-    from scipy.signal import lfilter  # scipy.signal is slow to import: only when drawing
-
-    rho, sig = link.rho, link.sigma_sh_db
-    zi = state[0]
+    process's filter state from the previous chunk (None at the segment's start)."""
     f = fading_db(rng.branch, n, lc, link.fading, lmax)
-    if link.snr_process == "ar1":
-        b = np.float32(np.sqrt(1.0 - rho * rho) * sig)
-        w = rng.shadow.standard_normal(n, dtype=np.float32)
-        if sig == 0.0:
-            s = np.zeros(n, dtype=np.float32)
-        elif zi is None:                        # S_0 ~ N(0, sigma^2): the stationary start
-            s = np.empty(n, dtype=np.float32)
-            s[0] = np.float32(sig) * w[0]
-            zi = np.array([rho * s[0]], dtype=np.float32)
-            if n > 1:
-                s[1:], zi = lfilter([b], [1.0, -rho], w[1:], zi=zi)
-        else:
-            s, zi = lfilter([b], [1.0, -rho], w, zi=zi)
-        # (lfilter may hand back float64 from a carried state: round S first, as a
-        # single draw does, so that chunks add in float32 exactly like it)
-        offset = s.astype(np.float32, copy=False) + f
-        gain: float | np.ndarray = 1.0
-    elif link.snr_process == "literal":
-        sh = rng.normal.standard_normal(n, dtype=np.float32) * np.float32(sig)
-        z = (1.0 - rho) * (sh.astype(np.float64) + f)
-        # SNR_t = rho^t mu + sum_k rho^(t-k) (1-rho) Z_k  ->  offset is the filtered Z
-        y, zi = lfilter([1.0], [1.0, -rho], z, zi=np.zeros(1) if zi is None else zi)
-        offset = y.astype(np.float32)
-        gain = np.power(rho, np.arange(local + 1, local + n + 1, dtype=np.float64))
-    else:
-        raise ValueError(f"unknown snr_process {link.snr_process!r}")
-    state[0] = zi
+    offset, gain = process_for(link).draw(link, rng, state, local, n, f)
     return ChannelDraws(offset_db=offset, mu_gain=gain, uniform=rng.uniform.random(n))
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import XhapError
+from .fec import FECS
 
 TABLE = Path(__file__).resolve().parent / "tables" / "nr_ldpc_bler.json"
 TAIL_MIN_ERRORS = 10         # errors a point needs to set the slope of the extrapolated tail
@@ -152,3 +153,15 @@ def describe(t: BlerTable) -> dict:
     return {"mcs": t.mcs, "code_rate": t.code_rate, "k": t.k, "n": t.n,
             "snr_db": t.snr_db.tolist(), "bler": t.bler.tolist(), "blocks": t.blocks.tolist(),
             "errors": t.errors.tolist(), "measured_to_db": float(t.snr_db[_last_error(t)])}
+
+
+@FECS.register("nr-ldpc")
+class NrLdpcFec:
+    """``link.fec.model = "nr-ldpc"``: the shipped Sionna BLER table of the link's MCS, code
+    rate and packet size, at the packet's Es/N0 (an Eb/N0 SNR definition is converted)."""
+
+    def per(self, snr_db, link):
+        s = snr_db
+        if link.snr_definition == "eb_n0":       # the table is in Es/N0 = Eb/N0 * b R
+            s = s + 10.0 * np.log10(link.spectral_efficiency)
+        return loss_probability(table_for(link.mcs, link.code_rate, link.packet_bits), s)

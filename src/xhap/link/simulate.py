@@ -8,7 +8,6 @@ from functools import lru_cache
 import numpy as np
 
 from ..config import LinkConfig
-from ..errors import XhapError
 from ..numerics import bisect_edge
 from .ber import per_from_snr_db
 from .channel import CHUNK, ChannelDraws, segments, stream_channel
@@ -19,7 +18,6 @@ NEGLIGIBLE_PER = 1e-17
 
 
 PER_BLOCK = 1 << 18
-CAP = 1 << 21        # candidates a streamed search holds before it raises its floor (~40 MB)
 
 
 @lru_cache(maxsize=256)
@@ -98,67 +96,3 @@ def lost_steps(link: LinkConfig, snr_db: float, steps: int, seed: int, stream: s
     parts = [start + lost_indices(d, snr_db, link) for start, d in
              stream_channel(link, steps, seed, stream, chunk=chunk)]
     return np.concatenate(parts) if len(parts) > 1 else parts[0]
-
-
-class RawFails:
-    """``fails(draws, mu)`` for the raw loss count: more than ``limit`` packets lost (a
-    picklable stand-in for a closure, so that a worker can use it)."""
-
-    def __init__(self, link: LinkConfig, limit: float):
-        self.link, self.limit = link, limit
-
-    def __call__(self, draws: ChannelDraws, mu: float) -> bool:
-        return int(lost_indices(draws, mu, self.link).size) > self.limit
-
-
-def candidates(link: LinkConfig, steps: int, seed: int, stream: str | int, mu_floor: float,
-               fails, cap: int = CAP, chunk: int = CHUNK, progress: bool = False,
-               begin: int = 0, mu_ceiling: float = 150.0) -> tuple[ChannelDraws, float]:
-    """The draws of the packets lost at the returned floor (with common random numbers, every
-    packet lost at some mean SNR >= the floor is among them), from a streamed channel: (a
-    subset of the draws with their steps in ``index``, floor).
-
-    Starts at ``mu_floor``; whenever more than ``cap`` candidates are held, the floor rises
-    to the largest SNR at which the steps drawn so far already fail (``fails(draws, mu)``:
-    True when the losses at ``mu`` among ``draws`` exceed the target over *all* ``steps``),
-    which is safe for a count that only grows with more losses: the answer of the search is
-    above it, and packets not lost at it can be dropped. At or above the floor,
-    ``lost_indices`` on the subset equals that on the full draws. ``begin``: the first
-    step (a segment boundary; a worker's share of a run, see :func:`merge_candidates`).
-    ``mu_ceiling``: the search's upper end; steps that already fail there end the search
-    with one error line (the target cannot be met).
-    """
-    held: list[ChannelDraws] = []
-    size, floor, check_at = 0, float(mu_floor), cap
-    for start, d in stream_channel(link, steps, seed, stream, chunk=chunk, progress=progress,
-                                   begin=begin):
-        keep = lost_positions(d, floor, link)
-        held.append(d.take(keep, start))
-        size += keep.size
-        if size > check_at:
-            so_far = ChannelDraws.concat(held)
-            lo, hi = floor, max(floor, mu_ceiling)
-            if fails(so_far, lo):
-                if fails(so_far, hi):
-                    raise XhapError(f"the target PLR is not reached even at {hi:g} dB mean "
-                                    f"SNR (raise search.hi_db)")
-                floor = bisect_edge(lambda mu, d=so_far: not fails(d, mu), lo, hi, 1e-3)[0]
-                so_far = so_far.take(lost_positions(so_far, floor, link))
-            held, size = [so_far], so_far.n
-            # a prefix that does not fail yet: look again only once it has doubled (a target
-            # this loose holds many candidates; checking every chunk would be quadratic)
-            check_at = max(cap, 2 * size)
-    return ChannelDraws.concat(held) if len(held) > 1 else held[0], floor
-
-
-def merge_candidates(parts: list[tuple[ChannelDraws, float]],
-                     link: LinkConfig) -> tuple[ChannelDraws, float]:
-    """The candidates of a whole run from those of its pieces (each from :func:`candidates`
-    on its own steps, its floor raised on its own losses). Each piece holds every packet
-    lossable at or above its floor, and a floor one piece already fails the whole run fails
-    too (a count that only grows with more losses), so the highest floor is safe and every
-    piece's packets lost at it are all the run's (and a packet lost at some mu is lost at
-    every lower one)."""
-    floor = max(f for _, f in parts)
-    kept = [d.take(lost_positions(d, floor, link)) for d, _ in parts]
-    return ChannelDraws.concat(kept), floor

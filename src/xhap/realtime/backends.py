@@ -33,12 +33,6 @@ def _available(backend: str) -> bool:
     return True
 
 
-def supports(model: str, backend: str) -> bool:
-    from ..estimators import get
-
-    return backend in get(model).backends
-
-
 def resolve(model: str, backend: str) -> str:
     """The backend that ``backend`` means for ``model`` (``auto``: first available)."""
     from ..estimators import get

@@ -47,7 +47,7 @@ class Restorer:
     def best(cls, ds, weights_dir=None, world=None, default_window: int = 20) -> Restorer:
         """A restorer with the estimator that ``ds``'s selection split favours
         (:func:`xhap.evaluation.select_best`)."""
-        from ..datasets.provenance import load_for
+        from ..estimators.loading import load_for
         from ..evaluation import select_best
 
         name, _ = select_best(ds, weights_dir, world, default_window)

@@ -1,8 +1,9 @@
 """Training: the paper's composite loss, scheduled teacher forcing, checkpoints and resume."""
 
+from .fit import fit
 from .loss import composite_loss, teacher_forcing_prob
-from .train import TrainResult, fit, fit_ridge, train
+from .train import TrainResult, train
 from .workflow import train_into, trainable
 
-__all__ = ["composite_loss", "teacher_forcing_prob", "train", "TrainResult", "fit", "fit_ridge",
+__all__ = ["composite_loss", "teacher_forcing_prob", "train", "TrainResult", "fit",
            "train_into", "trainable"]

@@ -26,6 +26,7 @@ from ..errors import XhapError
 from ..estimators import weights as W
 from ..estimators.spec import WEIGHTS_DIR
 from ..windows import Split, WindowSet
+from .fit import fit
 
 PRETRAINED_DIR = WEIGHTS_DIR / "pretrained"
 
@@ -48,7 +49,6 @@ def choose_base(split: Split, cfg: Config, val_ws: WindowSet, val_idx: np.ndarra
     """(base, fitted ridge or None, record) for ``train.base`` / ``train.output``; ``auto``
     ranks ridge and the hold by the selection score (:mod:`.selection`) on ``val_ws``."""
     from .selection import rollout_errors, score
-    from .train import fit
 
     tc = cfg.train
     if tc.output == "absolute":

@@ -15,7 +15,6 @@ draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 ep
 from __future__ import annotations
 
 import copy
-import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +28,7 @@ from ..errors import XhapError
 from ..estimators import Normalizer, get
 from ..estimators import weights as W
 from ..estimators.base import zero_correction
-from ..windows import Split, WindowSet
+from ..windows import Split, WindowSet, fingerprint
 from . import selection as SEL
 from . import start as S
 from .loss import composite_loss, horizon_weights, teacher_forcing_prob
@@ -42,14 +41,6 @@ class TrainResult:
     best_val_mse: float          # the best selection score (.selection; one-step MSE at H = 1)
     history: list[dict] = field(default_factory=list)
     seconds: float = 0.0
-
-
-def fingerprint(traces) -> str:
-    h = hashlib.sha256()
-    for t in traces:
-        h.update(str(t.meta.get("activity")).encode())
-        h.update(np.ascontiguousarray(t.force[::97], np.float32).tobytes())
-    return h.hexdigest()[:16]
 
 
 def _torch_seed(seed: int, *stream) -> int:
@@ -364,20 +355,3 @@ def _start(name: str, split: Split, cfg: Config, val_ws: WindowSet,
     if path is not None:
         record["pretrained"] = {"file": path.name, "dataset": W.read(path)[1].get("dataset")}
     return S.Start(base, ridge, init, path, record)
-
-
-def fit(name: str, split: Split, cfg: Config, max_windows: int = 200_000):
-    """Fit a closed-form ("fitted") estimator on (a seeded subsample of) the training windows
-    of length ``data.window``."""
-    spec = get(name)
-    if spec.kind != "fitted":
-        raise XhapError(f"model {name!r} is {spec.kind}, not fitted in closed form")
-    ws = WindowSet(split.train, cfg.data.window, 1)
-    rng = rng_for(cfg.seed, name)
-    idx = np.sort(rng.choice(len(ws), min(max_windows, len(ws)), replace=False))
-    xt, xo, y = ws.gather(idx)
-    return spec.build(cfg.data.window, cfg.train).fit(xt, xo[:, :ws.L], y[:, 0])
-
-
-def fit_ridge(split: Split, cfg: Config, max_windows: int = 200_000):
-    return fit("ridge", split, cfg, max_windows)

@@ -91,7 +91,8 @@ def _train_locked(spec, ds, cfg: Config, out: Path, epochs, resume: bool, progre
 
     from ..evaluation import VAL_STRIDE, evaluate, windows_of
     from ..outputs import replace_folder
-    from .train import fit, train
+    from .fit import fit
+    from .train import train
 
     name = spec.name
     prov = provenance(ds)

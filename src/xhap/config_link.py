@@ -1,0 +1,136 @@
+"""The link sections of the configuration: ``[link]`` (with ``[link.fec]`` and ``[link.loss]``),
+``[search]`` and ``[coverage]`` (paper Sec. III and VI-A, Table III defaults).
+
+Component names (``link.snr_process``, ``link.fec.model``, ``link.loss.model``) are checked
+against their registries (:mod:`xhap.link.components`) where a config enters a command, so a
+component registered in one file is configurable without a line here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .configschema import bounds as _range
+from .configschema import choice as _choice
+from .errors import ConfigError
+
+MCS_BITS = {"bpsk": 1, "qpsk": 2, "16qam": 4}
+
+
+@dataclass(frozen=True)
+class FecConfig:
+    """The FEC model: ``heuristic`` (the paper's shape, ``G = gain_db * (1 - R) * ramp(SNR)``
+    on top of uncoded BER -> PER) or ``nr-ldpc`` (5G NR LDPC BLER from the shipped Sionna
+    table, xhap.link.nr_ldpc); see docs/link-model.md."""
+
+    model: str = "heuristic"        # a registered Fec (xhap.link.fec.FECS)
+    gain_db: float = field(default=6.93, metadata=_range(0.0, 60.0))
+    snr_lo_db: float = field(default=-5.0, metadata=_range(-50.0, 50.0))
+    snr_hi_db: float = field(default=5.0, metadata=_range(-50.0, 80.0))
+
+    def validate(self, prefix: str) -> None:
+        if self.snr_hi_db <= self.snr_lo_db:
+            raise ConfigError(f"{prefix}.snr_hi_db", "must be greater than snr_lo_db")
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Which packets are lost (:mod:`xhap.link.loss`): ``snr`` (default), the SNR-driven link
+    above (paper Sec. III: SNR process -> FEC -> PER -> Bernoulli); ``gilbert-elliott``, a
+    two-state Markov channel (good -> bad with ``p_gb`` per packet, bad -> good with ``p_bg``;
+    a packet is lost with ``loss_good`` / ``loss_bad`` in each), not driven by the SNR;
+    ``trace``, a recorded loss log (``trace``: a text file with one 0/1 per packet, 1 = lost),
+    read from a seeded circular offset. The experiments that search or sweep the mean SNR need
+    an SNR-driven model; docs/link-model.md."""
+
+    model: str = "snr"              # a registered LossModel (xhap.link.loss.LOSS_MODELS)
+    p_gb: float = field(default=0.002, metadata=_range(0.0, 1.0))
+    p_bg: float = field(default=0.3, metadata=_range(0.0, 1.0, lo_open=True))
+    loss_good: float = field(default=0.0, metadata=_range(0.0, 1.0))
+    loss_bad: float = field(default=0.5, metadata=_range(0.0, 1.0))
+    trace: str = ""
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Link-level model of paper Sec. III (Table III defaults)."""
+
+    snr_process: str = "ar1"        # a registered SnrProcess (xhap.link.snr_process)
+    rho: float = field(default=0.95, metadata=_range(0.0, 1.0, hi_open=True))
+    sigma_sh_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
+    fading: str = field(default="rayleigh", metadata=_choice("rayleigh", "none"))
+    l_div: int = field(default=3, metadata=_range(1, 64))
+    mcs: str = field(default="qpsk", metadata=_choice(*MCS_BITS))
+    code_rate: float = field(default=0.602, metadata=_range(0.0, 1.0, lo_open=True))
+    packet_bits: int = field(default=256, metadata=_range(1, 1_000_000))
+    snr_definition: str = field(default="es_n0", metadata=_choice("es_n0", "eb_n0"))
+    fec: FecConfig = field(default_factory=FecConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    # a long run is made of segments of this many steps, each from its own seed and a
+    # stationary start (~9.3 h of packets at 1 kHz): the unit split across workers
+    segment_steps: int = field(default=1 << 25, metadata=_range(1000, 10**12))
+
+    @property
+    def bits_per_symbol(self) -> int:
+        return MCS_BITS[self.mcs]
+
+    @property
+    def spectral_efficiency(self) -> float:
+        """eta = b(M) * R in bit/s/Hz (paper Eq. 7)."""
+        return self.bits_per_symbol * self.code_rate
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Minimum-SNR search (bisection over mean SNR with common random numbers)."""
+
+    target_plr: float = field(default=1e-5, metadata=_range(0.0, 1.0, True, True))
+    steps: int = field(default=1_000_000, metadata=_range(1, 10**10))
+    seeds: int = field(default=5, metadata=_range(1, 1000))
+    lo_db: float = field(default=-10.0, metadata=_range(-100.0, 100.0))
+    hi_db: float = field(default=60.0, metadata=_range(-100.0, 150.0))
+    tol_db: float = field(default=0.01, metadata=_range(1e-6, 10.0))
+
+    def validate(self, prefix: str) -> None:
+        if self.hi_db <= self.lo_db:
+            raise ConfigError(f"{prefix}.hi_db", "must be greater than lo_db")
+
+
+@dataclass(frozen=True)
+class CoverageConfig:
+    """3GPP TR 38.901 UMa link budget and coverage (paper Sec. VI-A, Table III)."""
+
+    fc_ghz: float = field(default=1.8, metadata=_range(0.5, 100.0))
+    bandwidth_hz: float = field(default=20e6, metadata=_range(1e3, 1e10))
+    ptx_dbm: float = field(default=43.0, metadata=_range(-50.0, 80.0))
+    gtx_dbi: float = field(default=8.0, metadata=_range(-30.0, 50.0))
+    grx_dbi: float = field(default=0.0, metadata=_range(-30.0, 50.0))
+    noise_figure_db: float = field(default=7.0, metadata=_range(0.0, 30.0))
+    noise_floor: str = field(default="paper", metadata=_choice("paper", "ktb"))
+    noise_floor_dbm: float = field(default=-90.0, metadata=_range(-200.0, 0.0))
+    h_bs_m: float = field(default=25.0, metadata=_range(10.0, 150.0))
+    h_ut_m: float = field(default=1.5, metadata=_range(1.0, 22.5))
+    nlos_model: str = field(default="standard", metadata=_choice("standard", "optional"))
+    sigma_los_db: float = field(default=4.0, metadata=_range(0.0, 30.0))
+    sigma_nlos_db: float = field(default=6.0, metadata=_range(0.0, 30.0))
+    target: float = field(default=0.99, metadata=_range(0.0, 1.0, True, True))
+    d_min_m: float = field(default=10.0, metadata=_range(1.0, 5000.0))
+    d_max_m: float = field(default=5000.0, metadata=_range(10.0, 1e5))
+
+    def validate(self, prefix: str) -> None:
+        if self.d_max_m <= self.d_min_m:
+            raise ConfigError(f"{prefix}.d_max_m", "must be greater than d_min_m")
+
+
+def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
+    """'qpsk:0.602' -> ('qpsk', 0.602), validated."""
+    try:
+        mcs, rate = item.split(":")
+        r = float(rate)
+    except ValueError:
+        raise ConfigError(key, f"expected 'MCS:RATE' such as 'qpsk:0.602', got {item!r}") from None
+    if mcs not in MCS_BITS:
+        raise ConfigError(key, f"unknown MCS {mcs!r} in {item!r}")
+    if not 0.0 < r <= 1.0:
+        raise ConfigError(key, f"code rate must be in (0, 1], got {r!r}")
+    return mcs, r

@@ -1,0 +1,56 @@
+"""Named components: one registry per kind (SNR process, FEC model, loss model, ...).
+
+A component is a class registered under its name with a decorator, in the file that defines
+it; a config key names it, and the registry is the one place that says "unknown"::
+
+    FECS = Registry("FEC model", "link.fec.model")
+
+    @FECS.register("heuristic")
+    class HeuristicFec: ...
+
+    FECS.get(cfg.link.fec.model)      # the class; ConfigError naming the key when unknown
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+from .errors import ConfigError
+
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Classes of one kind by name, in registration order."""
+
+    def __init__(self, kind: str, key: str):
+        self.kind, self.key = kind, key          # "FEC model", its config key
+        self._items: dict[str, T] = {}
+
+    def register(self, name: str) -> Callable[[T], T]:
+        """Class decorator: ``@REG.register("name")``; sets ``cls.name``. A name registered
+        twice is a programming error (ValueError), not a user's."""
+        def add(cls: T) -> T:
+            if name in self._items:
+                raise ValueError(f"{self.kind} {name!r} is registered twice")
+            cls.name = name
+            self._items[name] = cls
+            return cls
+        return add
+
+    def unregister(self, name: str) -> None:
+        """Remove a component (for tests that register a toy one)."""
+        self._items.pop(name, None)
+
+    def get(self, name: str) -> T:
+        if name not in self._items:
+            raise ConfigError(self.key, f"must be one of {', '.join(self._items)}, got "
+                                        f"{name!r}")
+        return self._items[name]
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._items)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._items
