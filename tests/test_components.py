@@ -4,6 +4,8 @@ lives in search.py; Gilbert-Elliott and trace losses reach the experiments."""
 
 from __future__ import annotations
 
+from typing import ClassVar  # module level: dataclasses resolves it here
+
 import numpy as np
 import pytest
 
@@ -192,3 +194,47 @@ def test_a_loss_model_reaches_the_experiments(toy_loss):
     assert all(0 <= v <= zoh.raw_plr for v in zoh.effective_plr)
     assert zoh.effective_plr[0] >= zoh.effective_plr[1]           # a looser T restores more
     assert "every-50th" in res.section(ReportContext(cfg))
+
+
+def test_an_experiment_is_one_module_and_one_registration(tmp_path):
+    """A toy experiment registered here runs through ``run_all`` like the paper's: its key in
+    results.json, its CSV, its report section; under the SNR loss model it needs no flag."""
+    import json
+    from dataclasses import dataclass
+
+    from xhap.experiments import Experiment, Table, register, unregister
+    from xhap.reproduce import run_all
+
+    @dataclass(frozen=True)
+    class CountResult:
+        key: ClassVar[str] = "toy_count"
+        title: ClassVar[str] = "Lost packets at 15 dB"
+        lost: int = 0
+
+        def to_json(self):
+            return {"lost": self.lost}
+
+        def table(self):
+            return Table("toy_count", ("lost",), ((self.lost,),))
+
+        def figures(self, out):
+            return []
+
+        def section(self, ctx):
+            return f"<h2>{self.title}</h2><p>{self.lost} lost</p>"
+
+    def run(rt, executor=None, done=None):
+        return CountResult(int(loss_model(rt.cfg.link).lost_steps(10_000, rt.cfg.seed, "toy",
+                                                                  15.0).size))
+
+    register(Experiment("toy-count", "toy_count", "count losses", run))
+    try:
+        cfg = Config().replace(**{"experiments.estimators": ["zoh"]})
+        res = run_all(cfg, tmp_path / "out", only={"toy-count"}, progress=lambda m: None)
+    finally:
+        unregister("toy-count")
+    want = lost_steps(cfg.link, 15.0, 10_000, cfg.seed, "toy").size
+    assert res["toy_count"] == {"lost": want} and want > 0
+    assert json.loads((tmp_path / "out" / "results.json").read_text())["toy_count"]["lost"] == want
+    assert (tmp_path / "out" / "toy_count.csv").read_text().splitlines() == ["lost", str(want)]
+    assert f"{want} lost" in (tmp_path / "out" / "report.html").read_text()

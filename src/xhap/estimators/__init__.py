@@ -10,7 +10,9 @@ Every estimator satisfies :class:`Estimator`; :mod:`.registry` knows each by nam
 """
 
 from .base import Normalized, TorchEstimator
+from .check import ReceiverCheckError, check_receiver
 from .normalize import Normalizer
+from .receiver import FittedReceiver, FixedReceiver, Receiver
 from .registry import REGISTRY, get, list_models, load, names, register, resolve, unregister
 from .spec import (
                    DEFAULT_WORLD,
@@ -25,7 +27,9 @@ from .spec import (
                    window_of,
 )
 
-__all__ = ["Estimator", "Normalized", "Normalizer", "TorchEstimator", "Spec", "FixedSpec",
+__all__ = ["Receiver", "FixedReceiver", "FittedReceiver", "check_receiver",
+           "ReceiverCheckError", "Estimator", "Normalized", "Normalizer", "TorchEstimator",
+           "Spec", "FixedSpec",
            "FittedSpec", "LearnedSpec", "REGISTRY", "register", "unregister", "get", "names",
            "resolve", "load", "list_models", "window_of", "require_window", "WEIGHTS_DIR",
            "DEFAULT_WORLD", "shipped_path"]

@@ -21,13 +21,27 @@ from . import (
 from .base import BASELINE, Experiment, ReportContext, Result, Table, default_set, plan
 from .runtime import Executor, Runtime, RuntimeSpec
 
-EXPERIMENTS: tuple[Experiment, ...] = (data_stats.EXPERIMENT, model_table.EXPERIMENT,
-                                       min_snr.EXPERIMENT,
-                                       coverage.EXPERIMENT, fec_models.EXPERIMENT,
-                                       mcs.EXPERIMENT, burst.EXPERIMENT, capacity.EXPERIMENT,
-                                       losses.EXPERIMENT)
+EXPERIMENTS: list[Experiment] = [data_stats.EXPERIMENT, model_table.EXPERIMENT,
+                                 min_snr.EXPERIMENT, coverage.EXPERIMENT, fec_models.EXPERIMENT,
+                                 mcs.EXPERIMENT, burst.EXPERIMENT, capacity.EXPERIMENT,
+                                 losses.EXPERIMENT]
 
-__all__ = ["EXPERIMENTS", "Experiment", "Result", "ReportContext", "Table", "BASELINE", "plan",
-           "default_set", "Runtime", "RuntimeSpec", "Executor", "losses", "model_table",
-           "min_snr", "coverage", "mcs",
-           "burst", "capacity", "data_stats", "fec_models"]
+
+def register(e: Experiment) -> Experiment:
+    """Add an experiment (one module with its ``run`` and ``Result``, and this one line);
+    ``xhap reproduce`` and ``xhap experiment NAME`` run it like the paper's."""
+    if any(x.key == e.key or x.name == e.name for x in EXPERIMENTS):
+        raise ValueError(f"experiment {e.name!r} ({e.key}) is registered twice")
+    EXPERIMENTS.append(e)
+    return e
+
+
+def unregister(name: str) -> None:
+    """Remove an experiment by its CLI name (for tests that register a toy one)."""
+    EXPERIMENTS[:] = [x for x in EXPERIMENTS if x.name != name]
+
+
+__all__ = ["EXPERIMENTS", "register", "unregister", "Experiment", "Result", "ReportContext",
+           "Table", "BASELINE", "plan", "default_set", "Runtime", "RuntimeSpec", "Executor",
+           "losses", "model_table", "min_snr", "coverage", "mcs", "burst", "capacity",
+           "data_stats", "fec_models"]

@@ -46,24 +46,28 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsRe
     cfg, E = rt.cfg, rt.cfg.experiments
     R = rt.cfg.restoration
     ex = executor or Executor(1)
-    own, other = cfg.link.fec.model, OTHER[cfg.link.fec.model]
+    own = cfg.link.fec.model
+    # the built-in model the min-SNR experiment did not search (both, under a third model)
+    search = [OTHER[own]] if own in OTHER else list(OTHER)
     ms = done["min_snr"]
     items = [m for m in E.min_snr_mcs if _has_table(m, cfg.link.packet_bits)]
     names = [BASELINE, *rt.names]
-    tasks = [(n, m, other, s) for m in items for n in names for s in range(E.seeds)]
+    tasks = [(n, m, f, s) for f in search for m in items for n in names
+             for s in range(E.seeds)]
     vals = ex.map(point, rt.spec, tasks)
     got: dict = {}
-    for (n, m, _f, _s), v in zip(tasks, vals):
-        got.setdefault((m, n), []).append(v)
+    for (n, m, f, _s), v in zip(tasks, vals):
+        got.setdefault((f, m, n), []).append(v)
     rows = {}
     for m in items:
         for n in names:
-            mine = ms.curve(m, n).at(R.coverage)[0]
-            theirs = float(np.mean(got[(m, n)]))
-            snr = {own: mine, other: theirs}
+            snr = {f: float(np.mean(got[(f, m, n)])) for f in search}
             # a value at search.lo_db is a bound (the target is met at the search's lower end)
-            bound = {own: ms.bounded(m, n, R.coverage),
-                     other: any(at_lo_bound(v, cfg.search) for v in got[(m, n)])}
+            bound = {f: any(at_lo_bound(v, cfg.search) for v in got[(f, m, n)])
+                     for f in search}
+            if own in OTHER:                     # reused from the min-SNR experiment
+                snr[own] = ms.curve(m, n).at(R.coverage)[0]
+                bound[own] = ms.bounded(m, n, R.coverage)
             rows[(m, n)] = Row(snr["heuristic"], snr["nr-ldpc"],
                                d_max(snr["heuristic"], cfg.coverage),
                                d_max(snr["nr-ldpc"], cfg.coverage),
