@@ -61,7 +61,7 @@ LAYERS = [
      "xhap.metrics", "xhap.score_cache"),
     ("xhap.traces",), ("xhap.windows", "xhap.features"), ("xhap.datasets",),
     ("xhap.estimators",), ("xhap.training", "xhap.evaluation"), ("xhap.restoration",),
-    ("xhap.link", "xhap.coverage"), ("xhap.realtime",), ("xhap.report",),
+    ("xhap.link", "xhap.coverage"), ("xhap.realtime",), ("xhap.codec",), ("xhap.report",),
     ("xhap.experiments",), ("xhap.reproduce",), ("xhap.cli", "xhap.__main__"),
 ]
 
@@ -138,7 +138,7 @@ def test_experiment_list_is_consistent():
 
     keys = [e.key for e in EXPERIMENTS]
     assert keys == ["data", "model_table", "min_snr", "coverage", "fec_models", "mcs", "burst",
-                    "capacity", "losses"]
+                    "capacity", "codec", "losses"]
     assert len({e.name for e in EXPERIMENTS}) == len(EXPERIMENTS)
     # coverage pulls in what it needs, in list order
     assert [e.key for e in plan(EXPERIMENTS, {"coverage"})] == ["min_snr", "coverage"]

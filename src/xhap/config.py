@@ -259,6 +259,32 @@ class ExecutorConfig:
 
 
 @dataclass(frozen=True)
+class CodecConfig:
+    """Perceptual coding of the force stream (:mod:`xhap.codec`; docs/codec.md): ``none`` (one
+    packet per sample, the paper's), ``deadband`` (send when the force leaves ``k |F_sent| +
+    a``) or ``predictive`` (sender and receiver run ``predictor``; send when its estimate
+    leaves the deadband). A keep-alive every ``heartbeat_ms``; the receiver restores with
+    ``restorer`` once it knows of a loss ("": the hold for deadband, the predictor for
+    predictive). Perceptual error: ``|F^ - F| > k_jnd |F| + a_n``. The ``codec`` experiment
+    sweeps ``k_grid`` over the first ``samples`` of each reported session (0: all)."""
+
+    model: str = field(default="none", metadata=_choice("none", "deadband", "predictive"))
+    k: float = field(default=0.1, metadata=_range(0.0, 10.0))
+    a_n: float = field(default=0.02, metadata=_range(0.0, 100.0))
+    k_vel: float = field(default=0.0, metadata=_range(0.0, 100.0))
+    heartbeat_ms: int = field(default=20, metadata=_range(1, 10_000))
+    predictor: str = "ridge"
+    restorer: str = ""
+    k_jnd: float = field(default=0.1, metadata=_range(0.0, 10.0))
+    k_grid: tuple[float, ...] = field(default=(0.025, 0.05, 0.1, 0.15, 0.2),
+                                      metadata=_range(0.0, 10.0))
+    # predictors of the codec experiment's predictive rows (empty: experiments.estimators)
+    predictors: tuple[str, ...] = ()
+    samples: int = field(default=5_000, metadata=_range(0, 10**9))
+    snr_db: float = field(default=20.0, metadata=_range(-50.0, 100.0))
+
+
+@dataclass(frozen=True)
 class ComputeConfig:
     """Where torch runs (:mod:`xhap.compute`; ``--device``), torch's CPU threads (0: one per
     core) and the score cache (:mod:`xhap.score_cache`). On the CPU results do not depend on
@@ -281,6 +307,7 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     experiments: ExperimentsConfig = field(default_factory=ExperimentsConfig)
     restoration: RestorationConfig = field(default_factory=RestorationConfig)
+    codec: CodecConfig = field(default_factory=CodecConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     compute: ComputeConfig = field(default_factory=ComputeConfig)
 

@@ -53,5 +53,5 @@ QUICK = {
     "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
     "experiments.horizon_stride": 500,
-    "experiments.train_budget_min": 0.25,
+    "experiments.train_budget_min": 0.25, "codec.samples": 2000,
 }

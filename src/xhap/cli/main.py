@@ -6,6 +6,7 @@ import sys
 
 from ..errors import XhapError
 from . import (
+    codec_cmd,
     config_cmd,
     coverage_cmd,
     data_cmd,
@@ -18,7 +19,7 @@ from . import (
 from .common import Parser, fail
 
 COMMANDS = [reproduce_cmd, data_cmd, model_cmd, link_cmd, coverage_cmd, realtime_cmd,
-            teleop_cmd, config_cmd]
+            teleop_cmd, codec_cmd, config_cmd]
 
 
 def build_parser() -> Parser:

@@ -10,6 +10,7 @@ Result`` and its :class:`Experiment`; :data:`EXPERIMENTS` is the list ``xhap rep
 from . import (
     burst,
     capacity,
+    codec,
     coverage,
     data_stats,
     fec_models,
@@ -24,7 +25,7 @@ from .runtime import Executor, Runtime, RuntimeSpec
 EXPERIMENTS: list[Experiment] = [data_stats.EXPERIMENT, model_table.EXPERIMENT,
                                  min_snr.EXPERIMENT, coverage.EXPERIMENT, fec_models.EXPERIMENT,
                                  mcs.EXPERIMENT, burst.EXPERIMENT, capacity.EXPERIMENT,
-                                 losses.EXPERIMENT]
+                                 codec.EXPERIMENT, losses.EXPERIMENT]
 
 
 def register(e: Experiment) -> Experiment:
@@ -44,4 +45,4 @@ def unregister(name: str) -> None:
 __all__ = ["EXPERIMENTS", "register", "unregister", "Experiment", "Result", "ReportContext",
            "Table", "BASELINE", "plan", "default_set", "Runtime", "RuntimeSpec", "Executor",
            "losses", "model_table", "min_snr", "coverage", "mcs", "burst", "capacity",
-           "data_stats", "fec_models"]
+           "data_stats", "fec_models", "codec"]

@@ -64,3 +64,12 @@ def min_snr(mcs: str, model: str, threshold: float) -> float | None:
     if model != "baseline" and abs(threshold - MIN_SNR_T) > 1e-9:
         return None
     return MIN_SNR_QPSK_T01.get(model)
+
+
+# Perceptual deadband coding: the paper has no coded-stream numbers; the report prints these
+# published packet-rate reductions beside ours (issue 25; docs/codec.md): Hinterseer et al.,
+# IEEE TSP 2008 (up to 90 %); Kammerl et al. 2010, velocity-adaptive (up to 96 %); Xu et al.,
+# IEEE ToH 2016, with passivity control (80 %).
+CODEC_REDUCTION = {"deadband (Hinterseer et al. 2008)": 0.90,
+                   "velocity-adaptive deadband (Kammerl et al. 2010)": 0.96,
+                   "deadband with passivity control (Xu et al. 2016)": 0.80}

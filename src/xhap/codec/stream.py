@@ -1,0 +1,150 @@
+"""Perceptually coded haptic streams (IEEE 1918.1.1-style deadband), simulated sample by sample
+with the loss and the receiver's restoration on top.
+
+One simulator covers both codecs. The sender keeps a replica of what the receiver displays,
+*assuming every packet arrives*, and the same predictor as the receiver:
+
+* each sample t it predicts ``p = predictor(displayed[t-L .. t-1], operator[t-L+1 .. t])``;
+* it sends the true force F[t] when ``|F[t] - p| > k |p| + a`` (vector norms; ``k`` the Weber
+  fraction, ``a`` the floor in N where Weber's law fails near 0 N), when ``heartbeat`` samples
+  have passed since its last packet (a keep-alive with the current value), and for the first
+  ``L`` samples (the receiver's window fills; taken as delivered); every packet has the next
+  sequence number;
+* the displayed value is F[t] where a packet arrives and ``p`` elsewhere.
+
+With the zero-order hold as predictor, ``p`` is the last value sent and this is plain deadband
+coding (Hinterseer et al., IEEE TSP 2008): ``codec.model = "deadband"``. With any other
+registered receiver it is predictive coding (``"predictive"``). The sender must know the
+operator's states up to t (they travel on the forward channel, which we take as lossless and
+in time); without them its replica and the receiver's display part even without a loss.
+
+Losses fall on *transmitted* packets at their transmission time: ``lost[t]`` is the link's
+draw for sample t (the streamed loss model, so when a packet is sent matters). The receiver
+cannot see a loss until the next packet arrives with a sequence gap, or until a keep-alive is
+overdue (nothing for more than ``heartbeat`` samples); until then it displays its predictor's
+value (the hold, for deadband), from then on the restoring receiver's (``restorer``, default
+the predictor), autoregressively from its last good state, until a packet arrives. Without
+feedback the sender cannot know that the two sides parted, so a keep-alive (flagged as one in
+the packet) restarts both predictors' windows flat at its value: after a loss the two agree
+again at the first keep-alive that arrives (the hold reads only the last value, so deadband is
+unchanged). A packet that arrives after a gap restarts the receiver's window the same way. A
+prediction that is not finite is replaced by the hold, on both sides.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Coded:
+    """The outcome of coding S streams of T samples.
+
+    Attributes:
+        displayed: [S, T, 3] what the receiver renders (N).
+        sent: [S, T] bool, a packet leaves the sender at t.
+        arrived: [S, T] bool, it reaches the receiver (sent and not lost).
+        detected: [S, T] bool, the receiver learns at t that something was lost (a sequence
+            gap on an arrival, or an overdue keep-alive).
+        restoring: [S, T] bool, the receiver displays the restorer's estimate at t.
+    """
+
+    displayed: np.ndarray
+    sent: np.ndarray
+    arrived: np.ndarray
+    detected: np.ndarray
+    restoring: np.ndarray
+
+
+def _finite(pred, fallback) -> np.ndarray:
+    """A predictor's estimates, with the hold where one is not finite (an unstable
+    extrapolation must not poison every later window)."""
+    pred = np.asarray(pred, np.float32)
+    bad = ~np.isfinite(pred).all(axis=1)
+    return np.where(bad[:, None], fallback, pred) if bad.any() else pred
+
+
+def _send(f, p, k, a):
+    """[S] whether |f - p| > k |p| + a (norms over the 3 axes)."""
+    return np.linalg.norm(f - p, axis=1) > k * np.linalg.norm(p, axis=1) + a
+
+
+def code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a: float = 0.02,
+         heartbeat: int = 20, lost: np.ndarray | None = None, restorer=None,
+         k_vel: float = 0.0) -> Coded:
+    """Code S streams sample by sample (batched across the streams).
+
+    Args:
+        force: [S, T, 3] true forces (N); operator: [S, T, 6] positions and velocities.
+        predictor: an estimator (``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``).
+        window: its L. k: the Weber fraction, a float or [S] (one per stream).
+        lost: [S, T] bool, the link's loss draw per sample (None: no loss).
+        restorer: the receiver's estimator once it knows of a loss (None: the predictor).
+        k_vel: velocity-adaptive deadband (Kammerl et al. 2010: the just-noticeable force
+            change grows with the operator's speed), ``k + k_vel |v|`` with |v| in m/s.
+    """
+    force = np.asarray(force, np.float32)
+    operator = np.asarray(operator, np.float32)
+    S, T, _ = force.shape
+    L = int(window)
+    k = np.broadcast_to(np.asarray(k, np.float64), (S,))
+    speed = np.linalg.norm(operator[:, :, 3:6], axis=2)
+    lossy = lost is not None and bool(np.any(lost))
+    rep = np.zeros_like(force)            # the sender's replica of the display
+    rep[:, :L] = force[:, :L]
+    disp = rep.copy()                     # what the receiver displays, as it displays it
+    hist = rep.copy() if lossy else rep   # what its predictor reads (restarted on a resync)
+    sent = np.zeros((S, T), bool)
+    sent[:, :L] = True
+    last = np.full(S, L - 1)             # the sender's last packet
+    arrived = sent.copy()                # the window's fill is taken as delivered
+    detected = np.zeros((S, T), bool)
+    restoring = np.zeros((S, T), bool)
+    got = np.full(S, L - 1)              # the receiver's last arrival
+    seen_seq = np.full(S, L - 1)         # and its sequence number
+    seq = np.full(S, L - 1)              # the sender's last sequence number
+    knows = np.zeros(S, bool)                            # a loss detected, not yet resynced
+    rest = restorer if restorer is not None else predictor
+    for t in range(L, T):
+        o = operator[:, t - L + 1:t + 1]
+        if lossy:                       # the replica's and the receiver's predictions at once
+            both = _finite(predictor.predict(
+                np.concatenate([rep[:, t - L:t], hist[:, t - L:t]]), np.concatenate([o, o])),
+                np.concatenate([rep[:, t - 1], hist[:, t - 1]]))
+            p, est = both[:S], both[S:]
+        else:
+            p = _finite(predictor.predict(rep[:, t - L:t], o), rep[:, t - 1])
+        kt = k + k_vel * speed[:, t]
+        upd = _send(force[:, t], p, kt, a)
+        ka = ~upd & (t - last >= heartbeat)           # a keep-alive (flagged in the packet)
+        s = upd | ka
+        sent[:, t] = s
+        rep[:, t] = np.where(s[:, None], force[:, t], p)
+        if ka.any():                    # both sides restart their windows flat at it
+            rep[ka, t - L:t] = force[ka, t][:, None]
+        last = np.where(s, t, last)
+        seq = seq + s
+        if not lossy:                   # the receiver is the replica
+            arrived[:, t] = s
+            disp[:, t] = rep[:, t]
+            continue
+        arr = s & ~lost[:, t]
+        arrived[:, t] = arr
+        gap = arr & (seq > seen_seq + 1)                  # a sequence gap on arrival
+        overdue = ~arr & (t - got > heartbeat)            # a keep-alive missed
+        detected[:, t] = (gap | overdue) & ~knows        # the moment it learns of a loss
+        knows = (knows | overdue) & ~arr
+        if knows.any() and rest is not predictor:
+            est = np.where(knows[:, None],
+                           _finite(rest.predict(hist[:, t - L:t], o), hist[:, t - 1]), est)
+        restoring[:, t] = knows
+        disp[:, t] = np.where(arr[:, None], force[:, t], est)
+        hist[:, t] = disp[:, t]
+        flat = gap | (arr & ka)          # resynced after a loss, or a keep-alive
+        if flat.any():
+            hist[flat, t - L:t] = force[flat, t][:, None]
+        got = np.where(arr, t, got)
+        seen_seq = np.where(arr, seq, seen_seq)
+    return Coded(disp, sent, arrived, detected, restoring)

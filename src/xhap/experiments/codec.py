@@ -1,0 +1,194 @@
+"""Perceptually coded streams (issue 25; :mod:`xhap.codec`): rate against perceptual error for
+deadband coding and for predictive coding with each receiver as the predictor, over
+``codec.k_grid``, without loss; then, at ``codec.k``, the same codecs under the configured loss
+model at ``codec.snr_db`` with each receiver restoring. The first ``codec.samples`` of every
+reported session; the published reductions of deadband coding are printed beside ours (the
+paper has no coded-stream numbers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..codec import run_codec
+from ..plotting import save_figure
+from ..report import paper
+from ..report.figures import color
+from ..report.html import para, section, table
+from .base import Experiment, ReportContext, Table
+from .runtime import Executor, Runtime
+
+
+def _predictors(rt: Runtime) -> list[str]:
+    c = rt.cfg.codec
+    names = list(c.predictors) or list(rt.names)
+    return [n for n in names if n != "zoh" and n not in rt.not_trained]
+
+
+def point(rt: Runtime, model: str, predictor: str, lossy: bool) -> dict:
+    """One codec row: the k grid without loss, or ``codec.k`` under loss (``predictor`` then
+    restores too; the hold restores nothing new for deadband)."""
+    c = rt.cfg.codec
+    w = rt.spec.weights_dir or None
+    if not lossy:
+        return run_codec(rt.reported, rt.cfg, model, predictor, "", ks=list(c.k_grid),
+                         weights_dir=w, ds=rt.dataset)
+    restorer = predictor if model == "deadband" else ""
+    return run_codec(rt.reported, rt.cfg, model, None if model == "deadband" else predictor,
+                     restorer, snr_db=c.snr_db, weights_dir=w, ds=rt.dataset)
+
+
+def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult:
+    c = rt.cfg.codec
+    ex = executor or Executor(1)
+    preds = _predictors(rt)
+    tasks = [("deadband", "zoh", False)] + [("predictive", p, False) for p in preds]
+    tasks += [("deadband", "zoh", True)] + [("deadband", p, True) for p in preds]
+    tasks += [("predictive", p, True) for p in preds]
+    vals = ex.map(point, rt.spec, tasks)
+    curves, lossy = {}, {}
+    for (m, p, is_lossy), v in zip(tasks, vals):
+        label = "deadband" if m == "deadband" and p == "zoh" else (
+            f"deadband + {p}" if m == "deadband" else f"predictive {p}")
+        if is_lossy:
+            lossy[label] = {k: v[k] for k in ("pooled", "per_activity")}
+        else:
+            curves[label] = v["by_k"]
+    return CodecResult(tuple(c.k_grid), c.k, c.snr_db, rt.cfg.link.loss.model, c.heartbeat_ms,
+                       c.k_jnd, c.samples, curves, lossy)
+
+
+@dataclass(frozen=True)
+class CodecResult:
+    key: ClassVar[str] = "codec"
+    title: ClassVar[str] = "Perceptually coded streams (deadband, predictive) with restoration"
+    k_grid: tuple[float, ...] = ()
+    k: float = 0.1
+    snr_db: float = 20.0
+    loss_model: str = "snr"
+    heartbeat_ms: int = 20
+    k_jnd: float = 0.1
+    samples: int = 0
+    curves: dict = field(default_factory=dict)     # label -> "k" -> {"pooled", "per_activity"}
+    lossy: dict = field(default_factory=dict)      # label -> {"pooled", "per_activity"}
+
+    def to_json(self) -> dict:
+        return {"k_grid": list(self.k_grid), "k": self.k, "snr_db": self.snr_db,
+                "loss_model": self.loss_model, "heartbeat_ms": self.heartbeat_ms,
+                "k_jnd": self.k_jnd, "samples": self.samples, "curves": self.curves,
+                "under_loss": self.lossy}
+
+    def table(self) -> Table:
+        rows = []
+        for label, by_k in self.curves.items():
+            for k, v in by_k.items():
+                p = v["pooled"]
+                rows.append((label, float(k), "none", p["rate_hz"], p["reduction"],
+                             p["perceptual_error"], p["outage_ms_p99"]))
+        for label, v in self.lossy.items():
+            p = v["pooled"]
+            rows.append((label, self.k, f"{self.loss_model}@{self.snr_db:g}dB", p["rate_hz"],
+                         p["reduction"], p["perceptual_error"], p["outage_ms_p99"]))
+        return Table("codec", ("codec", "k", "loss", "rate_hz", "reduction",
+                               "perceptual_error", "outage_ms_p99"), tuple(rows))
+
+    def figures(self, out: Path) -> list[Path]:
+        def draw(ax):
+            for label, by_k in self.curves.items():
+                x = [v["pooled"]["perceptual_error"] for v in by_k.values()]
+                y = [v["pooled"]["rate_hz"] for v in by_k.values()]
+                name = label.split()[-1]
+                ax.plot(x, y, "o-" if label == "deadband" else ".--",
+                        color="k" if label == "deadband" else color(name), label=label)
+            ax.set_xscale("symlog", linthresh=1e-3)
+            ax.set_xlabel(f"perceptual error (share of samples outside the JND, "
+                          f"k_jnd = {self.k_jnd:g})")
+            ax.set_ylabel("packets per second")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+
+        return [save_figure(out / "codec_rate_distortion.png", draw, size=(8, 4.5))]
+
+    def at_equal_error(self, label: str) -> float | None:
+        """Packets of ``label`` at k = ``self.k`` relative to deadband's at the same perceptual
+        error (deadband's curve interpolated); None outside deadband's range."""
+        db = self.curves.get("deadband", {})
+        mine = self.curves.get(label, {}).get(f"{self.k:g}")
+        if not db or mine is None:
+            return None
+        pts = sorted((v["pooled"]["perceptual_error"], v["pooled"]["rate_hz"])
+                     for v in db.values())
+        e = mine["pooled"]["perceptual_error"]
+        if not pts[0][0] <= e <= pts[-1][0]:
+            return None
+        rate = float(np.interp(e, [p[0] for p in pts], [p[1] for p in pts]))
+        return mine["pooled"]["rate_hz"] / rate if rate > 0 else None
+
+    def section(self, ctx: ReportContext) -> str:
+        kk = f"{self.k:g}"
+        head = ["codec", "packets/s", "reduction", "perceptual error", "at 0.05 N",
+                "outage p99 (ms)", "packets vs deadband at equal error"]
+        rows = []
+        for label, by_k in self.curves.items():
+            if kk not in by_k:
+                continue
+            p = by_k[kk]["pooled"]
+            rel = self.at_equal_error(label) if label != "deadband" else None
+            rows.append([label, f"{p['rate_hz']:.0f}", f"{p['reduction']:.1%}",
+                         f"{p['perceptual_error']:.2%}", f"{p['restoration_005']:.1%}",
+                         f"{p['outage_ms_p99']:.0f}",
+                         "-" if rel is None else f"{rel:.2f}x"])
+        lrows = [[label, f"{v['pooled']['rate_hz']:.0f}", f"{v['pooled']['lost']}",
+                  f"{v['pooled']['detected']}", f"{v['pooled']['perceptual_error']:.2%}",
+                  f"{v['pooled']['outage_ms_p99']:.0f}", f"{v['pooled']['outage_ms_max']:.0f}"]
+                 for label, v in self.lossy.items()]
+        lhead = ["codec (+ restorer)", "packets/s", "lost", "losses detected",
+                 "perceptual error", "outage p99 (ms)", "longest outage (ms)"]
+        return section(self.title,
+                       f"<h3>Without loss, k = {kk}</h3>", table(head, rows),
+                       para(self._summary()),
+                       f"<h3>Under loss ({self.loss_model} model at {self.snr_db:g} dB), "
+                       f"k = {kk}</h3>", table(lhead, lrows), para(self._loss_summary()))
+
+    def _summary(self) -> str:
+        kk = f"{self.k:g}"
+        db = self.curves.get("deadband", {}).get(kk)
+        if db is None:
+            return ""
+        p = db["pooled"]
+        lit = "; ".join(f"{n}: up to {v:.0%}" for n, v in paper.CODEC_REDUCTION.items())
+        s = (f"Deadband coding at k = {kk} sends {1 - p['reduction']:.1%} of the samples "
+             f"({p['rate_hz']:.0f} packets/s, a keep-alive every {self.heartbeat_ms} ms), "
+             f"with {1 - p['perceptual_error']:.2%} of the samples inside the JND. Published "
+             f"reductions ({lit}) are for other recordings and devices. ")
+        rel = {label: self.at_equal_error(label) for label in self.curves
+               if label != "deadband"}
+        rel = {k: v for k, v in rel.items() if v is not None}
+        if rel:
+            best = min(rel, key=rel.get)
+            verb = "fewer" if rel[best] < 1 else "more"
+            s += (f"At equal perceptual error the best predictive coder, {best}, sends "
+                  f"{abs(1 - rel[best]):.0%} {verb} packets than deadband.")
+        else:
+            s += ("No predictive coder's perceptual error at this k falls inside deadband's "
+                  "range over the k grid, so none is compared at equal error.")
+        return s
+
+    def _loss_summary(self) -> str:
+        if not self.lossy:
+            return ""
+        best = min(self.lossy, key=lambda k: self.lossy[k]["pooled"]["perceptual_error"])
+        hold = self.lossy.get("deadband", {}).get("pooled")
+        s = (f"A lost update is seen at the next arrival (a sequence gap) or an overdue "
+             f"keep-alive. The lowest perceptual error under loss is {best}'s, "
+             f"{self.lossy[best]['pooled']['perceptual_error']:.2%}")
+        if hold is not None and best != "deadband":
+            s += f" (plain deadband with the hold: {hold['perceptual_error']:.2%})"
+        return s + "."
+
+
+EXPERIMENT = Experiment("codec", "codec", "perceptually coded streams", run)

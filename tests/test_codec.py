@@ -1,0 +1,138 @@
+"""Perceptually coded streams (issue 25): deadband against a hand-computed sequence,
+predictive with the hold equals deadband exactly, a lost update is detected at the next
+arrival or an overdue keep-alive and not before, coded-stream losses equal a per-packet loop."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from xhap.codec import code, run_codec
+from xhap.codec.metrics import outside_jnd, runs, stream_metrics
+from xhap.config import Config
+from xhap.estimators import load
+from xhap.estimators.classical import ZeroOrderHold
+
+
+def _stream(x):
+    """One stream whose force is ``x`` N on the first axis, operator at rest."""
+    x = np.asarray(x, np.float32)
+    f = np.zeros((1, x.size, 3), np.float32)
+    f[0, :, 0] = x
+    return f, np.zeros((1, x.size, 6), np.float32)
+
+
+X = [1, 1, 1.05, 1.2, 1.2, 1.3, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+
+
+def test_deadband_sends_what_a_hand_computation_says():
+    """L = 2, k = 0.1, a = 0.02, keep-alive every 5 samples: 0 and 1 fill the window;
+    t = 2: |1.05 - 1| = 0.05 <= 0.12, held; t = 3: 0.2 > 0.12, sent (F_sent = 1.2); t = 5:
+    0.1 <= 0.14, held; t = 6: 0.7 > 0.14, sent; t = 11: 5 samples since 6, a keep-alive."""
+    f, o = _stream(X)
+    c = code(f, o, ZeroOrderHold(), 2, 0.1, 0.02, heartbeat=5)
+    assert np.flatnonzero(c.sent[0]).tolist() == [0, 1, 3, 6, 11]
+    shown = c.displayed[0, :, 0]
+    assert shown.tolist() == pytest.approx([1, 1, 1, 1.2, 1.2, 1.2, 0.5, 0.5, 0.5, 0.5, 0.5,
+                                            0.5, 0.5])
+    assert np.array_equal(c.arrived, c.sent) and not c.detected.any()
+
+
+def test_predictive_with_the_hold_is_deadband_exactly():
+    """The codec experiment's deadband row is predictive coding with the hold; equal on the
+    built-in sessions, with and without loss, for every k of the grid."""
+    cfg = Config()
+    from xhap.evaluation import default_split
+
+    test = default_split(cfg).test
+    for snr in (None, 16.0):
+        a = run_codec(test, cfg, "deadband", ks=[0.05, 0.1], samples=3000, snr_db=snr)
+        b = run_codec(test, cfg, "predictive", "zoh", ks=[0.05, 0.1], samples=3000,
+                      snr_db=snr)
+        assert a["by_k"] == b["by_k"]
+        assert a["by_k"]["0.1"]["pooled"]["packets"] < 3000 * len(test)
+
+
+def test_a_lost_update_is_detected_at_the_next_arrival_not_before():
+    f, o = _stream(X)
+    lost = np.zeros((1, len(X)), bool)
+    lost[0, 3] = True                       # the update of t = 3 never arrives
+    c = code(f, o, ZeroOrderHold(), 2, 0.1, 0.02, heartbeat=5, lost=lost)
+    assert np.flatnonzero(c.arrived[0]).tolist() == [0, 1, 6, 11]
+    assert np.flatnonzero(c.detected[0]).tolist() == [6]          # the gap, on arrival at 6
+    assert c.displayed[0, 3:6, 0].tolist() == [1, 1, 1]           # held, unaware
+    assert c.displayed[0, 6, 0] == pytest.approx(0.5)
+
+
+def test_a_lost_update_is_detected_by_an_overdue_keep_alive_when_nothing_else_comes():
+    x = [1, 1, 1.05, 1.2] + [1.2] * 12      # after the update at 3, only keep-alives (8, 13)
+    f, o = _stream(x)
+    lost = np.zeros((1, len(x)), bool)
+    lost[0, 3] = True
+    c = code(f, o, ZeroOrderHold(), 2, 0.1, 0.02, heartbeat=5, lost=lost)
+    assert np.flatnonzero(c.sent[0]).tolist() == [0, 1, 3, 8, 13]
+    # last arrival at 1: nothing for more than 5 samples at t = 7; the keep-alive at 8 then
+    # arrives with a gap that is already known
+    assert np.flatnonzero(c.detected[0]).tolist() == [7]
+    assert np.flatnonzero(c.restoring[0]).tolist() == [7]        # until the arrival at 8
+    assert c.displayed[0, 8, 0] == pytest.approx(1.2)
+
+
+def test_coded_stream_losses_equal_a_per_packet_loop():
+    from xhap.evaluation import default_split
+    from xhap.link.loss import loss_model
+
+    cfg = Config()
+    test = default_split(cfg).test[:2]
+    res = run_codec(test, cfg, "deadband", k=0.1, samples=4000, snr_db=14.0)
+    lm = loss_model(cfg.link)
+    want_lost = 0
+    for i, t in enumerate(test):
+        lost = set(lm.lost_steps(4000, cfg.seed, f"codec{i}", 14.0).tolist())
+        f, o = t.force[None, :4000], t.operator[None, :4000]
+        sent = code(f, o, ZeroOrderHold(), 20, 0.1, cfg.codec.a_n, 20).sent[0]
+        for s in range(20, 4000):              # the packets sent after the window's fill
+            if sent[s] and s in lost:
+                want_lost += 1
+    assert res["pooled"]["lost"] == want_lost > 0
+
+
+def test_stream_metrics_by_hand():
+    true = np.zeros((10, 3))
+    true[:, 0] = 1.0
+    shown = true.copy()
+    shown[[3, 4, 7], 0] = 1.5                 # outside 0.1 * 1 + 0.02 at 3, 4 and 7
+    sent = np.zeros(10, bool)
+    sent[[0, 1, 5]] = True
+    m = stream_metrics(shown, true, sent, 1000.0, 2, k_jnd=0.1, a=0.02)
+    assert m["samples"] == 8 and m["packets"] == 1 and m["rate_hz"] == pytest.approx(125.0)
+    assert m["perceptual_error"] == pytest.approx(3 / 8)
+    assert m["outages"] == 2 and m["outage_ms_max"] == pytest.approx(2.0)
+    assert runs(np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)).tolist() == [2, 1, 3]
+    assert outside_jnd(np.array([[1.11, 0, 0]]), np.array([[1.0, 0, 0]])).tolist() == [False]
+
+
+def test_a_learned_predictor_codes_like_any_receiver():
+    """Predictive coding with the shipped tcn runs, sends fewer packets than one per sample,
+    and its lossless display equals the sender's replica (nothing lost, nothing detected)."""
+    from xhap.evaluation import default_split
+
+    t = default_split(Config()).test[0]
+    est = load("tcn")
+    f, o = t.force[None, :1500], t.operator[None, :1500]
+    c = code(f, o, est, est.window, 0.1, 0.02, 20)
+    assert 20 < c.sent.sum() < 1500 and not c.detected.any()
+    assert np.isfinite(c.displayed).all()
+
+
+def test_codec_run_cli_json(capsys):
+    from xhap.cli.main import main
+
+    assert main(["codec", "run", "--samples", "2000", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {"packets", "rate_hz", "reduction", "perceptual_error", "outage_ms_p99",
+            "per_activity"} <= d.keys()
+    assert d["model"] == "deadband" and 0 < d["reduction"] < 1
+    assert d["packets"] == sum(v["packets"] for v in d["per_activity"].values())
