@@ -282,6 +282,10 @@ class CodecConfig:
     predictors: tuple[str, ...] = ()
     samples: int = field(default=5_000, metadata=_range(0, 10**9))
     snr_db: float = field(default=20.0, metadata=_range(-50.0, 100.0))
+    # the codec experiment's minimum SNR: loss-induced outage share (outside the JND under
+    # loss, inside without) at most this, bisected to search_tol_db
+    outage_target: float = field(default=1e-3, metadata=_range(0.0, 1.0, lo_open=True))
+    search_tol_db: float = field(default=0.1, metadata=_range(1e-3, 5.0))
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from ..errors import XhapError, warn
 from .common import add_config_arg, add_json_arg, add_world_arg, config_from, emit, finite
 
 
@@ -32,10 +35,7 @@ def register(sub) -> None:
 
 
 def run_codec_cmd(args) -> int:
-    from pathlib import Path
-
     from ..codec import run_codec
-    from ..errors import XhapError, warn
 
     if args.samples < 0:
         raise XhapError(f"--samples must be >= 0, got {args.samples}")

@@ -14,13 +14,20 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..codec import run_codec
+from ..codec import receivers, run_codec
+from ..codec.search import OutageSearch
+from ..estimators import get
+from ..link.loss import loss_model
 from ..plotting import save_figure
-from ..report import paper
+from ..report import compare, paper
 from ..report.figures import color
 from ..report.html import para, section, table
 from .base import Experiment, ReportContext, Table
 from .runtime import Executor, Runtime
+
+
+def _sd(v) -> float:
+    return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
 
 
 def _predictors(rt: Runtime) -> list[str]:
@@ -42,24 +49,54 @@ def point(rt: Runtime, model: str, predictor: str, lossy: bool) -> dict:
                      restorer, snr_db=c.snr_db, weights_dir=w, ds=rt.dataset)
 
 
-def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult:
+def search_point(rt: Runtime, model: str, predictor: str, seed_index: int) -> float:
+    """The minimum SNR of one codec row for the loss-induced outage target, one seed."""
     c = rt.cfg.codec
+    w = rt.spec.weights_dir or None
+    pname = None if model == "deadband" else predictor
+    rname = predictor if model == "deadband" else ""
+    pred, rest, L, _ = receivers(rt.cfg, model, pname, rname, w, rt.dataset)
+    n = c.samples
+    traces = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in rt.reported]
+    s = OutageSearch(traces, rt.cfg, pred, rest, L, c.k)
+    return s.min_snr(c.outage_target, seed_index, c.search_tol_db)
+
+
+def _label(model: str, p: str) -> str:
+    return "deadband" if model == "deadband" and p == "zoh" else (
+        f"deadband + {p}" if model == "deadband" else f"predictive {p}")
+
+
+def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult:
+    c, E = rt.cfg.codec, rt.cfg.experiments
     ex = executor or Executor(1)
     preds = _predictors(rt)
     tasks = [("deadband", "zoh", False)] + [("predictive", p, False) for p in preds]
     tasks += [("deadband", "zoh", True)] + [("deadband", p, True) for p in preds]
     tasks += [("predictive", p, True) for p in preds]
     vals = ex.map(point, rt.spec, tasks)
+    # the minimum SNR, for the receivers that are not learned (a learned predictor sample by
+    # sample is minutes per trial SNR): deadband with the hold and with each as restorer, and
+    # predictive coding with each
+    quick = [p for p in preds if get(p).kind != "learned"]
+    rows = [("deadband", "zoh")] + [("deadband", p) for p in quick]
+    rows += [("predictive", p) for p in quick]
+    snr = {}
+    if loss_model(rt.cfg.link).snr_driven:
+        stasks = [(m, p, s) for m, p in rows for s in range(E.seeds)]
+        got = ex.map(search_point, rt.spec, stasks)
+        for (m, p, _s), v in zip(stasks, got):
+            snr.setdefault(_label(m, p), []).append(float(v))
     curves, lossy = {}, {}
     for (m, p, is_lossy), v in zip(tasks, vals):
-        label = "deadband" if m == "deadband" and p == "zoh" else (
-            f"deadband + {p}" if m == "deadband" else f"predictive {p}")
+        label = _label(m, p)
         if is_lossy:
             lossy[label] = {k: v[k] for k in ("pooled", "per_activity")}
         else:
             curves[label] = v["by_k"]
     return CodecResult(tuple(c.k_grid), c.k, c.snr_db, rt.cfg.link.loss.model, c.heartbeat_ms,
-                       c.k_jnd, c.samples, curves, lossy)
+                       c.k_jnd, c.samples, curves, lossy, c.outage_target, rt.cfg.search.lo_db,
+                       snr)
 
 
 @dataclass(frozen=True)
@@ -75,12 +112,19 @@ class CodecResult:
     samples: int = 0
     curves: dict = field(default_factory=dict)     # label -> "k" -> {"pooled", "per_activity"}
     lossy: dict = field(default_factory=dict)      # label -> {"pooled", "per_activity"}
+    outage_target: float = 1e-3
+    lo_db: float = -10.0
+    min_snr: dict = field(default_factory=dict)    # label -> [per seed] dB
 
     def to_json(self) -> dict:
         return {"k_grid": list(self.k_grid), "k": self.k, "snr_db": self.snr_db,
                 "loss_model": self.loss_model, "heartbeat_ms": self.heartbeat_ms,
                 "k_jnd": self.k_jnd, "samples": self.samples, "curves": self.curves,
-                "under_loss": self.lossy}
+                "under_loss": self.lossy, "outage_target": self.outage_target,
+                "min_snr": {k: {"per_seed_db": v, "mean_db": float(np.mean(v)),
+                                "spread_db": _sd(v),
+                                "at_lo_bound": any(x <= self.lo_db for x in v)}
+                            for k, v in self.min_snr.items()}}
 
     def table(self) -> Table:
         rows = []
@@ -148,11 +192,30 @@ class CodecResult:
                  for label, v in self.lossy.items()]
         lhead = ["codec (+ restorer)", "packets/s", "lost", "losses detected",
                  "perceptual error", "outage p99 (ms)", "longest outage (ms)"]
-        return section(self.title,
-                       f"<h3>Without loss, k = {kk}</h3>", table(head, rows),
-                       para(self._summary()),
-                       f"<h3>Under loss ({self.loss_model} model at {self.snr_db:g} dB), "
-                       f"k = {kk}</h3>", table(lhead, lrows), para(self._loss_summary()))
+        parts = [f"<h3>Without loss, k = {kk}</h3>", table(head, rows), para(self._summary()),
+                 f"<h3>Under loss ({self.loss_model} model at {self.snr_db:g} dB), "
+                 f"k = {kk}</h3>", table(lhead, lrows), para(self._loss_summary())]
+        if self.min_snr:
+            srows = [[label, ("≤ " if any(x <= self.lo_db for x in v) else "")
+                      + f"{np.mean(v):.2f} ± {_sd(v):.2f}"] for label, v in self.min_snr.items()]
+            parts += [f"<h3>Minimum SNR for a loss-induced outage share <= "
+                      f"{self.outage_target:g}, k = {kk}</h3>",
+                      table(["codec (+ restorer)", "min SNR (dB, mean ± std over seeds)"],
+                            srows), para(self._snr_summary())]
+        return section(self.title, *parts)
+
+    def _snr_summary(self) -> str:
+        hold = self.min_snr.get("deadband")
+        others = {k: v for k, v in self.min_snr.items() if k != "deadband"}
+        if not hold or not others:
+            return ""
+        best = min(others, key=lambda k: np.mean(others[k]))
+        gain = float(np.mean(hold) - np.mean(others[best]))
+        spread = compare.combined(_sd(hold), _sd(others[best]))
+        verb = "lower" if gain > 0 else "higher"
+        sure = ("more than" if abs(gain) > spread else "within")
+        return (f"The lowest minimum SNR is {best}'s, {abs(gain):.2f} dB {verb} than plain "
+                f"deadband with the hold ({sure} the combined seed spread of {spread:.2f} dB).")
 
     def _summary(self) -> str:
         kk = f"{self.k:g}"
