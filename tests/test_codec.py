@@ -155,3 +155,58 @@ def test_the_outage_search_finds_the_edge_a_naive_scan_finds():
     first = grid[next(i for i, v in enumerate(shares) if v <= 1e-3)]
     got = s.min_snr(1e-3, 0, tol_db=0.01)
     assert first - 0.25 - 0.01 <= got <= first + 0.01
+
+
+def _naive_delayed(cost, sends, capacity):
+    """Per packet, slot by slot: a FIFO queue of (remaining cost, slot, user)."""
+    queue, late, total = [], 0, 0
+    for t in range(sends.shape[1]):
+        for u in range(sends.shape[0]):
+            if sends[u, t]:
+                queue.append([float(cost[u]), t])
+                total += 1
+        room = capacity
+        while queue and room > 0:
+            take = min(room, queue[0][0])
+            queue[0][0] -= take
+            room -= take
+            if queue[0][0] <= 1e-12:
+                if queue[0][1] < t:
+                    pass                        # finished late: counted when it missed
+                queue.pop(0)
+        late += sum(1 for q in queue if q[1] == t)   # packets of slot t not done by its end
+    return late / total if total else 0.0
+
+
+def test_the_slot_scheduler_matches_a_per_packet_queue():
+    from xhap.codec.capacity import delayed_share
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        n, T = int(rng.integers(1, 12)), int(rng.integers(5, 40))
+        cost = rng.integers(1, 6, n).astype(float)
+        sends = rng.random((n, T)) < rng.uniform(0.1, 0.9)
+        C = float(rng.integers(3, 20))
+        assert delayed_share(cost, sends, C) == pytest.approx(_naive_delayed(cost, sends, C))
+
+
+def test_coded_admission_reduces_to_the_uncoded_one_when_everyone_always_sends():
+    from xhap.codec.capacity import admitted_coded
+    from xhap.experiments.capacity_model import admitted
+
+    rng = np.random.default_rng(4)
+    snrs = rng.uniform(0, 40, 300)
+    req = (30.0, 22.0, 15.0)
+    per_copy, band = 213, 20e6
+    from xhap.experiments.capacity_model import copies_needed
+
+    copies = copies_needed(snrs, req)
+    cost = np.sort(copies[copies > 0]).astype(float) * per_copy
+    always = np.ones((cost.size, 50), bool)
+    assert admitted_coded(cost, always, band * 1e-3, 0.0) == admitted(snrs, req, band, per_copy)
+    # a user sending one slot in ten, the users spread over the ten: every served user fits
+    sparse = np.zeros((cost.size, 50), bool)
+    for u in range(cost.size):
+        sparse[u, u % 10::10] = True
+    assert admitted_coded(cost, sparse, band * 1e-3, 0.0) == cost.size > 2 * admitted(
+        snrs, req, band, per_copy)

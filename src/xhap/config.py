@@ -286,6 +286,10 @@ class CodecConfig:
     # loss, inside without) at most this, bisected to search_tol_db
     outage_target: float = field(default=1e-3, metadata=_range(0.0, 1.0, lo_open=True))
     search_tol_db: float = field(default=0.1, metadata=_range(1e-3, 5.0))
+    # capacity with coded traffic: users dropped per cell (more than experiments.capacity_users:
+    # coded users cost a fraction of a slot), and the share of packets that may miss their slot
+    capacity_users: int = field(default=1500, metadata=_range(1, 10**6))
+    delay_target: float = field(default=1e-3, metadata=_range(0.0, 1.0))
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,17 @@ def _send(f, p, k, a):
 def code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a: float = 0.02,
          heartbeat: int = 20, lost: np.ndarray | None = None, restorer=None,
          k_vel: float = 0.0) -> Coded:
+    """Code S streams sample by sample; see :func:`_code` for the arguments. An unstable
+    predictor may overflow on its way to a non-finite estimate (then replaced by the hold):
+    numpy's overflow warnings are silenced here, not errors."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _code(force, operator, predictor, window, k, a, heartbeat, lost, restorer,
+                     k_vel)
+
+
+def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a: float = 0.02,
+          heartbeat: int = 20, lost: np.ndarray | None = None, restorer=None,
+          k_vel: float = 0.0) -> Coded:
     """Code S streams sample by sample (batched across the streams).
 
     Args:

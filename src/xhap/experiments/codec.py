@@ -14,15 +14,18 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..codec import receivers, run_codec
+from ..codec import capacity as cc
+from ..codec import code, receivers, run_codec
 from ..codec.search import OutageSearch
+from ..config import rng_for
 from ..estimators import get
 from ..link.loss import loss_model
 from ..plotting import save_figure
 from ..report import compare, paper
 from ..report.figures import color
 from ..report.html import para, section, table
-from .base import Experiment, ReportContext, Table
+from . import capacity_model as cm
+from .base import BASELINE, Experiment, ReportContext, Table
 from .runtime import Executor, Runtime
 
 
@@ -62,6 +65,34 @@ def search_point(rt: Runtime, model: str, predictor: str, seed_index: int) -> fl
     return s.min_snr(c.outage_target, seed_index, c.search_tol_db)
 
 
+def capacity_point(rt: Runtime, cap, drop: int) -> dict:
+    """Uncoded and deadband-coded (k = ``codec.k``) users admitted in one drop of
+    ``codec.capacity_users`` users at the capacity experiment's headline radius (its largest
+    where it has none) and the channel's bandwidth, each user on the copies the baseline (no
+    restoration) needs at its SNR."""
+    cfg, c = rt.cfg, rt.cfg.codec
+    radius = cap.headline_radius_m or cap.radii_m[-1]
+    req = cap.models[BASELINE].min_snr_per_copies_db
+    per_copy = cm.res_per_copy(cfg.link)
+    band = cfg.coverage.bandwidth_hz
+    many = cfg.replace(**{"experiments.capacity_users": c.capacity_users})
+    snrs = cm.drop_snrs(many, drop, radius)
+    copies = cm.copies_needed(snrs, req)
+    cost = np.sort(copies[copies > 0]).astype(np.float64) * per_copy
+    n = int(c.samples)
+    traces = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in rt.reported]
+    pred, _, L, _ = receivers(cfg, "deadband")
+    T = min(len(t) for t in traces)
+    out = code(np.stack([t.force[:T] for t in traces]), np.stack([t.operator[:T] for t in traces]),
+               pred, L, c.k, c.a_n, c.heartbeat_ms)
+    sends = cc.user_sends([m[L:] for m in out.sent], cost.size,
+                          rng_for(cfg.seed, "codec-capacity", drop))
+    coded = cc.admitted_coded(cost, sends, cm.band_res(band), c.delay_target)
+    return {"uncoded": cm.admitted(snrs, req, band, per_copy), "coded": coded,
+            "served": int(cost.size), "rate": float(sends.mean()),
+            "delayed": cc.delayed_share(cost[:coded], sends[:coded], cm.band_res(band))}
+
+
 def _label(model: str, p: str) -> str:
     return "deadband" if model == "deadband" and p == "zoh" else (
         f"deadband + {p}" if model == "deadband" else f"predictive {p}")
@@ -87,6 +118,14 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
         got = ex.map(search_point, rt.spec, stasks)
         for (m, p, _s), v in zip(stasks, got):
             snr.setdefault(_label(m, p), []).append(float(v))
+    capacity = {}
+    cap = (done or {}).get("capacity")
+    if cap is not None and BASELINE in cap.models:
+        got = ex.map(capacity_point, rt.spec, [(cap, k) for k in range(E.capacity_drops)])
+        capacity = {k: [g[k] for g in got] for k in got[0]} if got else {}
+        capacity.update(radius_m=cap.headline_radius_m or cap.radii_m[-1],
+                        bandwidth_mhz=rt.cfg.coverage.bandwidth_hz / 1e6,
+                        users=c.capacity_users, delay_target=c.delay_target)
     curves, lossy = {}, {}
     for (m, p, is_lossy), v in zip(tasks, vals):
         label = _label(m, p)
@@ -96,7 +135,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
             curves[label] = v["by_k"]
     return CodecResult(tuple(c.k_grid), c.k, c.snr_db, rt.cfg.link.loss.model, c.heartbeat_ms,
                        c.k_jnd, c.samples, curves, lossy, c.outage_target, rt.cfg.search.lo_db,
-                       snr)
+                       snr, capacity)
 
 
 @dataclass(frozen=True)
@@ -115,6 +154,7 @@ class CodecResult:
     outage_target: float = 1e-3
     lo_db: float = -10.0
     min_snr: dict = field(default_factory=dict)    # label -> [per seed] dB
+    capacity: dict = field(default_factory=dict)   # per drop: uncoded, coded, ... (+ setup)
 
     def to_json(self) -> dict:
         return {"k_grid": list(self.k_grid), "k": self.k, "snr_db": self.snr_db,
@@ -124,7 +164,8 @@ class CodecResult:
                 "min_snr": {k: {"per_seed_db": v, "mean_db": float(np.mean(v)),
                                 "spread_db": _sd(v),
                                 "at_lo_bound": any(x <= self.lo_db for x in v)}
-                            for k, v in self.min_snr.items()}}
+                            for k, v in self.min_snr.items()},
+                "capacity": self.capacity}
 
     def table(self) -> Table:
         rows = []
@@ -202,7 +243,25 @@ class CodecResult:
                       f"{self.outage_target:g}, k = {kk}</h3>",
                       table(["codec (+ restorer)", "min SNR (dB, mean ± std over seeds)"],
                             srows), para(self._snr_summary())]
+        if self.capacity:
+            parts.append(para(self._capacity_summary()))
         return section(self.title, *parts)
+
+    def _capacity_summary(self) -> str:
+        c = self.capacity
+        un, co = np.mean(c["uncoded"]), np.mean(c["coded"])
+        full = sum(a >= b for a, b in zip(c["coded"], c["served"]))
+        s = (f"Capacity with coded traffic (deadband, k = {self.k:g}; {c['users']} users "
+             f"dropped per cell at r = {c['radius_m']:g} m, {c['bandwidth_mhz']:g} MHz, "
+             f"{len(c['coded'])} drops; a per-1-ms scheduler, at most "
+             f"{c['delay_target']:g} of the packets past their slot): {co:.0f} users against "
+             f"{un:.0f} uncoded ({co / un:.1f}x), the coded users sending "
+             f"{np.mean(c['rate']):.1%} of the slots; the delayed share at that load "
+             f"{np.mean(c['delayed']):.1e}.")
+        if full:
+            s += (f" In {full} of the drops every served user was admitted: there the coded "
+                  f"capacity is set by the users dropped, a lower bound.")
+        return s
 
     def _snr_summary(self) -> str:
         hold = self.min_snr.get("deadband")
