@@ -199,7 +199,9 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                         (["--seconds", "0"], "must be >="),
                         (["--threshold", "-1"], "must be >"),
                         (["--model", "zoh", "--backend", "native"], "runs on numpy"),
-                        (["--data", str(f / "nowhere")], "no such dataset")],
+                        (["--data", str(f / "nowhere")], "no such dataset"),
+                        (["--codec", "zip"], "invalid choice"),
+                        (["--codec", "deadband", "--k", "-0.1"], "must be >=")],
         "config show": [(["--config", str(f / "bad.toml")], "link.rho"),
                         (["--config", str(f / "dir")], "cannot read")],
     }

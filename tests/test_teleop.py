@@ -5,6 +5,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -133,3 +134,51 @@ def test_summary_by_hand():
     assert (s["lost"], s["estimated"], s["restored"]) == (3, 2, 1)
     assert s["effective_plr"] == 2 / 5 and s["restoration_rate"] == 1 / 3
     assert s["late_packets"] == 1 and s["estimator_latency_p50_us"] == 20.0
+
+
+def test_coded_wire_round_trip():
+    b = wire.encode_coded(70_000, 123, True, 987654321, (0.5, -1.25, 3.0))
+    assert len(b) == wire.SIZE == 32
+    assert wire.decode_coded(b) == (70_000, 123, True, (0.5, -1.25, 3.0))
+    assert wire.tick_of(b) == 70_000 == wire.tick_of(wire.encode(70_000, 1, (0, 0, 0)))
+    with pytest.raises(wire.BadPacket):
+        wire.decode(b)                        # a version-1 receiver refuses a coded packet
+    assert wire.tick_of(b[:-1]) == -1
+
+
+def test_the_coded_receiver_replays_the_offline_coder():
+    """The operator's receiver (``_replay``, the code the UDP loop runs per tick) given the
+    offline coder's arrivals displays exactly what the coder displays."""
+    from xhap.codec import code
+    from xhap.estimators import load
+    from xhap.realtime.coded import _replay
+    from xhap.traces.dataset import _one
+
+    tr = _one(("dyn_push", 0, 3, 6.0)).slice(1000, 3000)
+    f, o = tr.force.astype(np.float32), tr.operator.astype(np.float32)
+    lost = gilbert_elliott(2000, np.random.default_rng(2), p_gb=0.02, p_bg=0.3)
+    lost[:20] = False
+    for pred, rest in ((ZeroOrderHold(), load("kalman")), (load("ridge"), None)):
+        c = code(f[None], o[None], pred, 20, 0.1, 0.02, 20, lost[None], rest)
+        packets = np.cumsum(c.sent[0]) - 1
+        values = np.where(c.arrived[0][:, None], f, 0).astype(np.float32)
+        shown = _replay(f[:20], 2000, o, pred, rest, 20, 20, c.arrived[0], values, packets,
+                        c.keepalive[0])
+        assert np.array_equal(shown, c.displayed[0])
+        assert c.detected.sum() > 0
+
+
+def test_coded_demo_online_equals_offline():
+    from xhap.estimators import load
+    from xhap.realtime.coded import demo_coded
+    from xhap.traces.dataset import _one
+
+    tr = _one(("dyn_push", 0, 3, 6.0)).slice(1000, 2500)
+    drop = gilbert_elliott(1500, np.random.default_rng(1), p_gb=0.01, p_bg=0.3)
+    res = demo_coded(tr, ZeroOrderHold(), load("kalman"), 20, drop, 0.1, 0.02, 20, 0.1,
+                     slack_s=0.02)
+    assert res["online_equals_offline"]
+    assert res["sent"] == res["scheduled"] < 1500 * 0.5         # coded: far fewer packets
+    assert res["received"] + res["dropped_by_emulator"] + res["deadline_misses"] == res["sent"]
+    assert res["perceptual_error"] == res["offline_perceptual_error"]
+    assert res["datagrams"]["malformed"] == 0

@@ -160,6 +160,12 @@ def register(sub) -> None:
     _backend_arg(p)
     p.add_argument("--threshold", type=finite("--threshold", 0.0, 100.0, lo_open=True),
                    default=0.1)
+    p.add_argument("--codec", choices=["none", "deadband", "predictive"], default=None,
+                   help="send a perceptually coded stream (codec.model; docs/codec.md): "
+                        "deadband (--model restores once a loss is known) or predictive "
+                        "(--model predicts); default none, a packet per ms")
+    p.add_argument("--k", type=finite("--k", 0.0, 10.0), help="the codec's Weber fraction "
+                   "(codec.k)")
     add_json_arg(p)
     _common(p)
     p.set_defaults(func=run_demo)
@@ -221,6 +227,20 @@ def run_demo(args) -> int:
     est, backend = _estimator(args, ds)
     tr = _trace(args, ds)
     drop = _loss_mask(args, len(tr))
+    cfg = config_from(args, **{"codec.model": args.codec, "codec.k": args.k})
+    if cfg.codec.model != "none":
+        from ..estimators.classical import ZeroOrderHold
+        from ..realtime.coded import demo_coded
+
+        c = cfg.codec
+        deadband = c.model == "deadband"
+        pred = ZeroOrderHold() if deadband else est
+        rest = est if deadband and args.model != "zoh" else None
+        res = {"backend": backend, "codec": c.model, "k": c.k,
+               **demo_coded(tr, pred, rest, _window(args, est), drop, c.k, c.a_n,
+                            c.heartbeat_ms, c.k_jnd)}
+        emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
+        return 0
     res = {"backend": backend, **demo(tr, est, _window(args, est), drop,
                                       args.threshold, spin=args.spin)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])

@@ -49,6 +49,7 @@ class Coded:
         detected: [S, T] bool, the receiver learns at t that something was lost (a sequence
             gap on an arrival, or an overdue keep-alive).
         restoring: [S, T] bool, the receiver displays the restorer's estimate at t.
+        keepalive: [S, T] bool, the packet sent at t is a keep-alive (flagged as one).
     """
 
     displayed: np.ndarray
@@ -56,6 +57,7 @@ class Coded:
     arrived: np.ndarray
     detected: np.ndarray
     restoring: np.ndarray
+    keepalive: np.ndarray | None = None
 
 
 def _finite(pred, fallback) -> np.ndarray:
@@ -82,6 +84,58 @@ def code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a: 
                      k_vel)
 
 
+class CodedReceiver:
+    """The receiver of S coded streams, one sample at a time: what the offline coder and the
+    UDP demo's operator both run (so the two display the same forces for the same arrivals).
+
+    Per sample t: :meth:`window` is what its predictor reads (the last L displayed values,
+    restarted flat on a resync); the caller predicts ``est`` from it and hands the sample's
+    arrivals to :meth:`step`, which detects losses, restores, and records the display."""
+
+    def __init__(self, first: np.ndarray, T: int, heartbeat: int, restorer=None):
+        """``first``: [S, L, 3] the window's fill (taken as delivered); T: samples."""
+        S, L, _ = first.shape
+        self.L, self.heartbeat, self.restorer = L, int(heartbeat), restorer
+        self.disp = np.zeros((S, T, 3), np.float32)
+        self.disp[:, :L] = first
+        self.hist = self.disp.copy()
+        self.arrived = np.zeros((S, T), bool)
+        self.arrived[:, :L] = True
+        self.detected = np.zeros((S, T), bool)
+        self.restoring = np.zeros((S, T), bool)
+        self.got = np.full(S, L - 1)            # the last arrival
+        self.seen_seq = np.full(S, L - 1)       # and its sequence number
+        self.knows = np.zeros(S, bool)          # a loss detected, not yet resynced
+
+    def window(self, t: int) -> np.ndarray:
+        return self.hist[:, t - self.L:t]
+
+    def step(self, t: int, est: np.ndarray, arr: np.ndarray, value: np.ndarray,
+             seq: np.ndarray, keepalive: np.ndarray, operator: np.ndarray) -> np.ndarray:
+        """Sample t: ``est`` [S, 3] the predictor's estimate from :meth:`window`; ``arr`` [S]
+        a packet arrived, with ``value`` [S, 3], sequence number ``seq`` [S] and its
+        keep-alive flag; ``operator`` [S, L, 6] the operator window (for the restorer).
+        Returns the displayed forces [S, 3]."""
+        self.arrived[:, t] = arr
+        gap = arr & (seq > self.seen_seq + 1)                  # a sequence gap on arrival
+        overdue = ~arr & (t - self.got > self.heartbeat)       # a keep-alive missed
+        self.detected[:, t] = (gap | overdue) & ~self.knows    # when it learns of a loss
+        self.knows = (self.knows | overdue) & ~arr
+        if self.knows.any() and self.restorer is not None:
+            est = np.where(self.knows[:, None], _finite(
+                self.restorer.predict(self.window(t), operator), self.hist[:, t - 1]), est)
+        self.restoring[:, t] = self.knows
+        shown = np.where(arr[:, None], value, est)
+        self.disp[:, t] = shown
+        self.hist[:, t] = shown
+        flat = gap | (arr & keepalive)          # resynced after a loss, or a keep-alive
+        if flat.any():
+            self.hist[flat, t - self.L:t] = value[flat][:, None]
+        self.got = np.where(arr, t, self.got)
+        self.seen_seq = np.where(arr, seq, self.seen_seq)
+        return shown
+
+
 def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a: float = 0.02,
           heartbeat: int = 20, lost: np.ndarray | None = None, restorer=None,
           k_vel: float = 0.0) -> Coded:
@@ -105,25 +159,20 @@ def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a:
     lossy = lost is not None and bool(np.any(lost))
     rep = np.zeros_like(force)            # the sender's replica of the display
     rep[:, :L] = force[:, :L]
-    disp = rep.copy()                     # what the receiver displays, as it displays it
-    hist = rep.copy() if lossy else rep   # what its predictor reads (restarted on a resync)
+    disp = rep.copy()                     # the display, when nothing is lost
     sent = np.zeros((S, T), bool)
     sent[:, :L] = True
-    last = np.full(S, L - 1)             # the sender's last packet
-    arrived = sent.copy()                # the window's fill is taken as delivered
-    detected = np.zeros((S, T), bool)
-    restoring = np.zeros((S, T), bool)
-    got = np.full(S, L - 1)              # the receiver's last arrival
-    seen_seq = np.full(S, L - 1)         # and its sequence number
-    seq = np.full(S, L - 1)              # the sender's last sequence number
-    knows = np.zeros(S, bool)                            # a loss detected, not yet resynced
-    rest = restorer if restorer is not None else predictor
+    keep = np.zeros((S, T), bool)         # the keep-alives among them
+    last = np.full(S, L - 1)              # the sender's last packet
+    seq = np.full(S, L - 1)               # and its sequence number
+    rest = restorer if restorer is not None and restorer is not predictor else None
+    rx = CodedReceiver(force[:, :L], T, heartbeat, rest) if lossy else None
     for t in range(L, T):
         o = operator[:, t - L + 1:t + 1]
         if lossy:                       # the replica's and the receiver's predictions at once
             both = _finite(predictor.predict(
-                np.concatenate([rep[:, t - L:t], hist[:, t - L:t]]), np.concatenate([o, o])),
-                np.concatenate([rep[:, t - 1], hist[:, t - 1]]))
+                np.concatenate([rep[:, t - L:t], rx.window(t)]), np.concatenate([o, o])),
+                np.concatenate([rep[:, t - 1], rx.hist[:, t - 1]]))
             p, est = both[:S], both[S:]
         else:
             p = _finite(predictor.predict(rep[:, t - L:t], o), rep[:, t - 1])
@@ -131,31 +180,17 @@ def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a:
         upd = _send(force[:, t], p, kt, a)
         ka = ~upd & (t - last >= heartbeat)           # a keep-alive (flagged in the packet)
         s = upd | ka
-        sent[:, t] = s
+        sent[:, t], keep[:, t] = s, ka
         rep[:, t] = np.where(s[:, None], force[:, t], p)
         if ka.any():                    # both sides restart their windows flat at it
             rep[ka, t - L:t] = force[ka, t][:, None]
         last = np.where(s, t, last)
         seq = seq + s
         if not lossy:                   # the receiver is the replica
-            arrived[:, t] = s
             disp[:, t] = rep[:, t]
             continue
-        arr = s & ~lost[:, t]
-        arrived[:, t] = arr
-        gap = arr & (seq > seen_seq + 1)                  # a sequence gap on arrival
-        overdue = ~arr & (t - got > heartbeat)            # a keep-alive missed
-        detected[:, t] = (gap | overdue) & ~knows        # the moment it learns of a loss
-        knows = (knows | overdue) & ~arr
-        if knows.any() and rest is not predictor:
-            est = np.where(knows[:, None],
-                           _finite(rest.predict(hist[:, t - L:t], o), hist[:, t - 1]), est)
-        restoring[:, t] = knows
-        disp[:, t] = np.where(arr[:, None], force[:, t], est)
-        hist[:, t] = disp[:, t]
-        flat = gap | (arr & ka)          # resynced after a loss, or a keep-alive
-        if flat.any():
-            hist[flat, t - L:t] = force[flat, t][:, None]
-        got = np.where(arr, t, got)
-        seen_seq = np.where(arr, seq, seen_seq)
-    return Coded(disp, sent, arrived, detected, restoring)
+        rx.step(t, est, s & ~lost[:, t], force[:, t], seq, ka, o)
+    if not lossy:
+        z = np.zeros((S, T), bool)
+        return Coded(disp, sent, sent.copy(), z, z.copy(), keep)
+    return Coded(rx.disp, sent, rx.arrived, rx.detected, rx.restoring, keep)

@@ -3,10 +3,11 @@ the teleoperator, so that the operator's loop shares no interpreter with them.
 
     python -m xhap.realtime.peer --npz FILE --to HOST:PORT
 
-``FILE`` holds ``force`` [n, 3] and ``drop`` [n]. Line protocol on stdin/stdout: the peer
-prints ``ready HOST PORT`` (the emulator's address), reads ``t0 SECONDS`` (CLOCK_MONOTONIC,
-one clock for every process on the machine; ``stop`` to quit), sends, and prints one JSON line
-``{"sent": n, "stats": {...}}``.
+``FILE`` holds ``force`` [n, 3] and ``drop`` [n], and for a coded stream ``sent`` and
+``keepalive`` [n] (the coder's schedule, :mod:`xhap.realtime.coded`). Line protocol on
+stdin/stdout: the peer prints ``ready HOST PORT`` (the emulator's address), reads ``t0
+SECONDS`` (CLOCK_MONOTONIC, one clock for every process on the machine; ``stop`` to quit),
+sends, and prints one JSON line ``{"sent": n, "stats": {...}}``.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import time
 
 import numpy as np
 
+from .coded import serve_coded
 from .teleop import emulate, serve
 
 
@@ -32,6 +34,8 @@ def main(argv=None) -> int:
     with np.load(args.npz) as z:
         force = np.asarray(z["force"], np.float32)
         drop = np.asarray(z["drop"], bool)
+        coded = (np.asarray(z["sent"], bool), np.asarray(z["keepalive"], bool)) \
+            if "sent" in z.files else None
     em_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     em_sock.bind(("127.0.0.1", 0))
     stop = threading.Event()
@@ -45,7 +49,10 @@ def main(argv=None) -> int:
     try:
         word, _, value = sys.stdin.readline().partition(" ")
         if word == "t0":
-            sent = serve(force, em_sock.getsockname(), float(value), stop)
+            if coded is None:
+                sent = serve(force, em_sock.getsockname(), float(value), stop)
+            else:
+                sent = serve_coded(force, *coded, em_sock.getsockname(), float(value), stop)
             time.sleep(0.05)                # let the emulator forward what is in flight
     finally:
         stop.set()

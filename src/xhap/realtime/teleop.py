@@ -115,10 +115,7 @@ def emulate(sock: socket.socket, dest: tuple[str, int], drop: np.ndarray,
                 data, _ = sock.recvfrom(2048)
             except TimeoutError:
                 continue
-            try:
-                seq = wire.decode(data)[0]
-            except wire.BadPacket:
-                seq = -1
+            seq = wire.tick_of(data)            # either version
             if 0 <= seq < drop.size and drop[seq]:
                 stats["dropped"] += 1
                 continue
