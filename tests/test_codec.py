@@ -210,3 +210,32 @@ def test_coded_admission_reduces_to_the_uncoded_one_when_everyone_always_sends()
         sparse[u, u % 10::10] = True
     assert admitted_coded(cost, sparse, band * 1e-3, 0.0) == cost.size > 2 * admitted(
         snrs, req, band, per_copy)
+
+
+def test_evaluate_codec_columns_match_the_coder(capsys):
+    """``xhap evaluate --codec predictive``: the hold as predictor is deadband coding, so its
+    row equals ``run_codec(..., "deadband")`` on the same sessions."""
+    from xhap.cli.main import main
+    from xhap.evaluation import default_split
+
+    assert main(["evaluate", "--models", "zoh,linear", "--codec", "predictive",
+                 "--horizon-stride", "0", "--no-cache", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["models"]
+    cfg = Config()
+    want = run_codec(default_split(cfg).test, cfg, "deadband")["pooled"]
+    assert got["zoh"]["codec"]["rate_hz"] == want["rate_hz"]
+    assert got["zoh"]["codec"]["perceptual_error"] == want["perceptual_error"]
+    assert got["linear"]["codec"]["rate_hz"] != want["rate_hz"]
+
+
+def test_the_codec_experiment_studies_one_codec_when_asked():
+    from xhap.experiments import Executor, Runtime
+    from xhap.experiments import codec as ex
+
+    cfg = Config().replace(**{"codec.model": "predictive", "codec.samples": 600,
+                              "codec.k_grid": [0.1], "experiments.seeds": 1,
+                              "experiments.estimators": ["zoh", "linear"]})
+    res = ex.run(Runtime.create(cfg), Executor(1))
+    assert set(res.curves) == {"deadband", "predictive linear"}
+    assert set(res.lossy) == {"deadband", "predictive linear"}       # no deadband + linear
+    assert set(res.min_snr) == {"deadband", "predictive linear"}

@@ -80,6 +80,10 @@ def register(sub) -> None:
     p.add_argument("--horizon-stride", type=int, default=100, metavar="N",
                    help="bursts of 50 losses from every N-th test window for the error against "
                         "the steps since the last packet (0: skip)")
+    p.add_argument("--codec", choices=["none", "deadband", "predictive"], default=None,
+                   help="also code the test sessions (codec.model; docs/codec.md) with each "
+                        "model as the predictor (predictive) or the restorer (deadband, under "
+                        "loss at codec.snr_db): its packets/s and perceptual error")
     add_no_cache_arg(p)
     add_data_arg(p)
     add_json_arg(p)
@@ -151,7 +155,7 @@ def run_evaluate(args) -> int:
     if args.models is not None and not args.models.replace(",", "").strip():
         raise XhapError("--models names no model")
     names = resolve(args.models.split(",") if args.models is not None else None, "--models")
-    cfg = config_from(args, **data_override(args))
+    cfg = config_from(args, **data_override(args), **{"codec.model": args.codec})
     if args.out:
         check_run_folder(args.out, args.force)     # refused before the work, not after it
     ds = open_dataset(cfg)
@@ -185,6 +189,8 @@ def run_evaluate(args) -> int:
             m["horizon"] = horizon_scores(cache, e, ds.split.test, on_test, L,
                                           args.horizon_stride)
         models[n] = m
+    if cfg.codec.model != "none":
+        _codec_columns(models, cfg, ds, args.weights_dir)
     best = best_receivers(models, {n: get(n).kind for n in models})
     out = {"dataset": ds.name, "split": "test", "models": models, "best": best}
     if args.out:
@@ -213,6 +219,15 @@ def run_evaluate(args) -> int:
             for n, m in models.items():
                 print(f"  {n:<13} " + " ".join(f"{v:6.1%}" for v in
                                               m["horizon"]["restoration_005"]))
+        if cfg.codec.model != "none":
+            c0 = next(iter(models.values()))["codec"]
+            how = ("as the predictor, no loss" if c0["model"] == "predictive" else
+                   f"restoring deadband under loss at {c0['snr_db']:g} dB")
+            print(f"{c0['model']} coding, k = {c0['k']:g}, each model {how}: packets/s, "
+                  f"perceptual error")
+            for n, m in models.items():
+                print(f"  {n:<13} {m['codec']['rate_hz']:6.0f} "
+                      f"{m['codec']['perceptual_error']:7.2%}")
         print(f"best receiver (restoration at 0.05 N, then MSE): {best['overall']}; per "
               f"activity: " + ", ".join(f"{a} {n}" for a, n in best["per_activity"].items()))
         if "best_learned" in best:
@@ -221,3 +236,23 @@ def run_evaluate(args) -> int:
                   f"({best['best_classical']}) by more than the sampling spread: "
                   f"{100 * best['margin']:+.2f} points (spread {100 * best['spread']:.2f})")
     return 0
+
+
+def _codec_columns(models: dict, cfg, ds, weights_dir) -> None:
+    """Each model's coded stream on the test sessions (``codec.samples`` of each):
+    predictive coding with it as the predictor, without loss; or deadband coding under loss
+    at ``codec.snr_db`` with it restoring once a loss is known."""
+    from ..codec import run_codec
+
+    c = cfg.codec
+    for n, m in models.items():
+        if c.model == "predictive":
+            r = run_codec(ds.split.test, cfg, "predictive", n, "", weights_dir=weights_dir,
+                          ds=ds)
+        else:
+            r = run_codec(ds.split.test, cfg, "deadband", None, n, snr_db=c.snr_db,
+                          weights_dir=weights_dir, ds=ds)
+        p = r["pooled"]
+        m["codec"] = {"model": c.model, "k": c.k, "snr_db": r["snr_db"],
+                      **{k: p[k] for k in ("rate_hz", "reduction", "perceptual_error",
+                                           "outage_ms_p99", "lost", "detected")}}

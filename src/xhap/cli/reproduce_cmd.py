@@ -26,6 +26,9 @@ def _common(p) -> None:
     add_no_cache_arg(p)
     p.add_argument("--force", action="store_true",
                    help="replace --out even when it holds files that are not an xhap run")
+    p.add_argument("--codec", choices=["none", "deadband", "predictive"], default=None,
+                   help="the coded-stream experiment studies this codec only (codec.model; "
+                        "default none: both; plain deadband stays as the reference)")
 
 
 def _command() -> str:
@@ -48,14 +51,15 @@ def register(sub) -> None:
 def run_reproduce(args) -> int:
     from ..reproduce import run_all
 
-    run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
-            args.weights_dir, force=args.force, command=_command())
+    run_all(config_from(args, **data_override(args), **{"codec.model": args.codec}), args.out,
+            args.quick, args.scheduler, args.weights_dir, force=args.force, command=_command())
     return 0
 
 
 def run_experiment(args) -> int:
     from ..reproduce import run_all
 
-    run_all(config_from(args, **data_override(args)), args.out, args.quick, args.scheduler,
-            args.weights_dir, {args.name}, force=args.force, command=_command())
+    run_all(config_from(args, **data_override(args), **{"codec.model": args.codec}), args.out,
+            args.quick, args.scheduler, args.weights_dir, {args.name}, force=args.force,
+            command=_command())
     return 0

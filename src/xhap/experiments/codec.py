@@ -102,16 +102,20 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
     c, E = rt.cfg.codec, rt.cfg.experiments
     ex = executor or Executor(1)
     preds = _predictors(rt)
-    tasks = [("deadband", "zoh", False)] + [("predictive", p, False) for p in preds]
-    tasks += [("deadband", "zoh", True)] + [("deadband", p, True) for p in preds]
-    tasks += [("predictive", p, True) for p in preds]
+    # codec.model (--codec) narrows the study to one codec; plain deadband (the hold) stays as
+    # the reference every comparison is made against
+    dead = c.model in ("none", "deadband")
+    pred = c.model in ("none", "predictive")
+    tasks = [("deadband", "zoh", False)] + [("predictive", p, False) for p in preds if pred]
+    tasks += [("deadband", "zoh", True)] + [("deadband", p, True) for p in preds if dead]
+    tasks += [("predictive", p, True) for p in preds if pred]
     vals = ex.map(point, rt.spec, tasks)
     # the minimum SNR, for the receivers that are not learned (a learned predictor sample by
     # sample is minutes per trial SNR): deadband with the hold and with each as restorer, and
     # predictive coding with each
     quick = [p for p in preds if get(p).kind != "learned"]
-    rows = [("deadband", "zoh")] + [("deadband", p) for p in quick]
-    rows += [("predictive", p) for p in quick]
+    rows = [("deadband", "zoh")] + [("deadband", p) for p in quick if dead]
+    rows += [("predictive", p) for p in quick if pred]
     snr = {}
     if loss_model(rt.cfg.link).snr_driven:
         stasks = [(m, p, s) for m, p in rows for s in range(E.seeds)]
