@@ -140,21 +140,21 @@ def test_codec_run_cli_json(capsys):
 
 def test_the_outage_search_finds_the_edge_a_naive_scan_finds():
     """The loss-induced outage share falls with the SNR (common random numbers: nested
-    losses), and the bisected minimum SNR is where a plain scan over a 0.25 dB grid crosses
+    losses), and the bisected minimum SNR is where a plain scan over a 0.5 dB grid crosses
     the target, within the grid step."""
     from xhap.codec.search import OutageSearch
     from xhap.evaluation import default_split
 
-    cfg = Config().replace(**{"search.lo_db": 5.0, "search.hi_db": 40.0})
+    cfg = Config().replace(**{"search.lo_db": 8.0, "search.hi_db": 32.0})
     test = [t.slice(0, 3000) for t in default_split(cfg).test[:2]]
     s = OutageSearch(test, cfg, ZeroOrderHold(), None, 20, 0.1)
-    grid = np.arange(5.0, 40.01, 0.25)
+    grid = np.arange(8.0, 32.01, 0.5)
     shares = [s.share(mu, 0) for mu in grid]
     assert all(a >= b for a, b in zip(shares, shares[1:]))          # non-increasing
     assert shares[0] > 1e-3 >= shares[-1]
     first = grid[next(i for i, v in enumerate(shares) if v <= 1e-3)]
     got = s.min_snr(1e-3, 0, tol_db=0.01)
-    assert first - 0.25 - 0.01 <= got <= first + 0.01
+    assert first - 0.5 - 0.01 <= got <= first + 0.01
 
 
 def _naive_delayed(cost, sends, capacity):

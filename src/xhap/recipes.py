@@ -53,5 +53,6 @@ QUICK = {
     "experiments.capacity_radii_m": [250.0, 600.0, 1000.0],
     "experiments.stream_samples": 20_000, "experiments.latency_calls": 500,
     "experiments.horizon_stride": 500,
-    "experiments.train_budget_min": 0.25, "codec.samples": 2000,
+    "experiments.train_budget_min": 0.25, "codec.samples": 1500,
+    "codec.k_grid": [0.05, 0.1, 0.2],
 }
