@@ -21,7 +21,7 @@ import numpy as np
 from ..codec.metrics import stream_metrics
 from ..codec.stream import CodedReceiver, _finite, code
 from . import wire
-from .teleop import TICK_S, _sleep_until
+from .teleop import TICK_S, _sleep_until, with_peer
 
 
 def schedule(force: np.ndarray, operator: np.ndarray, predictor, window: int, k: float,
@@ -120,48 +120,16 @@ def demo_coded(trace, predictor, restorer, window: int, drop: np.ndarray, k: flo
                a: float, heartbeat: int, k_jnd: float, slack_s: float = 2e-3) -> dict:
     """Teleoperator (coded) -> emulator -> operator on loopback, in the same two processes as
     :func:`xhap.realtime.teleop.demo`; the online figures and the offline replay's."""
-    import json
-    import subprocess
-    import sys
-    import tempfile
-
     n = drop.size
     force = trace.force[:n].astype(np.float32)
     op = trace.operator[:n].astype(np.float32)
     sent, keep, _ = schedule(force, op, predictor, window, k, a, heartbeat)
     drop = np.asarray(drop, bool) & sent
     drop[:window] = False                # the window's fill is delivered, as offline
-    rx_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx_sock.bind(("127.0.0.1", 0))
-    for _ in range(20):                  # warm the predictor before the clock starts
-        predictor.predict(np.zeros((1, window, 3), np.float32),
-                          np.zeros((1, window, 6), np.float32))
-    stats, n_sent = {}, 0
-    with tempfile.TemporaryDirectory() as tmp:
-        npz = f"{tmp}/peer.npz"
-        np.savez(npz, force=force, drop=drop, sent=sent, keepalive=keep)
-        host, port = rx_sock.getsockname()
-        proc = subprocess.Popen([sys.executable, "-m", "xhap.realtime.peer", "--npz", npz,
-                                 "--to", f"{host}:{port}"], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, text=True)
-        try:
-            if not proc.stdout.readline().startswith("ready"):
-                raise RuntimeError("the teleoperator process did not start")
-            t0 = time.monotonic() + 0.2
-            proc.stdin.write(f"t0 {t0!r}\n")
-            proc.stdin.flush()
-            log = operate_coded(rx_sock, op, predictor, restorer, window, heartbeat, t0,
-                                slack_s)
-            line = proc.stdout.readline()
-            if line:
-                res = json.loads(line)
-                n_sent, stats = res["sent"], res["stats"]
-            proc.wait(10)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-            rx_sock.close()
+    log, n_sent, stats = with_peer(
+        {"force": force, "drop": drop, "sent": sent, "keepalive": keep}, predictor, window,
+        lambda sock, t0: operate_coded(sock, op, predictor, restorer, window, heartbeat, t0,
+                                       slack_s))
     off = _replay(log["shown"][:window], n, op, predictor, restorer, window, heartbeat,
                   log["arrived"], log["values"], log["packets"], log["keepalive"])
     on = stream_metrics(log["shown"], force, sent, 1000.0, window, k_jnd, a)

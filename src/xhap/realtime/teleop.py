@@ -206,23 +206,15 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
     return OperatorLog(lost, estimated, rendered, lat, rx.c)
 
 
-def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1,
-         slack_s: float = 2e-3, spin: bool = False) -> dict:
-    """Teleoperator -> emulator -> operator on loopback; returns the demo's figures.
-
-    The teleoperator and the emulator run in a child process (:mod:`xhap.realtime.peer`), the
-    operator in this one, as they would on two machines: the operator's loop and its latency
-    figures then share no interpreter lock with the sender."""
+def with_peer(arrays: dict, estimator, window: int, run):
+    """Start the teleoperator and the emulator in a child process (:mod:`xhap.realtime.peer`,
+    fed ``arrays``), warm ``estimator``, and run ``run(socket, t0)`` as the operator in this
+    process; returns (what ``run`` returns, packets sent, the emulator's counters)."""
     import json
     import subprocess
     import sys
     import tempfile
 
-    from ..restoration import restore_loop
-
-    n = drop.size
-    force = trace.force[:n].astype(np.float32)
-    op = trace.operator[:n].astype(np.float32)
     rx_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx_sock.bind(("127.0.0.1", 0))
     # warm the estimator before the clock starts (first calls allocate)
@@ -232,7 +224,7 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
     sent, stats = 0, {}
     with tempfile.TemporaryDirectory() as tmp:
         npz = f"{tmp}/peer.npz"
-        np.savez(npz, force=force, drop=np.asarray(drop, bool))
+        np.savez(npz, **arrays)
         host, port = rx_sock.getsockname()
         proc = subprocess.Popen([sys.executable, "-m", "xhap.realtime.peer", "--npz", npz,
                                  "--to", f"{host}:{port}"], stdin=subprocess.PIPE,
@@ -243,7 +235,7 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
             t0 = time.monotonic() + 0.2
             proc.stdin.write(f"t0 {t0!r}\n")
             proc.stdin.flush()
-            log = operate(rx_sock, op, estimator, window, t0, slack_s, spin=spin)
+            log = run(rx_sock, t0)
             line = proc.stdout.readline()
             if line:
                 res = json.loads(line)
@@ -254,6 +246,24 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
                 proc.kill()
                 proc.wait()
             rx_sock.close()
+    return log, sent, stats
+
+
+def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1,
+         slack_s: float = 2e-3, spin: bool = False) -> dict:
+    """Teleoperator -> emulator -> operator on loopback; returns the demo's figures.
+
+    The teleoperator and the emulator run in a child process (:mod:`xhap.realtime.peer`), the
+    operator in this one, as they would on two machines: the operator's loop and its latency
+    figures then share no interpreter lock with the sender."""
+    from ..restoration import restore_loop
+
+    n = drop.size
+    force = trace.force[:n].astype(np.float32)
+    op = trace.operator[:n].astype(np.float32)
+    log, sent, stats = with_peer(
+        {"force": force, "drop": np.asarray(drop, bool)}, estimator, window,
+        lambda sock, t0: operate(sock, op, estimator, window, t0, slack_s, spin=spin))
     off = restore_loop(force, op, log.lost, estimator, window, threshold, "deployable")
     summ = summary(log, force, threshold)
     return {"sent": int(sent), "received": int(log.counters.accepted),
