@@ -11,10 +11,10 @@ import pytest
 
 from xhap.config import Config
 from xhap.errors import ConfigError, XhapError
-from xhap.link import analytic_plr, min_snr, per_from_snr_db
+from xhap.link import analytic_plr, check_components, min_snr, per_from_snr_db
 from xhap.link.fec import FECS, HeuristicFec
 from xhap.link.gilbert_elliott import gilbert_elliott
-from xhap.link.loss import LOSS_MODELS, GilbertElliottLoss, TraceLoss, check, loss_model
+from xhap.link.loss import LOSS_MODELS, GilbertElliottLoss, TraceLoss, loss_model
 from xhap.link.simulate import lost_steps
 from xhap.link.snr_process import SNR_PROCESSES, Ar1
 
@@ -78,7 +78,7 @@ def test_an_unknown_component_is_one_config_error_naming_its_key():
         cfg = Config().replace(**{key: what})
         with pytest.raises(ConfigError, match=f"config key '{key}': must be one of .*"
                                               f"got '{what}'"):
-            check(cfg.link)
+            check_components(cfg.link)
 
 
 def test_the_snr_loss_model_is_the_link_model():

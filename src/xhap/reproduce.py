@@ -43,9 +43,9 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
         if p and (Path(p).resolve() == out.resolve() or out.resolve() in Path(p).resolve().parents):
             raise XhapError(f"{what} {p} is inside --out {out}, which this run replaces when it "
                             f"completes: choose another --out (or move {p})")
-    from .link.loss import check, loss_model
+    from .link import check_components, loss_model
 
-    check(cfg.link)
+    check_components(cfg.link)
     snr = loss_model(cfg.link).snr_driven
     default, left_out = default_set(EXPERIMENTS, snr)
     for e in left_out if not only else ():

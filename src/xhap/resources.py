@@ -30,7 +30,7 @@ def parse_size(text: str) -> int:
     """``"512M"`` -> 536870912; a plain number is bytes; suffixes k/M/G/T (binary), an
     optional trailing ``B`` or ``iB``."""
     t = text.strip().lower().removesuffix("ib").removesuffix("b")
-    unit = t[-1:] if t[-1:] in _SUFFIX and t[-1:] else ""
+    unit = t[-1] if t and t[-1] in "kmgt" else ""
     num = t[: len(t) - len(unit)].strip()
     try:
         v = float(num) * _SUFFIX[unit]

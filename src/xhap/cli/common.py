@@ -116,9 +116,9 @@ def config_from(args, **overrides) -> Config:
         overrides = {**overrides, "compute.cache": False}
     changes = {k: v for k, v in overrides.items() if v is not None}
     cfg = cfg.replace(**changes) if changes else cfg
-    from ..link.loss import check
+    from ..link import check_components
 
-    check(cfg.link)              # the named link components exist, before any work
+    check_components(cfg.link)   # the named link components exist, before any work
     compute.use(cfg.compute.device, cfg.compute.threads)
     return cfg
 

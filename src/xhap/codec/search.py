@@ -20,6 +20,10 @@ from .metrics import outside_jnd
 from .stream import code
 
 
+class NotReached(XhapError):
+    """The outage target is not met even at ``search.hi_db``."""
+
+
 class OutageSearch:
     """The coded sessions of one codec, ready to be re-run under losses at any SNR."""
 
@@ -52,7 +56,7 @@ class OutageSearch:
         s = self.cfg.search
         lo, hi = s.lo_db, s.hi_db
         if self.share(hi, seed_index) > target:
-            raise XhapError(f"perceptual-outage target {target:g} not met even at {hi:g} dB "
+            raise NotReached(f"perceptual-outage target {target:g} not met even at {hi:g} dB "
                             f"(raise search.hi_db)")
         if self.share(lo, seed_index) <= target:
             return lo                                  # a bound: the search's lower end

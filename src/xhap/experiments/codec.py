@@ -8,6 +8,7 @@ paper has no coded-stream numbers).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -16,7 +17,7 @@ import numpy as np
 
 from ..codec import capacity as cc
 from ..codec import code, receivers, run_codec
-from ..codec.search import OutageSearch
+from ..codec.search import NotReached, OutageSearch
 from ..config import rng_for
 from ..estimators import get
 from ..link.loss import loss_model
@@ -52,45 +53,60 @@ def point(rt: Runtime, model: str, predictor: str, lossy: bool) -> dict:
                      restorer, snr_db=c.snr_db, weights_dir=w, ds=rt.dataset)
 
 
-def search_point(rt: Runtime, model: str, predictor: str, seed_index: int) -> float:
-    """The minimum SNR of one codec row for the loss-induced outage target, one seed."""
+def search_point(rt: Runtime, model: str, predictor: str) -> list[float]:
+    """The minimum SNR of one codec row for the loss-induced outage target, per seed (one
+    coder for every seed: the lossless reference is coded once); ``inf`` where the target is
+    not met below ``search.hi_db``."""
     c = rt.cfg.codec
     w = rt.spec.weights_dir or None
     pname = None if model == "deadband" else predictor
     rname = predictor if model == "deadband" else ""
     pred, rest, L, _ = receivers(rt.cfg, model, pname, rname, w, rt.dataset)
-    n = c.samples
-    traces = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in rt.reported]
-    s = OutageSearch(traces, rt.cfg, pred, rest, L, c.k)
-    return s.min_snr(c.outage_target, seed_index, c.search_tol_db)
+    s = OutageSearch(_first(rt), rt.cfg, pred, rest, L, c.k)
+    out = []
+    for seed in range(rt.cfg.experiments.seeds):
+        try:
+            out.append(s.min_snr(c.outage_target, seed, c.search_tol_db))
+        except NotReached:
+            out.append(math.inf)
+    return out
 
 
-def capacity_point(rt: Runtime, cap, drop: int) -> dict:
-    """Uncoded and deadband-coded (k = ``codec.k``) users admitted in one drop of
-    ``codec.capacity_users`` users at the capacity experiment's headline radius (its largest
-    where it has none) and the channel's bandwidth, each user on the copies the baseline (no
-    restoration) needs at its SNR."""
+def _first(rt: Runtime) -> list:
+    """The first ``codec.samples`` of each reported session (0: all)."""
+    n = rt.cfg.codec.samples
+    return [t if n == 0 or len(t) <= n else t.slice(0, n) for t in rt.reported]
+
+
+def deadband_sends(rt: Runtime) -> list[np.ndarray]:
+    """The packet times of deadband coding (k = ``codec.k``) of each reported session, after
+    the window's fill: the coded users' traffic of the capacity study."""
+    c = rt.cfg.codec
+    traces = _first(rt)
+    pred, _, L, _ = receivers(rt.cfg, "deadband")
+    T = min(len(t) for t in traces)
+    out = code(np.stack([t.force[:T] for t in traces]),
+               np.stack([t.operator[:T] for t in traces]), pred, L, c.k, c.a_n, c.heartbeat_ms)
+    return [m[L:] for m in out.sent]
+
+
+def capacity_point(rt: Runtime, req, radius: float, sends: list, drop: int) -> dict:
+    """Uncoded and deadband-coded users admitted in one drop of ``codec.capacity_users``
+    users at ``radius`` and the channel's bandwidth, each user on the copies that ``req``
+    (the baseline's minimum SNR per copy count: no restoration) gives its SNR; ``sends``:
+    the coded sessions' packet times."""
     cfg, c = rt.cfg, rt.cfg.codec
-    radius = cap.headline_radius_m or cap.radii_m[-1]
-    req = cap.models[BASELINE].min_snr_per_copies_db
     per_copy = cm.res_per_copy(cfg.link)
     band = cfg.coverage.bandwidth_hz
     many = cfg.replace(**{"experiments.capacity_users": c.capacity_users})
     snrs = cm.drop_snrs(many, drop, radius)
     copies = cm.copies_needed(snrs, req)
     cost = np.sort(copies[copies > 0]).astype(np.float64) * per_copy
-    n = int(c.samples)
-    traces = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in rt.reported]
-    pred, _, L, _ = receivers(cfg, "deadband")
-    T = min(len(t) for t in traces)
-    out = code(np.stack([t.force[:T] for t in traces]), np.stack([t.operator[:T] for t in traces]),
-               pred, L, c.k, c.a_n, c.heartbeat_ms)
-    sends = cc.user_sends([m[L:] for m in out.sent], cost.size,
-                          rng_for(cfg.seed, "codec-capacity", drop))
-    coded = cc.admitted_coded(cost, sends, cm.band_res(band), c.delay_target)
+    users = cc.user_sends(sends, cost.size, rng_for(cfg.seed, "codec-capacity", drop))
+    coded = cc.admitted_coded(cost, users, cm.band_res(band), c.delay_target)
     return {"uncoded": cm.admitted(snrs, req, band, per_copy), "coded": coded,
-            "served": int(cost.size), "rate": float(sends.mean()),
-            "delayed": cc.delayed_share(cost[:coded], sends[:coded], cm.band_res(band))}
+            "served": int(cost.size), "rate": float(users.mean()),
+            "delayed": cc.delayed_share(cost[:coded], users[:coded], cm.band_res(band))}
 
 
 def _label(model: str, p: str) -> str:
@@ -118,16 +134,18 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
     rows += [("predictive", p) for p in quick if pred]
     snr = {}
     if loss_model(rt.cfg.link).snr_driven:
-        stasks = [(m, p, s) for m, p in rows for s in range(E.seeds)]
-        got = ex.map(search_point, rt.spec, stasks)
-        for (m, p, _s), v in zip(stasks, got):
-            snr.setdefault(_label(m, p), []).append(float(v))
+        got = ex.map(search_point, rt.spec, rows)
+        snr = {_label(m, p): [float(x) for x in v] for (m, p), v in zip(rows, got)}
     capacity = {}
     cap = (done or {}).get("capacity")
     if cap is not None and BASELINE in cap.models:
-        got = ex.map(capacity_point, rt.spec, [(cap, k) for k in range(E.capacity_drops)])
+        radius = cap.headline_radius_m or cap.radii_m[-1]
+        req = cap.models[BASELINE].min_snr_per_copies_db
+        sends = deadband_sends(rt)                      # one schedule for every drop
+        got = ex.map(capacity_point, rt.spec,
+                     [(req, radius, sends, k) for k in range(E.capacity_drops)])
         capacity = {k: [g[k] for g in got] for k in got[0]} if got else {}
-        capacity.update(radius_m=cap.headline_radius_m or cap.radii_m[-1],
+        capacity.update(radius_m=radius,
                         bandwidth_mhz=rt.cfg.coverage.bandwidth_hz / 1e6,
                         users=c.capacity_users, delay_target=c.delay_target)
     curves, lossy = {}, {}
@@ -241,7 +259,8 @@ class CodecResult:
                  f"<h3>Under loss ({self.loss_model} model at {self.snr_db:g} dB), "
                  f"k = {kk}</h3>", table(lhead, lrows), para(self._loss_summary())]
         if self.min_snr:
-            srows = [[label, ("≤ " if any(x <= self.lo_db for x in v) else "")
+            srows = [[label, "not met below search.hi_db" if not np.isfinite(v).all() else
+                      ("≤ " if any(x <= self.lo_db for x in v) else "")
                       + f"{np.mean(v):.2f} ± {_sd(v):.2f}"] for label, v in self.min_snr.items()]
             parts += [f"<h3>Minimum SNR for a loss-induced outage share <= "
                       f"{self.outage_target:g}, k = {kk}</h3>",
@@ -259,7 +278,8 @@ class CodecResult:
              f"dropped per cell at r = {c['radius_m']:g} m, {c['bandwidth_mhz']:g} MHz, "
              f"{len(c['coded'])} drops; a per-1-ms scheduler, at most "
              f"{c['delay_target']:g} of the packets past their slot): {co:.0f} users against "
-             f"{un:.0f} uncoded ({co / un:.1f}x), the coded users sending "
+             f"{un:.0f} uncoded ({f'{co / un:.1f}x' if un else 'none uncoded'}), the "
+             f"coded users sending "
              f"{np.mean(c['rate']):.1%} of the slots; the delayed share at that load "
              f"{np.mean(c['delayed']):.1e}.")
         if full:
@@ -268,12 +288,16 @@ class CodecResult:
         return s
 
     def _snr_summary(self) -> str:
-        hold = self.min_snr.get("deadband")
-        others = {k: v for k, v in self.min_snr.items() if k != "deadband"}
+        ok = {k: v for k, v in self.min_snr.items() if np.isfinite(v).all()}
+        hold = ok.get("deadband")
+        others = {k: v for k, v in ok.items() if k != "deadband"}
         if not hold or not others:
             return ""
         best = min(others, key=lambda k: np.mean(others[k]))
         gain = float(np.mean(hold) - np.mean(others[best]))
+        if gain == 0:
+            return (f"No restorer or predictor lowers the minimum SNR of plain deadband with the "
+                    f"hold ({np.mean(hold):.2f} dB): the lowest, {best}'s, is the same.")
         spread = compare.combined(_sd(hold), _sd(others[best]))
         verb = "lower" if gain > 0 else "higher"
         sure = ("more than" if abs(gain) > spread else "within")

@@ -24,10 +24,8 @@ from ..config import LinkConfig, rng_for
 from ..errors import XhapError
 from ..registry import Registry
 from ..resources import require_memory
-from .fec import FECS
 from .gilbert_elliott import gilbert_elliott
 from .simulate import lost_steps
-from .snr_process import SNR_PROCESSES
 
 
 class LossModel(Protocol):
@@ -145,10 +143,3 @@ def read_loss_log(path: str) -> np.ndarray:
                 raise XhapError(f"{p}:{i}: expected 0 (received) or 1 (lost), got {t[:20]!r}")
             out.append(t == "1")
     return np.array(out, bool)
-
-
-def check(link: LinkConfig) -> None:
-    """Every component the link config names is registered (one ConfigError line)."""
-    SNR_PROCESSES.get(link.snr_process)
-    FECS.get(link.fec.model)
-    LOSS_MODELS.get(link.loss.model)

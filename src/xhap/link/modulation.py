@@ -4,7 +4,6 @@ building blocks of the heuristic FEC model. Vectorised over numpy arrays."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import erfc
 
 from ..config import MCS_BITS
 
@@ -16,6 +15,8 @@ def ber(gamma_b, mcs: str):
     neighbour approximation). Both forms take Eb/N0; see :func:`per_from_snr_db` for the
     conversion from a channel SNR.
     """
+    from scipy.special import erfc  # scipy is slow to import: only when a BER is computed
+
     g = np.maximum(np.asarray(gamma_b, dtype=np.float64), 0.0)
     if mcs in ("bpsk", "qpsk"):
         return 0.5 * erfc(np.sqrt(g))
