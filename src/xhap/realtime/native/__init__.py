@@ -94,15 +94,7 @@ def build(flags: list[str] | None = None, force: bool = False) -> Path:
     """Compile the kernel (atomically) into the cache unless an identical build is there.
     Default flags: :func:`native_flags`, falling back to the portable ones if the compiler
     refuses them."""
-    cc = _compiler()
-    if cc is None:
-        raise XhapError("the native backend needs a C compiler (cc or $CC); "
-                        "use the onnx backend instead")
-    try:
-        ident = subprocess.run([cc, "--version"], capture_output=True, text=True,
-                               timeout=30).stdout
-    except (OSError, subprocess.SubprocessError) as exc:
-        raise XhapError(f"C compiler {cc} does not run: {exc}") from None
+    cc, ident = compiler_ident()
     if flags is not None:
         return _build(cc, ident, list(flags), force)
     try:
@@ -112,24 +104,49 @@ def build(flags: list[str] | None = None, force: bool = False) -> Path:
 
 
 def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
-    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(flags).encode() + ident.encode()
-                         + platform.machine().encode() + _cpu_id().encode()).hexdigest()[:16]
-    out = cache_dir() / f"xhap_kernel-{key}.so"
+    return compile_cached(cc, ident, [SOURCE], flags, "xhap_kernel", ".so", force,
+                          [SOURCE.with_name("xhap_kernel.h")])
+
+
+def compile_cached(cc: str, ident: str, sources: list[Path], flags: list[str], stem: str,
+                   suffix: str, force: bool = False, headers: list[Path] = ()) -> Path:
+    """Compile ``sources`` with ``flags`` into ``cache_dir()/STEM-KEY.SUFFIX`` (atomically,
+    stamped) unless an identical build is there; the key covers the sources and ``headers``,
+    the flags, the compiler and the CPU."""
+    files = [*sources, *(h for h in headers if h.exists())]
+    key = hashlib.sha256(b"".join(p.read_bytes() for p in files) + " ".join(flags).encode()
+                         + ident.encode() + platform.machine().encode()
+                         + _cpu_id().encode()).hexdigest()[:16]
+    out = cache_dir() / f"{stem}-{key}{suffix}"
     if out.exists() and not force:
         if stamp_ok(out):                          # the stamp is written after the library
             return out
-        warn(f"{out}: the cached native kernel is truncated or altered; rebuilding it")
-    with atomic_path(out, suffix=".so") as tmp:
+        warn(f"{out}: the cached native build is truncated or altered; rebuilding it")
+    with atomic_path(out, suffix=suffix) as tmp:
         try:
-            res = subprocess.run([cc, *flags, "-o", str(tmp), str(SOURCE), "-lm"],
+            res = subprocess.run([cc, *flags, "-o", str(tmp), *map(str, sources), "-lm"],
                                  capture_output=True, text=True, timeout=300)
         except (OSError, subprocess.SubprocessError) as exc:
-            raise CompileError(f"compiling the native kernel failed: {exc}") from None
+            raise CompileError(f"compiling {stem} failed: {exc}") from None
         if res.returncode != 0:
             first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
-            raise CompileError(f"compiling the native kernel failed: {first}")
+            raise CompileError(f"compiling {stem} failed: {first}")
     write_stamp(out)
     return out
+
+
+def compiler_ident() -> tuple[str, str]:
+    """(the C compiler's path, its --version), or a one-line error without one."""
+    cc = _compiler()
+    if cc is None:
+        raise XhapError("the native backend needs a C compiler (cc or $CC); "
+                        "use the onnx backend instead")
+    try:
+        ident = subprocess.run([cc, "--version"], capture_output=True, text=True,
+                               timeout=30).stdout
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise XhapError(f"C compiler {cc} does not run: {exc}") from None
+    return cc, ident
 
 
 def load_library(path: str | Path) -> ctypes.CDLL:

@@ -16,6 +16,7 @@
  * head.2 {W, b}; matrices row-major [out][in] as torch stores them.
  */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
+#include "xhap_kernel.h"
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
@@ -35,7 +36,7 @@ typedef struct {
     float *bh_pad;        /* b_hh zero padded to [nblk*BLK] */
 } Gru;
 
-typedef struct {
+struct xhap_kernel {
     int dt, dop, D, H, hid, Lmax;
     float fm[8], fs[8], om[16], os[16];
     Gru top, op;
@@ -46,12 +47,18 @@ typedef struct {
     int prepared, L;
     float *r_top, *q, *u, *s_op, *sbar; /* [D], [D], [H][D], [Lmax][D], [H][D] */
     float smax[64], ssum[64];           /* per head: running max score, sum of exp */
-} Model;
+};
+typedef struct xhap_kernel Model;
 
 /* A 64-byte aligned copy of the next n floats of *p (advancing it), or zeros if *p is NULL. */
+static float *alloc64(size_t bytes) { /* C99 + POSIX: posix_memalign, freed by free() */
+    void *p = NULL;
+    return posix_memalign(&p, 64, bytes ? bytes : 64) ? NULL : (float *)p;
+}
+
 static float *take(const float **p, size_t n) {
     size_t bytes = ((n * sizeof(float) + 63) / 64) * 64;
-    float *out = aligned_alloc(64, bytes ? bytes : 64);
+    float *out = alloc64(bytes);
     if (!out) return NULL;
     memset(out, 0, bytes);
     if (*p) {
@@ -77,7 +84,7 @@ static int gru_init(Gru *g, const float **p, int din, int D) {
     g->b_ih = take(p, 3 * D);
     g->b_hh = take(p, 3 * D);
     size_t n = (size_t)g->nblk * D * BLK;
-    g->wb = aligned_alloc(64, n * sizeof(float));
+    g->wb = alloc64(n * sizeof(float));
     g->bh_pad = take(&none, (size_t)g->nblk * BLK);
     if (!g->w_ih || !g->b_ih || !g->b_hh || !g->wb || !g->bh_pad) return -1;
     memcpy(g->bh_pad, g->b_hh, 3 * D * sizeof(float));
