@@ -11,11 +11,15 @@ from .common import add_json_arg, emit, finite, positive_int
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export", help="export a learned estimator (ONNX)")
+    p = sub.add_parser("export", help="export a receiver: ONNX, or a libxhap bundle (C)")
     p.add_argument("--model", required=True)
-    p.add_argument("--format", choices=["onnx"], default="onnx")
-    p.add_argument("--out", required=True, metavar="FILE",
-                   help="FILE.onnx; its manifest FILE.json is written beside it")
+    p.add_argument("--format", choices=["onnx", "c"], default="onnx",
+                   help="onnx: FILE.onnx for ONNX Runtime (learned models); c: DIR/NAME.bundle "
+                        "for libxhap (zoh, linear, ridge, kalman, xhap; docs/libxhap.md)")
+    p.add_argument("--out", required=True, metavar="FILE|DIR",
+                   help="onnx: FILE.onnx, its manifest FILE.json beside it; c: the folder")
+    p.add_argument("--window", type=positive_int("--window"), default=20,
+                   help="c: the window of a receiver that takes any (zoh, linear; default 20)")
     p.add_argument("--parents", action="store_true", help="create missing folders of --out")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--weights", metavar="FILE", help="weights instead of the shipped ones")
@@ -25,7 +29,9 @@ def register(sub) -> None:
     bsub = b.add_subparsers(dest="bench_cmd", required=True, metavar="{latency}")
     p = bsub.add_parser("latency", help="single-step latency, batch 1, one thread")
     p.add_argument("--models", help="comma-separated names (default: every registered one)")
-    p.add_argument("--backends", default="torch,onnx,native")
+    p.add_argument("--backends", default="torch,onnx,native",
+                   help="comma-separated: torch, onnx, native, c (libxhap, timed in C by "
+                        "xhap-replay); default torch,onnx,native")
     p.add_argument("--calls", type=positive_int("--calls"), default=10_000,
                    help="timed calls per model and backend, at most (default 10000)")
     p.add_argument("--budget-s", type=finite("--budget-s", 0.0), default=1.5, metavar="S",
@@ -46,6 +52,8 @@ def run_export(args) -> int:
     from ..realtime.onnx_backend import export_onnx
 
     out = Path(args.out)
+    if args.format == "c":
+        return _export_bundle(args, out)
     if out.suffix != ".onnx":
         raise XhapError(f"--out must end in .onnx, got {args.out!r}")
     if not out.parent.is_dir() and not args.parents:
@@ -65,6 +73,24 @@ def run_export(args) -> int:
     return 0
 
 
+def _export_bundle(args, folder) -> int:
+    from ..estimators import get, resolve
+    from ..realtime.bundle import MODELS, write_bundle
+
+    name = resolve([args.model], "--model")[0]
+    if name not in MODELS:
+        raise XhapError(f"libxhap runs {', '.join(MODELS)}, not {name!r} (export it with "
+                        f"--format onnx)")
+    if not folder.is_dir():
+        if folder.exists() or not args.parents:
+            raise XhapError(f"--out {folder}: no such folder (--parents creates it)")
+        folder.mkdir(parents=True)
+    out = check_file(folder / f"{name}.bundle", inputs=[args.weights], force=args.force)
+    est = get(name).load(args.weights)
+    print(write_bundle(est, out, args.window))
+    return 0
+
+
 MAX_CALLS = 10_000_000     # 80 MB of timings per entry
 
 
@@ -78,8 +104,8 @@ def run_latency(args) -> int:
     models = resolve(args.models.split(",") if args.models is not None else None, "--models")
     backends = [b for b in args.backends.split(",") if b]
     for b in backends:
-        if b not in BACKENDS:
-            raise XhapError(f"unknown backend {b!r} (known: {', '.join(BACKENDS)})")
+        if b not in (*BACKENDS, "c"):
+            raise XhapError(f"unknown backend {b!r} (known: {', '.join(BACKENDS)}, c)")
     if args.cpu is not None:
         try:
             os.sched_setaffinity(0, {args.cpu})

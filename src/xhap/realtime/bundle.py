@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import XhapError
+from ..estimators.spec import window_of
 from ..io import atomic_path
 
 MAGIC = b"XHAPBNDL"
@@ -60,8 +61,6 @@ class Bundle:
 
 def from_receiver(est, window: int | None = None) -> Bundle:
     """The bundle of a loaded receiver (``window`` for those that take any; default 20)."""
-    from ..estimators.spec import window_of
-
     name = getattr(est, "name", None) or getattr(est, "spec_name", None)
     cls = type(est).__name__
     L = window_of(est, window or 20)

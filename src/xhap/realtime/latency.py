@@ -113,9 +113,11 @@ def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10
 
     torch.set_num_threads(1)
     out = {}
-    for name in resolve(models):
+    models = resolve(models)
+    for name in models:
         have = get(name).backends
         chosen = [b for b in backends if b in have] if have != ("numpy",) else ["numpy"]
+        chosen = chosen if any(b != "c" for b in backends) else []
         for b in chosen:
             if progress:
                 progress(f"{name}/{b}")
@@ -130,4 +132,8 @@ def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10
             if hasattr(est, "prepare"):
                 out[f"{name}/{b}-split"] = measure_split(est, L, calls, warmup,
                                                          budget_s=budget_s)
+    if "c" in backends:
+        from .latency_c import bench_c
+
+        out.update(bench_c(models, calls, progress, skipped))
     return out

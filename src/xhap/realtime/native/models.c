@@ -44,10 +44,11 @@ static void ridge_close(xm_ridge *r) {
     memset(r, 0, sizeof *r);
 }
 
-/* features of xhap.estimators.classical.Ridge: f - f[L-1] (L x 3), f[L-1], op (L x 6). The
- * first `k` features' terms, standardised and weighted, added to acc [3] (double). */
-static void ridge_terms(const xm_ridge *r, const float *f, const float *op, int L, int k0, int k1,
-                        double *acc) {
+/* features of xhap.estimators.classical.Ridge: f - f[L-1] (L x 3), f[L-1], op (L x 6; here its
+ * first `rows` rows). The first `k1` features' terms, standardised and weighted, added to acc
+ * [3] (double). */
+static void ridge_terms(const xm_ridge *r, const float *f, const float *op, int rows, int L,
+                        int k1, double *acc) {
     double *x = r->x;
     const double l0 = f[3 * (L - 1)], l1 = f[3 * (L - 1) + 1], l2 = f[3 * (L - 1) + 2];
     for (int t = 0; t < L; t++) {
@@ -56,9 +57,8 @@ static void ridge_terms(const xm_ridge *r, const float *f, const float *op, int 
         x[3 * t + 2] = (double)f[3 * t + 2] - l2;
     }
     x[3 * L] = l0, x[3 * L + 1] = l1, x[3 * L + 2] = l2;
-    if (op)
-        for (int i = 0; i < 6 * L; i++) x[3 * L + 3 + i] = op[i];
-    for (int j = k0; j < k1; j++) {
+    for (int i = 0; i < 6 * rows; i++) x[3 * L + 3 + i] = op[i];
+    for (int j = 0; j < k1; j++) {
         const double z = (x[j] - r->mean[j]) / r->std[j], *w = r->W + 3 * (size_t)j;
         acc[0] += z * w[0], acc[1] += z * w[1], acc[2] += z * w[2];
     }
@@ -67,7 +67,7 @@ static void ridge_terms(const xm_ridge *r, const float *f, const float *op, int 
 /* ridge: last + Z W + b */
 static void ridge_predict(const xm_ridge *r, const float *f, const float *op, int L, float *out) {
     double acc[3] = {0, 0, 0};
-    ridge_terms(r, f, op, L, 0, r->n, acc);
+    ridge_terms(r, f, op, L, L, r->n, acc);
     for (int c = 0; c < 3; c++) out[c] = (float)((double)f[3 * (L - 1) + c] + acc[c] + r->b[c]);
 }
 
@@ -231,7 +231,7 @@ int xm_prepare(xm_model *m, const float *f, const float *op_prefix) {
     memcpy(m->last, f + 3 * (L - 1), sizeof m->last);
     if (m->ridge_base) { /* every ridge term but the newest operator state's */
         double acc[3] = {0, 0, 0};
-        ridge_terms(&m->ridge, f, NULL, L, 0, m->ridge.n - 6, acc);
+        ridge_terms(&m->ridge, f, op_prefix, L - 1, L, m->ridge.n - 6, acc);
         for (int c = 0; c < 3; c++) m->rpart[c] = (double)m->last[c] + acc[c] + m->ridge.b[c];
     }
     return 0;

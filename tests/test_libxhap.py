@@ -1,0 +1,314 @@
+"""libxhap (the C library): its receiver equals Restorer.step on every tick of a recorded
+session with bursts, for every model it runs (through the replay program); its coded-stream
+decoder equals CodedReceiver; the bundle format round-trips and every corruption is refused
+with a message (a fuzz under AddressSanitizer and UBSan); the CMake build installs a library
+that find_package and pkg-config consumers link; the examples compile and run."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from xhap.errors import XhapError
+from xhap.estimators import load
+from xhap.realtime import Restorer, libxhap, native
+from xhap.realtime.bundle import decode, encode, from_receiver, read_bundle, write_bundle
+from xhap.traces.formats import load_csv, save_csv
+
+# skip only where no C compiler exists at all; a build that fails must fail these tests
+pytestmark = pytest.mark.skipif(not native.has_compiler(), reason="no C compiler on this machine")
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+MODELS = ["zoh", "linear", "ridge", "kalman", "xhap"]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """A recorded 4 s session (as the CSV a user has; the forces read back as the C reader
+    reads them) and a loss mask with bursts of 1-40 ticks, some before the window fills."""
+    from xhap.traces.simulator import simulate
+
+    d = tmp_path_factory.mktemp("session")
+    path = save_csv(simulate("rb_inter", 0, 7).slice(0, 4000), d / "trace.csv")
+    tr = load_csv(path)
+    rng = np.random.default_rng(1)
+    lost = np.zeros(len(tr), bool)
+    for s in rng.choice(len(tr) - 60, 50, replace=False):
+        lost[s:s + rng.integers(1, 41)] = True
+    lost[3:8] = True
+    mask = d / "mask.txt"
+    np.savetxt(mask, lost.astype(int), fmt="%d")
+    return tr, path, lost, mask
+
+
+def _reference(est, tr, lost, window=None):
+    """Restorer.step over the session: xhap through the native kernel (the C library's)."""
+    if type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap":
+        est = native.NativeXHap.from_estimator(est)
+    r = Restorer(est, window)
+    return np.array([r.step(None if lost[i] else tr.force[i], tr.operator[i])
+                     for i in range(len(tr))])
+
+
+def _estimators():
+    from test_native import _random_xhap, _ridge_xhap
+
+    yield from ((m, load(m)) for m in MODELS)
+    yield "xhap-absolute", _random_xhap(5)
+    yield "xhap-ridge-base", _ridge_xhap(6)
+
+
+@pytest.mark.parametrize("name,est", list(_estimators()), ids=lambda v: v if isinstance(v, str)
+                         else "")
+def test_step_equals_restorer_on_every_tick(name, est, session, tmp_path):
+    tr, trace, lost, mask = session
+    b = write_bundle(est, tmp_path / "m.bundle")
+    ref = _reference(est, tr, lost, None if getattr(est, "window", None) else 20)
+    got, summary = libxhap.replay(b, trace, "--mask", str(mask))
+    assert summary["ticks"] == len(tr) and summary["lost"] == int(lost.sum())
+    assert np.abs(got - ref).max() <= 1e-5                      # the goal
+    assert np.array_equal(got, ref)                             # and in fact bit for bit
+    again, s2 = libxhap.replay(b, trace, "--mask", str(mask), "--prepare")
+    # speculation changes nothing; on a ridge base the split sums the ridge's float64 terms
+    # in another order (as NativeXHap's split does), so only to the rounding
+    assert np.abs(again - ref).max() <= 1e-5
+    assert name == "xhap-ridge-base" or np.array_equal(again, ref)
+    assert (s2["prepare_next"]["n"] > 0) == name.startswith("xhap")
+
+
+def test_ctypes_receiver_counters_reset_and_bad_input(session, tmp_path):
+    tr, _, lost, _ = session
+    b = write_bundle(load("ridge"), tmp_path / "ridge.bundle")
+    r = libxhap.CReceiver(b)
+    info = r.info()
+    assert (info["model"], info["window"], info["n_params"]) == ("ridge", 20, 183 * 3 + 3)
+    assert info["dataset"] == load("ridge").manifest["dataset"]
+    out = [r.step(None if lost[i] else tr.force[i], tr.operator[i]) for i in range(300)]
+    info = r.info()
+    assert info["received"] == (~lost[:300]).sum()
+    assert info["zeros"] == lost[:20].sum() and info["estimated"] == lost[20:300].sum()
+    assert np.array_equal(out, _reference(load("ridge"), tr.slice(0, 300), lost[:300]))
+    r.reset()
+    assert r.info()["received"] == 0
+    assert np.array_equal(r.step(None, tr.operator[0]), np.zeros(3))   # empty window: zero
+    with pytest.raises(XhapError, match="returned -1"):
+        r.step([np.nan, 0, 0], tr.operator[1])
+    assert r.info()["zeros"] == 1                                       # nothing changed
+    assert not r.prepare_next()                                         # ridge: no split
+
+
+def test_decoder_equals_coded_receiver(session, tmp_path):
+    """The coded stream's decoder displays what xhap.codec's receiver displays, tick by tick,
+    for plain deadband and for predictive coding with another restorer, under losses."""
+    from xhap.codec.stream import code
+
+    tr, _, lost, _ = session
+    F, O = tr.force[None].astype(np.float32), tr.operator[None].astype(np.float32)
+    drop = np.zeros((1, len(tr)), bool)
+    drop[0, np.random.default_rng(2).random(len(tr)) < 0.5] = True
+    for pred, rest, beat in (("zoh", None, 20), ("ridge", "kalman", 5)):
+        p = load(pred)
+        c = code(F, O, p, 20, 0.1, 0.02, beat, drop, load(rest) if rest else None)
+        assert c.detected.any() and c.restoring.any()
+        cols = np.column_stack([tr.t, tr.pos, tr.vel, tr.force, c.arrived[0],
+                                np.cumsum(c.sent[0]) - 1, c.keepalive[0]])
+        csv = tmp_path / f"coded-{pred}.csv"
+        header = ("t_s,pos_x_m,pos_y_m,pos_z_m,vel_x_mps,vel_y_mps,vel_z_mps,force_x_n,"
+                  "force_y_n,force_z_n,arrived,packet,keepalive")
+        np.savetxt(csv, cols, delimiter=",", header=header, comments="", fmt="%.9g")
+        args = ["--decoder", str(beat)]
+        if rest:
+            args += ["--restorer", str(write_bundle(load(rest), tmp_path / f"{rest}.bundle"))]
+        got, _ = libxhap.replay(write_bundle(p, tmp_path / f"{pred}.bundle"), csv, *args)
+        assert np.array_equal(got, c.displayed[0]), pred
+
+
+def test_bundle_round_trip_and_refusals(tmp_path):
+    for m in MODELS:
+        b = from_receiver(load(m))
+        back = decode(encode(b))
+        assert (back.model, back.window, back.output, back.base) == (b.model, b.window,
+                                                                     b.output, b.base)
+        assert set(back.tensors) == set(b.tensors)
+        for k, v in b.tensors.items():
+            assert back.tensors[k].dtype == v.dtype and np.array_equal(back.tensors[k], v)
+    raw = encode(from_receiver(load("xhap")))
+    import struct
+    import zlib
+
+    assert raw[:8] == b"XHAPBNDL" and struct.unpack("<I", raw[-4:])[0] == zlib.crc32(raw[:-4])
+    assert struct.unpack_from("<Q", raw, 16)[0] == len(raw)
+    n = struct.unpack_from("<I", raw, 60)[0]
+    assert all(struct.unpack_from("<Q", raw, 256 + 96 * i + 72)[0] % 64 == 0 for i in range(n))
+    assert read_bundle(write_bundle(load("kalman"), tmp_path / "k.bundle")).manifest[
+        "model"] == "kalman"
+    with pytest.raises(XhapError, match="tcn is not one of them"):
+        from_receiver(load("tcn"))
+    # the C reader: one clear message each
+    ok = encode(from_receiver(load("ridge")))
+    cases = {"truncated": ok[:-100], "checksum mismatch": ok[:300] + bytes([ok[300] ^ 1])
+             + ok[301:], "not an xhap bundle": b"PK\x03\x04" + ok[4:]}
+    b = from_receiver(load("ridge"))
+    b.model = "tcn"
+    cases["'tcn' is not in libxhap"] = encode(b)
+    b = from_receiver(load("ridge"))
+    b.tensors["W"] = b.tensors["W"][:10]
+    cases["tensor 'W' is float64 [10, 3], expected float64 [183, 3]"] = encode(b)
+    for want, data in cases.items():
+        with pytest.raises(XhapError, match=want.replace("[", r"\[").replace("]", r"\]")):
+            libxhap.CReceiver(data)
+    with pytest.raises(XhapError, match="No such file"):
+        libxhap.CReceiver(tmp_path / "none.bundle")
+
+
+def test_export_command(tmp_path):
+    def run(*a):
+        return subprocess.run([sys.executable, "-m", "xhap", "export", "--format", "c", *a],
+                              capture_output=True, text=True)
+
+    out = tmp_path / "b"
+    r = run("--model", "kalman", "--out", str(out))
+    assert r.returncode == 2 and "no such folder" in r.stderr and not out.exists()
+    r = run("--model", "kalman", "--out", str(out), "--parents")
+    assert r.returncode == 0 and (out / "kalman.bundle").exists()
+    before = (out / "kalman.bundle").read_bytes()
+    r = run("--model", "kalman", "--out", str(out))
+    assert r.returncode == 2 and "exists" in r.stderr and len(r.stderr.splitlines()) == 1
+    assert (out / "kalman.bundle").read_bytes() == before
+    r = run("--model", "convlstmtran", "--out", str(out))
+    assert r.returncode == 2 and "not 'convlstmtran'" in r.stderr and "Traceback" not in r.stderr
+    assert libxhap.CReceiver(out / "kalman.bundle").info()["model"] == "kalman"
+
+
+def _sanitizers_present() -> bool:
+    d = os.path.join(ROOT, ".cache-test")
+    os.makedirs(d, exist_ok=True)
+    src = os.path.join(d, "asan_probe.c")
+    with open(src, "w") as fh:
+        fh.write("int main(void) { return 0; }\n")
+    cc = os.environ.get("CC") or "cc"
+    r = subprocess.run([cc, "-fsanitize=address,undefined", src, "-o", src + ".out"],
+                       capture_output=True)
+    return r.returncode == 0
+
+
+def test_fuzz_and_replay_under_sanitizers(session, tmp_path):
+    if not _sanitizers_present():
+        pytest.skip("the compiler has no AddressSanitizer/UBSan runtime")
+    tr, trace, lost, mask = session
+    fuzz = libxhap.build("fuzz", sanitize=True)
+    for m in MODELS:
+        b = write_bundle(load(m), tmp_path / f"{m}.bundle")
+        r = subprocess.run([str(fuzz), str(b), "200"], capture_output=True, text=True,
+                           timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        counts = json.loads(r.stdout)
+        assert counts["without_message"] == 0 and counts["refused"] > 1000, counts
+        assert counts["checksum"] >= 150                   # random flips: the CRC catches them
+    exe = libxhap.build("replay", sanitize=True)
+    b = write_bundle(load("xhap"), tmp_path / "x.bundle")
+    got, _ = libxhap.replay(b, trace, "--mask", str(mask), "--prepare", exe=exe)
+    assert np.abs(got - _reference(load("xhap"), tr, lost)).max() <= 1e-5
+
+
+def _cmake():
+    exe = shutil.which("cmake")
+    if exe is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("cmake is missing in CI (it is a [dev] dependency)")
+        pytest.skip("cmake is not installed")
+    return exe
+
+
+CONSUMER = """cmake_minimum_required(VERSION 3.16)
+project(consumer C)
+find_package(xhap 0.1 REQUIRED)
+add_executable(consumer main.c)
+target_link_libraries(consumer PRIVATE xhap::xhap)
+"""
+
+MAIN = r"""#include <stdio.h>
+#include <xhap.h>
+int main(int argc, char **argv) {
+    xhap_error err;
+    xhap_receiver *r = xhap_open(argv[1], &err);
+    if (!r) { fprintf(stderr, "%s\n", err.message); return 1; }
+    double op[6] = {0}, f[3] = {1, 2, 3}, out[3];
+    for (int t = 0; t < 30; t++) xhap_step(r, t < 25 ? f : NULL, op, out);
+    xhap_info_t info;
+    xhap_info(r, &info);
+    printf("%s %s %.3f %llu\n", xhap_version(), info.model, out[2],
+           (unsigned long long)info.estimated);
+    xhap_close(r);
+    return 0;
+}
+"""
+
+
+def test_cmake_build_install_consumers_and_examples(tmp_path):
+    cmake = _cmake()
+    build, prefix = tmp_path / "build", tmp_path / "prefix"
+
+    def run(*a, **kw):
+        r = subprocess.run(list(a), capture_output=True, text=True, timeout=600, **kw)
+        assert r.returncode == 0, (a, r.stdout[-2000:], r.stderr[-2000:])
+        return r
+
+    run(cmake, "-S", os.path.join(ROOT, "native"), "-B", str(build),
+        f"-DCMAKE_INSTALL_PREFIX={prefix}")
+    run(cmake, "--build", str(build), "-j2")
+    run(cmake, "--install", str(build))
+    for f in ("include/xhap.h", "lib/libxhap.a", "lib/cmake/xhap/xhapConfig.cmake",
+              "lib/pkgconfig/xhap.pc", "bin/xhap-replay"):
+        assert (prefix / f).exists(), f
+    lib = next((prefix / "lib").glob("libxhap.so*"), None) or next(
+        (prefix / "lib").glob("libxhap*.dylib"))
+    nm = shutil.which("nm")
+    if nm and lib.suffix != ".dylib":                   # only the API is exported
+        syms = run(nm, "-D", "--defined-only", str(lib)).stdout.split()
+        exported = {s for s in syms if s.startswith("xhap")}
+        assert "xhap_step" in exported and "xhap_forward" not in exported
+    bundle = write_bundle(load("xhap"), tmp_path / "xhap.bundle")
+    # a find_package consumer
+    (tmp_path / "consumer").mkdir()
+    (tmp_path / "consumer" / "CMakeLists.txt").write_text(CONSUMER)
+    (tmp_path / "consumer" / "main.c").write_text(MAIN)
+    run(cmake, "-S", str(tmp_path / "consumer"), "-B", str(tmp_path / "cb"),
+        f"-DCMAKE_PREFIX_PATH={prefix}")
+    run(cmake, "--build", str(tmp_path / "cb"))
+    env = {**os.environ, "LD_LIBRARY_PATH": str(prefix / "lib")}
+    out = run(str(tmp_path / "cb" / "consumer"), str(bundle), env=env).stdout.split()
+    assert out[:2] == ["0.1.0", "xhap"] and out[3] == "5"
+    # a pkg-config consumer (the flags from the installed .pc file)
+    pc = (prefix / "lib/pkgconfig/xhap.pc").read_text()
+    assert f"prefix={prefix}" in pc and "-lxhap" in pc
+    cc = os.environ.get("CC") or "cc"
+    run(cc, str(tmp_path / "consumer" / "main.c"), f"-I{prefix}/include", f"-L{prefix}/lib",
+        "-lxhap", "-lm", "-o", str(tmp_path / "pc-consumer"))
+    assert run(str(tmp_path / "pc-consumer"), str(bundle), env=env).stdout.split() == out
+    # the examples (built against the SDK stubs) run a session with bursts
+    for ex in ("xhap-example-openhaptics", "xhap-example-chai3d"):
+        path = build / "examples" / ex
+        if ex.endswith("chai3d") and not path.exists():
+            assert shutil.which("c++") is None              # built wherever C++ exists
+            continue
+        res = json.loads(run(str(path), str(bundle)).stdout)
+        assert res["ticks"] == 2000 and res["lost"] == 160 and res["estimated"] == 160
+    r = subprocess.run([str(build / "examples" / "xhap-example-openhaptics"),
+                        str(tmp_path / "none.bundle")], capture_output=True, text=True)
+    assert r.returncode == 1 and "No such file" in r.stderr
+
+
+def test_bench_latency_c_backend():
+    from xhap.realtime.latency_c import bench_c
+
+    skipped = {}
+    res = bench_c(["zoh", "xhap", "tcn"], calls=1500, skipped=skipped)
+    assert set(res) == {"zoh/c", "xhap/c", "xhap/c-split"} and "tcn/c" in skipped
+    for v in res.values():
+        assert v["calls"] >= 1400 and 0 < v["p50_us"] <= v["p99_us"] <= v["p999_us"]
+    assert "prepare_p99_us" in res["xhap/c-split"]
