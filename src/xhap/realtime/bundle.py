@@ -33,6 +33,7 @@ ENTRY = 96
 DTYPES = {np.dtype("<f4"): 0, np.dtype("<f8"): 1, np.dtype("u1"): 2}
 CODES = {v: k for k, v in DTYPES.items()}
 MODELS = ("zoh", "linear", "ridge", "kalman", "xhap")
+MAX_WINDOW = 256                           # XB_MAX_WINDOW of the C reader
 OUTPUTS = {"absolute": 0, "delta": 1}
 BASES = {"none": 0, "zoh": 1, "ridge": 2}
 # the kernel's tensors, in the order it reads them (xhap.realtime.native.PARAM_ORDER)
@@ -64,6 +65,8 @@ def from_receiver(est, window: int | None = None) -> Bundle:
     name = getattr(est, "name", None) or getattr(est, "spec_name", None)
     cls = type(est).__name__
     L = window_of(est, window or 20)
+    if not 1 <= L <= MAX_WINDOW:
+        raise XhapError(f"libxhap takes windows of 1..{MAX_WINDOW}, got {L}")
     man = dict(getattr(est, "manifest", None) or {})
     if cls == "ZeroOrderHold":
         b = Bundle("zoh", L)
