@@ -59,6 +59,18 @@ static void try_open(const unsigned char *b, size_t n) {
     xhap_close(r);
 }
 
+/* a copy of orig with the `width`-byte field at `at` set to v, the checksum recomputed, opened */
+static void poke(unsigned char *b, const unsigned char *orig, size_t n, size_t at, uint64_t v,
+                 int width) {
+    memcpy(b, orig, n);
+    if (width == 8)
+        wr64(b + at, v);
+    else
+        wr32(b + at, (uint32_t)v);
+    fix_crc(b, n);
+    try_open(b, n);
+}
+
 int main(int argc, char **argv) {
     if (argc < 2) {
         fprintf(stderr, "usage: xhap-fuzz BUNDLE [ROUNDS]\n");
@@ -100,37 +112,20 @@ int main(int argc, char **argv) {
     const uint64_t huge[] = {0xFFFFFFFFull, 0x80000000ull, 0x10000ull, 0, 1, 0xFFFFFFFFFFFFFFFFull,
                              (uint64_t)n, (uint64_t)n - 4, (uint64_t)n + 64};
     for (uint32_t e = 0; e < nt; e++) { /* shapes, offsets, sizes, ndim, dtype of each tensor */
-        unsigned char *ent = b + XB_HEADER + (size_t)e * XB_ENTRY;
+        const size_t ent = XB_HEADER + (size_t)e * XB_ENTRY;
         for (size_t h = 0; h < sizeof huge / sizeof *huge; h++) {
             const int fields[] = {48, 52, 56, 60, 64, 68};
-            for (size_t f = 0; f < sizeof fields / sizeof *fields; f++) {
-                memcpy(b, orig, n);
-                wr32(ent + fields[f], (uint32_t)huge[h]);
-                fix_crc(b, n);
-                try_open(b, n);
-            }
-            memcpy(b, orig, n);
-            wr64(ent + 72, huge[h]); /* offset */
-            fix_crc(b, n);
-            try_open(b, n);
-            memcpy(b, orig, n);
-            wr64(ent + 80, huge[h]); /* bytes */
-            fix_crc(b, n);
-            try_open(b, n);
+            for (size_t f = 0; f < sizeof fields / sizeof *fields; f++)
+                poke(b, orig, n, ent + fields[f], huge[h], 4);
+            poke(b, orig, n, ent + 72, huge[h], 8); /* offset */
+            poke(b, orig, n, ent + 80, huge[h], 8); /* bytes */
         }
     }
     for (size_t h = 0; h < sizeof huge / sizeof *huge; h++) { /* header counts */
         const int fields[] = {12, 56, 60, 64, 68, 156, 160, 164, 168, 172};
-        for (size_t f = 0; f < sizeof fields / sizeof *fields; f++) {
-            memcpy(b, orig, n);
-            wr32(b + fields[f], (uint32_t)huge[h]);
-            fix_crc(b, n);
-            try_open(b, n);
-        }
-        memcpy(b, orig, n);
-        wr64(b + 16, huge[h]);
-        fix_crc(b, n);
-        try_open(b, n);
+        for (size_t f = 0; f < sizeof fields / sizeof *fields; f++)
+            poke(b, orig, n, fields[f], huge[h], 4);
+        poke(b, orig, n, 16, huge[h], 8); /* file size */
     }
     printf("{\"opened\":%ld,\"refused\":%ld,\"without_message\":%ld,\"format\":%ld,"
            "\"checksum\":%ld,\"unsupported\":%ld,\"nomem\":%ld}\n",
