@@ -9,7 +9,9 @@ cmake_minimum_required(VERSION 3.16)
 project(xhap VERSION 0.1.0 DESCRIPTION "haptic packet-loss restoration for 1 kHz loops"
         LANGUAGES C)
 
-option(XHAP_NATIVE_ARCH "tune the kernel for this CPU (-march=native; AVX-512 where present)" ON)
+set(XHAP_ARCH "native" CACHE STRING
+    "-march for the xhap kernel: native (tune for the build machine, AVX-512 where it has it; the \
+Python package's choice), a baseline such as x86-64-v3 for a package run elsewhere, or empty")
 option(XHAP_BUILD_EXAMPLES "build the OpenHaptics- and CHAI3D-style examples" ON)
 option(XHAP_SANITIZE "build with AddressSanitizer and UBSan" OFF)
 
@@ -24,7 +26,7 @@ set(XHAP_SOURCES ${XHAP_SRC}/libxhap.c ${XHAP_SRC}/models.c ${XHAP_SRC}/bundle.c
     ${XHAP_SRC}/xhap_kernel.c)
 set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
-set(CMAKE_C_EXTENSIONS OFF)            # ISO C: no floating-point contraction outside the kernel
+set(CMAKE_C_EXTENSIONS OFF)            # ISO C99
 set(CMAKE_C_VISIBILITY_PRESET hidden)  # only the XHAP_API functions are exported
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release)
@@ -33,19 +35,26 @@ endif()
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   # the kernel's flags are the native backend's (xhap.realtime.native.native_flags): the
   # reductions vectorise; the other files keep numpy's rounding order
+  # A CPU without an extension the kernel was built for is refused at xhap_open (the kernel
+  # lists them in xhapk_isa), never an illegal instruction in the servo thread.
   set(kernel_flags -O3 -fno-math-errno -fno-trapping-math -fno-signed-zeros -fassociative-math)
-  if(XHAP_NATIVE_ARCH)
-    include(CheckCCompilerFlag)
-    check_c_compiler_flag(-march=native XHAP_HAS_MARCH_NATIVE)
-    if(XHAP_HAS_MARCH_NATIVE)
-      list(APPEND kernel_flags -march=native)
-      if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-        list(APPEND kernel_flags -mprefer-vector-width=512)
-      endif()
+  include(CheckCCompilerFlag)
+  if(XHAP_ARCH)
+    check_c_compiler_flag(-march=${XHAP_ARCH} XHAP_HAS_MARCH)
+    if(NOT XHAP_HAS_MARCH)
+      message(FATAL_ERROR "the compiler refuses -march=${XHAP_ARCH} (set XHAP_ARCH)")
+    endif()
+    list(APPEND kernel_flags -march=${XHAP_ARCH})
+    check_c_compiler_flag(-mprefer-vector-width=512 XHAP_HAS_VECTOR_WIDTH)
+    if(XHAP_HAS_VECTOR_WIDTH)
+      list(APPEND kernel_flags -mprefer-vector-width=512)
     endif()
   endif()
   set_source_files_properties(${XHAP_SRC}/xhap_kernel.c PROPERTIES COMPILE_OPTIONS
                               "${kernel_flags}")
+  # clang contracts a*b+c into an FMA even in ISO C: the other files must round as numpy does
+  set_source_files_properties(${XHAP_SRC}/libxhap.c ${XHAP_SRC}/models.c ${XHAP_SRC}/bundle.c
+                              PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
   set(common_flags -Wall -Wextra)
   if(XHAP_SANITIZE)
     list(APPEND common_flags -fsanitize=address,undefined -fno-sanitize-recover=all
@@ -67,9 +76,10 @@ foreach(t xhap xhap_static)
     target_link_libraries(${t} PUBLIC m)
   endif()
 endforeach()
+# 0.x: a minor release may change the ABI (xhap_info_t), so the soname carries the minor
 set_target_properties(xhap PROPERTIES VERSION ${PROJECT_VERSION}
-                      SOVERSION ${PROJECT_VERSION_MAJOR} PUBLIC_HEADER ${XHAP_SRC}/include/xhap.h)
-target_compile_definitions(xhap PRIVATE XHAP_SHARED_BUILD)
+                      SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+                      PUBLIC_HEADER ${XHAP_SRC}/include/xhap.h)
 set_target_properties(xhap_static PROPERTIES OUTPUT_NAME xhap POSITION_INDEPENDENT_CODE ON)
 add_library(xhap::xhap ALIAS xhap)
 add_library(xhap::xhap_static ALIAS xhap_static)
@@ -100,5 +110,16 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/xhapConfigVersion.c
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/xhapConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/xhapConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/xhap)
+# a relocatable .pc: its prefix is found from the file's own place (pkg-config's ${pcfiledir}),
+# so `cmake --install build --prefix P` with any P gives the right flags
+file(RELATIVE_PATH XHAP_PC_UP "${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig" "${CMAKE_INSTALL_PREFIX}")
+string(REGEX REPLACE "/$" "" XHAP_PC_UP "${XHAP_PC_UP}")
+foreach(d LIBDIR INCLUDEDIR)
+  if(IS_ABSOLUTE "${CMAKE_INSTALL_${d}}")
+    set(XHAP_PC_${d} "${CMAKE_INSTALL_${d}}")
+  else()
+    set(XHAP_PC_${d} "\${prefix}/${CMAKE_INSTALL_${d}}")
+  endif()
+endforeach()
 configure_file(xhap.pc.in ${CMAKE_CURRENT_BINARY_DIR}/xhap.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/xhap.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

@@ -6,6 +6,7 @@ that find_package and pkg-config consumers link; the examples compile and run.""
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -158,6 +159,14 @@ def test_bundle_round_trip_and_refusals(tmp_path):
     b = from_receiver(load("ridge"))
     b.tensors["W"] = b.tensors["W"][:10]
     cases["tensor 'W' is float64 [10, 3], expected float64 [183, 3]"] = encode(b)
+    b = from_receiver(load("ridge"))
+    b.tensors["W"] = b.tensors["W"].copy()
+    b.tensors["W"][5, 1] = np.nan                 # a valid checksum over a non-finite weight
+    cases["W[16] is not finite"] = encode(b)
+    b = from_receiver(load("xhap"))
+    b.norm = b.norm.copy()
+    b.norm[14] = 0.0                               # an operator std of zero
+    cases["normaliser std is not positive"] = encode(b)
     for want, data in cases.items():
         with pytest.raises(XhapError, match=want.replace("[", r"\[").replace("]", r"\]")):
             libxhap.CReceiver(data)
@@ -258,10 +267,11 @@ def test_cmake_build_install_consumers_and_examples(tmp_path):
         assert r.returncode == 0, (a, r.stdout[-2000:], r.stderr[-2000:])
         return r
 
+    # configured for one prefix, installed to another (as `cmake --install --prefix` users do)
     run(cmake, "-S", os.path.join(ROOT, "native"), "-B", str(build),
-        f"-DCMAKE_INSTALL_PREFIX={prefix}")
+        f"-DCMAKE_INSTALL_PREFIX={tmp_path / 'elsewhere'}")
     run(cmake, "--build", str(build), "-j2")
-    run(cmake, "--install", str(build))
+    run(cmake, "--install", str(build), "--prefix", str(prefix))
     for f in ("include/xhap.h", "lib/libxhap.a", "lib/cmake/xhap/xhapConfig.cmake",
               "lib/pkgconfig/xhap.pc", "bin/xhap-replay"):
         assert (prefix / f).exists(), f
@@ -283,12 +293,26 @@ def test_cmake_build_install_consumers_and_examples(tmp_path):
     env = {**os.environ, "LD_LIBRARY_PATH": str(prefix / "lib")}
     out = run(str(tmp_path / "cb" / "consumer"), str(bundle), env=env).stdout.split()
     assert out[:2] == ["0.1.0", "xhap"] and out[3] == "5"
-    # a pkg-config consumer (the flags from the installed .pc file)
-    pc = (prefix / "lib/pkgconfig/xhap.pc").read_text()
-    assert f"prefix={prefix}" in pc and "-lxhap" in pc
+    # a pkg-config consumer: the flags of the installed .pc file, from pkg-config itself where
+    # it is installed, else by expanding the file's variables as pkg-config does
+    pcdir = prefix / "lib" / "pkgconfig"
+    if shutil.which("pkg-config"):
+        flags = run("pkg-config", "--cflags", "--libs", "xhap",
+                    env={**os.environ, "PKG_CONFIG_PATH": str(pcdir)}).stdout.split()
+    else:
+        var = {"pcfiledir": str(pcdir)}
+        lines = (pcdir / "xhap.pc").read_text().splitlines()
+        expand = lambda v: re.sub(r"\$\{(\w+)\}", lambda m: var[m.group(1)], v)  # noqa: E731
+        for ln in lines:
+            if "=" in ln and ":" not in ln.split("=")[0]:
+                k, v = ln.split("=", 1)
+                var[k] = expand(v)
+        flags = [f for ln in lines if ln.startswith(("Cflags:", "Libs:"))
+                 for f in expand(ln.split(":", 1)[1]).split()]
+    assert any(os.path.samefile(f[2:], prefix / "include") for f in flags if f[:2] == "-I")
     cc = os.environ.get("CC") or "cc"
-    run(cc, str(tmp_path / "consumer" / "main.c"), f"-I{prefix}/include", f"-L{prefix}/lib",
-        "-lxhap", "-lm", "-o", str(tmp_path / "pc-consumer"))
+    run(cc, str(tmp_path / "consumer" / "main.c"), *flags, "-lm", "-o",
+        str(tmp_path / "pc-consumer"))
     assert run(str(tmp_path / "pc-consumer"), str(bundle), env=env).stdout.split() == out
     # the examples (built against the SDK stubs) run a session with bursts
     for ex in ("xhap-example-openhaptics", "xhap-example-chai3d"):
@@ -296,8 +320,9 @@ def test_cmake_build_install_consumers_and_examples(tmp_path):
         if ex.endswith("chai3d") and not path.exists():
             assert shutil.which("c++") is None              # built wherever C++ exists
             continue
-        res = json.loads(run(str(path), str(bundle)).stdout)
-        assert res["ticks"] == 2000 and res["lost"] == 160 and res["estimated"] == 160
+        res = json.loads(run(str(path), str(bundle), "500").stdout)   # 0.5 s at 1 kHz
+        assert res["ticks"] == 500 and res["lost"] == 40 and res["estimated"] == 40
+        assert all(np.isfinite(res["last_force_n"]))
     r = subprocess.run([str(build / "examples" / "xhap-example-openhaptics"),
                         str(tmp_path / "none.bundle")], capture_output=True, text=True)
     assert r.returncode == 1 and "No such file" in r.stderr

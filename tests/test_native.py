@@ -169,7 +169,7 @@ def test_portable_build_equals_torch():
     """The plain-C path (no AVX-512), as built on machines without it."""
     path = native.build(["-O2", "-march=x86-64", "-fPIC", "-shared", "-std=c11"])
     lib = native.load_library(path)
-    assert lib.xhap_has_avx512() == 0
+    assert lib.xhapk_has_avx512() == 0
     est = _random_xhap(5)
     nat = native.NativeXHap.from_estimator(est, lib)
     f, o = _inputs(4, 20, seed=9)
@@ -231,7 +231,7 @@ def test_refused_flags_fall_back_to_portable(tmp_path, monkeypatch):
     monkeypatch.setenv("XHAP_CACHE", str(tmp_path))
     monkeypatch.setattr(native, "native_flags", lambda: ["-mno-such-flag", *native.PORTABLE_FLAGS])
     path = native.build()
-    assert native.load_library(path).xhap_has_avx512() == 0
+    assert native.load_library(path).xhapk_has_avx512() == 0
 
 
 def test_a_broken_kernel_fails_the_native_tests(tmp_path):
@@ -262,4 +262,4 @@ def test_a_truncated_cached_kernel_is_rebuilt_not_loaded(capsys):
     assert "rebuilding" in capsys.readouterr().err
     native.build()                                    # the rebuilt one is trusted again
     assert "rebuilding" not in capsys.readouterr().err
-    assert native.load_library(again).xhap_has_avx512() in (0, 1)
+    assert native.load_library(again).xhapk_has_avx512() in (0, 1)

@@ -105,10 +105,11 @@ def _xhap(est, L: int) -> Bundle:
 
 
 def _pad(s: str, n: int) -> bytes:
-    raw = s.encode("ascii")
-    if len(raw) >= n:
-        raise XhapError(f"bundle: {s!r} is longer than {n - 1} characters")
-    return raw.ljust(n, b"\0")
+    """A NUL-padded field of n bytes: printable ASCII, at most n - 1 characters (the C
+    reader's rule)."""
+    if not (s.isascii() and s.isprintable()) or len(s) >= n:
+        raise XhapError(f"bundle: {s!r} is not printable ASCII of at most {n - 1} characters")
+    return s.encode("ascii").ljust(n, b"\0")
 
 
 def encode(b: Bundle) -> bytes:
@@ -142,7 +143,8 @@ def encode(b: Bundle) -> bytes:
 
 
 def decode(raw: bytes) -> Bundle:
-    """The inverse of :func:`encode` (the same checks as the C reader's, for tests and tools)."""
+    """The inverse of :func:`encode`, for tests and tools: it checks the magic, version, length
+    and checksum; the C reader (``bundle.c``) is the one that checks every field."""
     if raw[:8] != MAGIC or len(raw) < HEADER + 4:
         raise XhapError("not an xhap bundle")
     version, header, size = struct.unpack_from("<IIQ", raw, 8)

@@ -28,7 +28,8 @@ from . import native
 SRC = Path(__file__).with_name("native")
 LIB_SOURCES = ("libxhap.c", "models.c", "bundle.c")
 HEADERS = ("include/xhap.h", "xhap_internal.h", "xhap_kernel.h")
-PLAIN = ["-O2", "-std=c99", "-fPIC", "-fvisibility=hidden"]
+# -ffp-contract=off: clang fuses a*b+c into an FMA even in ISO C (gcc does not)
+PLAIN = ["-O2", "-std=c99", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
 SANITIZE = ["-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
             "-fno-sanitize-recover=all", "-std=c99", "-fPIC"]
 MODELS = ("zoh", "linear", "ridge", "kalman", "xhap")
@@ -78,7 +79,7 @@ class _Error(ctypes.Structure):
 class _Info(ctypes.Structure):
     _fields_ = [("model", ctypes.c_char * 32), ("output", ctypes.c_char * 16),
                 ("base", ctypes.c_char * 16), ("dataset", ctypes.c_char * 64),
-                ("window", ctypes.c_int), ("n_params", ctypes.c_long),
+                ("window", ctypes.c_int), ("n_params", ctypes.c_int64),
                 ("can_prepare", ctypes.c_int), ("bundle_version", ctypes.c_int),
                 ("version", ctypes.c_char_p), ("received", ctypes.c_uint64),
                 ("estimated", ctypes.c_uint64), ("zeros", ctypes.c_uint64)]

@@ -155,21 +155,21 @@ def load_library(path: str | Path) -> ctypes.CDLL:
     # another thread take it for a whole switch interval (5 ms) before we get it back
     lib = ctypes.PyDLL(str(path))
     P, I = ctypes.c_void_p, ctypes.c_int
-    lib.xhap_create.restype = P
-    lib.xhap_create.argtypes = [P, P]
-    lib.xhap_destroy.restype = None
-    lib.xhap_destroy.argtypes = [P]
-    lib.xhap_forward.restype = I
-    lib.xhap_forward.argtypes = [P, P, P, I, P]
-    lib.xhap_forward_batch.restype = I
-    lib.xhap_forward_batch.argtypes = [P, P, P, I, I, P]
-    lib.xhap_prepare.restype = I
-    lib.xhap_prepare.argtypes = [P, P, P, I]
-    lib.xhap_finish.restype = I
-    lib.xhap_finish.argtypes = [P, P, P]
-    lib.xhap_time.restype = I
-    lib.xhap_time.argtypes = [P, P, P, I, I, P]
-    lib.xhap_has_avx512.restype = I
+    lib.xhapk_create.restype = P
+    lib.xhapk_create.argtypes = [P, P]
+    lib.xhapk_destroy.restype = None
+    lib.xhapk_destroy.argtypes = [P]
+    lib.xhapk_forward.restype = I
+    lib.xhapk_forward.argtypes = [P, P, P, I, P]
+    lib.xhapk_forward_batch.restype = I
+    lib.xhapk_forward_batch.argtypes = [P, P, P, I, I, P]
+    lib.xhapk_prepare.restype = I
+    lib.xhapk_prepare.argtypes = [P, P, P, I]
+    lib.xhapk_finish.restype = I
+    lib.xhapk_finish.argtypes = [P, P, P]
+    lib.xhapk_time.restype = I
+    lib.xhapk_time.argtypes = [P, P, P, I, I, P]
+    lib.xhapk_has_avx512.restype = I
     return lib
 
 
@@ -181,7 +181,7 @@ def library() -> ctypes.CDLL:
     return _lib
 
 
-# the order xhap_create reads them in (see xhap_kernel.c)
+# the order xhapk_create reads them in (see xhap_kernel.c)
 PARAM_ORDER = (
     "force_mean", "force_std", "op_mean", "op_std",
     *(f"core.gru_{g}.{k}_l0" for g in ("top", "op")
@@ -210,7 +210,7 @@ class NativeXHap:
         self._dt, self._dop = cfg.d_top, cfg.d_op
         dims = np.array([cfg.d_top, cfg.d_op, cfg.d_model, cfg.n_heads, cfg.d_hidden, L_MAX],
                         np.int32)
-        h = self._lib.xhap_create(flat.ctypes.data, dims.ctypes.data)
+        h = self._lib.xhapk_create(flat.ctypes.data, dims.ctypes.data)
         if not h:
             raise XhapError("native kernel: unsupported dimensions or out of memory")
         self._h = h
@@ -278,7 +278,7 @@ class NativeXHap:
             # the 1 kHz path: one window, no conversions
             self.ticket += 1
             out = np.empty((1, self._dt), np.float32)
-            self._lib.xhap_forward(self._h, force.ctypes.data, operator.ctypes.data,
+            self._lib.xhapk_forward(self._h, force.ctypes.data, operator.ctypes.data,
                                    force.shape[1], out.ctypes.data)
             return self._undelta(out, self._anchor(force, operator))
         f = self._check(force, self._dt, "force")
@@ -288,7 +288,7 @@ class NativeXHap:
                             f"{list(o.shape)} differ in batch or window")
         out = np.empty((f.shape[0], self._dt), np.float32)
         self.ticket += 1
-        if f.shape[0] and self._lib.xhap_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
+        if f.shape[0] and self._lib.xhapk_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
                                                        f.shape[0], f.shape[1], out.ctypes.data):
             raise XhapError("native kernel: window out of range")
         return self._undelta(out, self._anchor(f, o))
@@ -308,7 +308,7 @@ class NativeXHap:
             raise XhapError(f"native kernel: prepare needs force [L, {self._dt}] and operator "
                             f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
         self._ridge_window(L)
-        self._lib.xhap_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
+        self._lib.xhapk_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
         self._last = f[-1].copy()
         if self._ridge is not None:         # every ridge term but the newest state's
             mean, std, W, b = self._ridge
@@ -331,7 +331,7 @@ class NativeXHap:
                 raise XhapError(f"native kernel: finish needs an operator state [{self._dop}], "
                                 f"got {list(o.shape)}")
         out = np.empty(self._dt, np.float32)
-        if self._lib.xhap_finish(self._h, o.ctypes.data, out.ctypes.data):
+        if self._lib.xhapk_finish(self._h, o.ctypes.data, out.ctypes.data):
             raise XhapError("native kernel: finish called before prepare")
         last = self._last
         if self._ridge is not None:
@@ -356,7 +356,7 @@ class NativeXHap:
         o = self._check(operator, self._dop, "operator")[:1]
         ns = np.empty(calls, np.float64)
         self.ticket += 1
-        self._lib.xhap_time(self._h, f.ctypes.data, o.ctypes.data, f.shape[1], calls,
+        self._lib.xhapk_time(self._h, f.ctypes.data, o.ctypes.data, f.shape[1], calls,
                             ns.ctypes.data)
         return ns
 
@@ -367,11 +367,11 @@ class NativeXHap:
         h, self._h = getattr(self, "_h", None), None
         if h:
             try:
-                self._lib.xhap_destroy(h)
+                self._lib.xhapk_destroy(h)
             except Exception:  # interpreter shutdown: the library may be gone already
                 pass
 
 
 def has_avx512() -> bool:
     """Whether the kernel built for this machine uses its AVX-512 path."""
-    return bool(library().xhap_has_avx512())
+    return bool(library().xhapk_has_avx512())

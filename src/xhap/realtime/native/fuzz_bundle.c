@@ -10,6 +10,7 @@
  * stepped through 28 ticks with losses. Each refusal must come with a negative code and a
  * message. Prints one JSON line of counts; exit 1 on a refusal without a message (a crash or a
  * sanitizer report ends it earlier). */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -100,7 +101,8 @@ int main(int argc, char **argv) {
         b[next() % n] ^= (unsigned char)(1u << next() % 8);
         try_open(b, n);
     }
-    const uint32_t nt = (uint32_t)orig[60] | (uint32_t)orig[61] << 8;
+    const uint32_t nt = (uint32_t)orig[60] | (uint32_t)orig[61] << 8 |
+                        (uint32_t)orig[62] << 16 | (uint32_t)orig[63] << 24;
     const size_t meta = XB_HEADER + (size_t)nt * XB_ENTRY;
     for (long i = 0; i < rounds; i++) { /* header / table flips past the checksum */
         memcpy(b, orig, n);
@@ -127,9 +129,44 @@ int main(int argc, char **argv) {
             poke(b, orig, n, fields[f], huge[h], 4);
         poke(b, orig, n, 16, huge[h], 8); /* file size */
     }
-    printf("{\"opened\":%ld,\"refused\":%ld,\"without_message\":%ld,\"format\":%ld,"
+    /* non-finite values in the weights (the checksum recomputed): every one refused */
+    long nan_opened = 0;
+    const char *isxhap = (const char *)orig + 24;
+    for (uint32_t e = 0; e <= nt; e++) {
+        size_t at;
+        int item;
+        if (e < nt) { /* the first element of each float tensor */
+            const unsigned char *ent = orig + XB_HEADER + (size_t)e * XB_ENTRY;
+            const uint32_t dtype = (uint32_t)ent[48];
+            uint64_t off = 0;
+            for (int k = 0; k < 8; k++) off |= (uint64_t)ent[72 + k] << 8 * k;
+            const uint32_t count0 = (uint32_t)ent[56] | (uint32_t)ent[57] << 8;
+            if (dtype > 1 || (ent[52] && !count0)) continue; /* uint8, or empty */
+            at = (size_t)off, item = dtype ? 8 : 4;
+        } else if (!strcmp(isxhap, "xhap")) { /* the normaliser, which xhap reads */
+            at = 72 + 4 * (next() % 21), item = 4;
+        } else {
+            continue;
+        }
+        for (int v = 0; v < 2; v++) {
+            memcpy(b, orig, n);
+            if (item == 8) {
+                const double x = v ? (double)INFINITY : (double)NAN;
+                memcpy(b + at, &x, 8);
+            } else {
+                const float x = v ? INFINITY : NAN;
+                memcpy(b + at, &x, 4);
+            }
+            fix_crc(b, n);
+            const long before = opened;
+            try_open(b, n);
+            nan_opened += opened > before;
+        }
+    }
+    printf("{\"nonfinite_opened\":%ld,", nan_opened);
+    printf("\"opened\":%ld,\"refused\":%ld,\"without_message\":%ld,\"format\":%ld,"
            "\"checksum\":%ld,\"unsupported\":%ld,\"nomem\":%ld}\n",
            opened, refused, bad, by_code[3], by_code[4], by_code[5], by_code[6]);
     free(orig), free(b);
-    return bad ? 1 : 0;
+    return bad || nan_opened ? 1 : 0;
 }

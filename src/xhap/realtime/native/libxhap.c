@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "xhap_internal.h"
 
@@ -29,36 +30,39 @@ const char *xhap_strerror(int code) {
     }
 }
 
+/* the message of errno `e`, thread-safe (XSI strerror_r) */
+static const char *errtext(int e, char *buf, size_t n) {
+    if (strerror_r(e, buf, n)) snprintf(buf, n, "error %d", e);
+    return buf;
+}
+
 static int read_file(const char *path, unsigned char **out, size_t *size, xhap_error *err) {
     if (!path) return xb_fail(err, XHAP_E_ARG, "bundle path is NULL");
+    char why[128];
     FILE *fh = fopen(path, "rb");
-    if (!fh) return xb_fail(err, XHAP_E_IO, "%s: %s", path, strerror(errno));
-    unsigned char *buf = NULL;
-    size_t n = 0, cap = 0;
-    for (;;) { /* read to the end: works for pipes and files whose size changes */
-        if (n == cap) {
-            if (cap >= XB_MAX_BYTES) {
-                free(buf), fclose(fh);
-                return xb_fail(err, XHAP_E_FORMAT, "%s: larger than %zu bytes, not a bundle",
-                               path, XB_MAX_BYTES);
-            }
-            cap = cap ? 2 * cap : 1 << 16;
-            unsigned char *nb = realloc(buf, cap);
-            if (!nb) {
-                free(buf), fclose(fh);
-                return xb_fail(err, XHAP_E_NOMEM, "%s: out of memory", path);
-            }
-            buf = nb;
-        }
-        size_t got = fread(buf + n, 1, cap - n, fh);
-        n += got;
-        if (got == 0) break;
+    if (!fh) return xb_fail(err, XHAP_E_IO, "%s: %s", path, errtext(errno, why, sizeof why));
+    struct stat st;
+    if (fstat(fileno(fh), &st) || !S_ISREG(st.st_mode)) { /* no FIFO, device or folder */
+        fclose(fh);
+        return xb_fail(err, XHAP_E_IO, "%s: not a regular file", path);
     }
-    int bad = ferror(fh);
+    if ((uintmax_t)st.st_size > XB_MAX_BYTES) { /* refused before anything is read */
+        fclose(fh);
+        return xb_fail(err, XHAP_E_FORMAT, "%s: larger than %zu bytes, not a bundle", path,
+                       XB_MAX_BYTES);
+    }
+    const size_t n = (size_t)st.st_size;
+    unsigned char *buf = malloc(n ? n : 1);
+    if (!buf) {
+        fclose(fh);
+        return xb_fail(err, XHAP_E_NOMEM, "%s: out of memory", path);
+    }
+    const size_t got = fread(buf, 1, n, fh);
+    const int bad = ferror(fh) || got != n;
     fclose(fh);
     if (bad) {
         free(buf);
-        return xb_fail(err, XHAP_E_IO, "%s: read error", path);
+        return xb_fail(err, XHAP_E_IO, "%s: read error (the file changed while read?)", path);
     }
     *out = buf, *size = n;
     return 0;
@@ -325,16 +329,17 @@ int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6],
         memcpy(shown, value, sizeof shown);
     } else {
         float *hist = window(d->hist, d->t, L, 3), *ops = window(d->o, d->t + 1, L, 6);
-        float est[3];
-        if (p)
-            memcpy(est, value, sizeof est);
-        else
-            estimate(&d->pred, hist, ops, est);
         const int gap = p && (int64_t)p->packet > d->seen + 1;
         const int overdue = !p && t - d->got > d->heartbeat;
         detected = (gap || overdue) && !d->knows;
         d->knows = (d->knows || overdue) && !p;
-        if (d->knows && d->has_rest) estimate(&d->rest, hist, ops, est);
+        float est[3];
+        if (p)
+            memcpy(est, value, sizeof est);
+        else if (d->knows && d->has_rest) /* the restorer's (the predictor's is not shown) */
+            estimate(&d->rest, hist, ops, est);
+        else
+            estimate(&d->pred, hist, ops, est);
         memcpy(shown, p ? value : est, sizeof shown);
         if (gap || (p && p->keepalive)) { /* resynced: the window restarts flat at the value */
             for (int i = 0; i < 2 * L; i++) memcpy(d->hist + 3 * i, value, sizeof value);

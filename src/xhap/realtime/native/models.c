@@ -17,6 +17,18 @@ static int copy_f64(const xb_tensor *t, double **out) {
     return 0;
 }
 
+/* index of the first non-finite of n values, or -1 */
+static long nonfinite_f64(const double *x, size_t n) {
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(x[i])) return (long)i;
+    return -1;
+}
+static long nonfinite_f32(const float *x, size_t n) {
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(x[i])) return (long)i;
+    return -1;
+}
+
 static int ridge_open(xm_ridge *r, const xb_bundle *b, const char *prefix, xhap_error *err) {
     const int n = 9 * b->window + 3;
     char name[64];
@@ -34,8 +46,16 @@ static int ridge_open(xm_ridge *r, const xb_bundle *b, const char *prefix, xhap_
         return xb_fail(err, XHAP_E_NOMEM, "out of memory opening the ridge receiver");
     memcpy(r->b, t[3]->data, sizeof r->b);
     for (int i = 0; i < n; i++)
-        if (!(r->std[i] > 0) || !isfinite(r->mean[i]))
-            return xb_fail(err, XHAP_E_FORMAT, "ridge standardisation %d is not positive", i);
+        if (!(r->std[i] > 0) || !isfinite(r->std[i]))
+            return xb_fail(err, XHAP_E_FORMAT, "%sstd[%d] is not positive and finite", prefix, i);
+    const double *vals[3] = {r->mean, r->W, r->b};
+    const size_t sizes[3] = {(size_t)n, 3 * (size_t)n, 3};
+    for (int i = 0; i < 3; i++) {
+        const long at = nonfinite_f64(vals[i], sizes[i]);
+        if (at >= 0)
+            return xb_fail(err, XHAP_E_FORMAT, "%s%s[%ld] is not finite", prefix,
+                           (const char *[]){"mean", "W", "b"}[i], at);
+    }
     return 0;
 }
 
@@ -71,7 +91,7 @@ static void ridge_predict(const xm_ridge *r, const float *f, const float *op, in
     for (int c = 0; c < 3; c++) out[c] = (float)((double)f[3 * (L - 1) + c] + acc[c] + r->b[c]);
 }
 
-/* the kernel's parameters in the order xhap_create reads them */
+/* the kernel's parameters in the order xhapk_create reads them */
 static const char *XHAP_TENSORS[] = {
     "core.gru_top.weight_ih_l0", "core.gru_top.weight_hh_l0", "core.gru_top.bias_ih_l0",
     "core.gru_top.bias_hh_l0",   "core.gru_op.weight_ih_l0",  "core.gru_op.weight_hh_l0",
@@ -81,7 +101,26 @@ static const char *XHAP_TENSORS[] = {
     "core.w_o.bias",             "core.head.0.weight",        "core.head.0.bias",
     "core.head.2.weight",        "core.head.2.bias"};
 
+/* the first x86 extension the kernel was compiled for that this CPU lacks, or NULL */
+static const char *missing_isa(void) {
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define XHAP_NEED(name)                                                                       \
+    if (strstr(xhapk_isa, " " name " ") && !__builtin_cpu_supports(name)) return name;
+    __builtin_cpu_init();
+    XHAP_NEED("avx512f") XHAP_NEED("avx512bw") XHAP_NEED("avx512vl") XHAP_NEED("avx512dq")
+    XHAP_NEED("avx2") XHAP_NEED("fma") XHAP_NEED("avx") XHAP_NEED("bmi2")
+#undef XHAP_NEED
+#endif
+    return NULL;
+}
+
 static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
+    const char *isa = missing_isa();
+    if (isa)
+        return xb_fail(err, XHAP_E_UNSUPPORTED,
+                       "this libxhap's xhap kernel was built for a CPU with %s (-march of the "
+                       "build machine) and this CPU lacks it: rebuild with -DXHAP_ARCH= (or "
+                       "for this CPU)", isa);
     const int dt = b->config[0], dop = b->config[1], D = b->config[2], H = b->config[3],
               hid = b->config[4];
     if (dt != 3 || dop != 6 || D < 1 || D > 1024 || H < 1 || H > 64 || D % H || hid < 1 ||
@@ -110,14 +149,22 @@ static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
         memcpy(flat + at, t[i]->data, (size_t)t[i]->count * sizeof(float));
         at += (size_t)t[i]->count;
     }
-    m->n_params = (long)(total - 18);
-    for (int c = 0; c < 3; c++)
-        if (!(b->norm[3 + c] > 0)) {
-            free(flat);
-            return xb_fail(err, XHAP_E_FORMAT, "xhap force_std[%d] is not positive", c);
-        }
+    m->n_params = (int64_t)(total - 18);
+    const long bad = nonfinite_f32(flat, total);
+    int why = bad >= 0;
+    for (int c = 0; c < 9; c++) /* force_std [3] and op_std [6] divide */
+        why |= !(flat[c < 3 ? 3 + c : 12 + c - 3] > 0) << 1;
+    if (b->output == 1)
+        for (int c = 0; c < 3; c++) why |= !(isfinite(b->norm[18 + c]) && b->norm[18 + c] > 0) << 2;
+    if (why) {
+        free(flat);
+        return xb_fail(err, XHAP_E_FORMAT, "%s",
+                       why & 1   ? "xhap: a weight or normaliser value is not finite"
+                       : why & 2 ? "xhap: a normaliser std is not positive"
+                                 : "xhap: delta_std is not positive and finite");
+    }
     const int dims[6] = {dt, dop, D, H, hid, XB_MAX_WINDOW};
-    m->kernel = xhap_create(flat, dims);
+    m->kernel = xhapk_create(flat, dims);
     free(flat);
     if (!m->kernel) return xb_fail(err, XHAP_E_NOMEM, "out of memory creating the xhap kernel");
     m->delta = b->output == 1;
@@ -131,7 +178,7 @@ static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
         m->ridge_base = 1;
         int rc = ridge_open(&m->ridge, b, "anchor.", err);
         if (rc) return rc;
-        m->n_params += 3L * m->ridge.n + 3;
+        m->n_params += 3 * (int64_t)m->ridge.n + 3;
     }
     return 0;
 }
@@ -154,12 +201,14 @@ int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
     int rc = 0;
     if (m->kind == XM_RIDGE) {
         rc = ridge_open(&m->ridge, b, "", err);
-        m->n_params = 3L * m->ridge.n + 3;
+        m->n_params = 3 * (int64_t)m->ridge.n + 3;
     } else if (m->kind == XM_KALMAN) {
         const uint32_t shape[2] = {(uint32_t)b->window, 2};
         const xb_tensor *t = xb_get(b, "gains", XB_F64, 2, shape, err);
         rc = !t ? XHAP_E_FORMAT
                 : copy_f64(t, &m->gains) ? xb_fail(err, XHAP_E_NOMEM, "out of memory") : 0;
+        if (!rc && nonfinite_f64(m->gains, 2 * (size_t)b->window) >= 0)
+            rc = xb_fail(err, XHAP_E_FORMAT, "kalman gains are not finite");
         m->n_params = 2;
     } else if (m->kind == XM_XHAP) {
         rc = xhap_open_kernel(m, b, err);
@@ -171,7 +220,7 @@ int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
 void xm_close(xm_model *m) {
     ridge_close(&m->ridge);
     free(m->gains);
-    if (m->kernel) xhap_destroy(m->kernel);
+    if (m->kernel) xhapk_destroy(m->kernel);
     memset(m, 0, sizeof *m);
 }
 
@@ -213,7 +262,7 @@ void xm_predict(xm_model *m, const float *f, const float *op, float *out) {
         break;
     default: { /* XM_XHAP */
         m->ticket++;
-        xhap_forward(m->kernel, f, op, L, out);
+        xhapk_forward(m->kernel, f, op, L, out);
         float anchor[3];
         if (m->ridge_base)
             ridge_predict(&m->ridge, f, op, L, anchor);
@@ -227,7 +276,7 @@ void xm_predict(xm_model *m, const float *f, const float *op, float *out) {
 int xm_prepare(xm_model *m, const float *f, const float *op_prefix) {
     if (m->kind != XM_XHAP) return XHAP_E_STATE;
     const int L = m->window;
-    if (xhap_prepare(m->kernel, f, op_prefix, L)) return XHAP_E_ARG;
+    if (xhapk_prepare(m->kernel, f, op_prefix, L)) return XHAP_E_ARG;
     memcpy(m->last, f + 3 * (L - 1), sizeof m->last);
     if (m->ridge_base) { /* every ridge term but the newest operator state's */
         double acc[3] = {0, 0, 0};
@@ -238,7 +287,7 @@ int xm_prepare(xm_model *m, const float *f, const float *op_prefix) {
 }
 
 int xm_finish(xm_model *m, const float *op_last, float *out) {
-    if (m->kind != XM_XHAP || xhap_finish(m->kernel, op_last, out)) return XHAP_E_STATE;
+    if (m->kind != XM_XHAP || xhapk_finish(m->kernel, op_last, out)) return XHAP_E_STATE;
     float anchor[3];
     memcpy(anchor, m->last, sizeof anchor);
     if (m->ridge_base) {

@@ -16,6 +16,7 @@
  * the lost ticks' step, and prepare_next; --summary prints only the summary, on stdout. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -50,10 +51,13 @@ static void read_csv(const char *path, const char **names, int nwant, int requir
         if (line[0] == '#' || line[0] == '\n' || line[0] == '\r') continue;
         char *fields[MAX_COLS];
         int nf = 0;
-        for (char *s = line, *tok; nf < MAX_COLS; s = NULL) {
-            tok = strtok(s, ",\r\n");
-            if (!tok) break;
-            fields[nf++] = tok;
+        line[strcspn(line, "\r\n")] = 0;
+        for (char *s = line; nf < MAX_COLS;) { /* empty fields kept: they are errors below */
+            fields[nf++] = s;
+            char *comma = strchr(s, ',');
+            if (!comma) break;
+            *comma = 0;
+            s = comma + 1;
         }
         if (!have_header) {
             for (int w = 0; w < nwant; w++) {
@@ -96,6 +100,15 @@ static void read_csv(const char *path, const char **names, int nwant, int requir
     if (!have_header || !t->n) die("no rows", path);
 }
 
+/* a non-negative integer option value, or exit 2 */
+static long count(const char *s, const char *opt) {
+    char *end;
+    errno = 0;
+    const long v = strtol(s, &end, 10);
+    if (end == s || *end || errno || v < 0) die("expects a non-negative integer", opt);
+    return v;
+}
+
 static double now_ns(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -126,15 +139,15 @@ static void stats(FILE *out, const char *name, double *v, size_t n, int comma) {
 int main(int argc, char **argv) {
     const char *bundle = NULL, *trace = NULL, *mask = NULL, *restorer = NULL;
     long every = 0, burst = 0, repeat = 1, heartbeat = 0;
-    int prepare = 0, summary = 0;
+    int prepare = 0, summary = 0, decoder = 0, pattern = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const int more = i + 1 < argc;
         if (!strcmp(a, "--mask") && more) mask = argv[++i];
-        else if (!strcmp(a, "--every") && more) every = strtol(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--burst") && more) burst = strtol(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--repeat") && more) repeat = strtol(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--decoder") && more) heartbeat = strtol(argv[++i], NULL, 10);
+        else if (!strcmp(a, "--every") && more) every = count(argv[++i], a), pattern = 1;
+        else if (!strcmp(a, "--burst") && more) burst = count(argv[++i], a), pattern = 1;
+        else if (!strcmp(a, "--repeat") && more) repeat = count(argv[++i], a);
+        else if (!strcmp(a, "--decoder") && more) heartbeat = count(argv[++i], a), decoder = 1;
         else if (!strcmp(a, "--restorer") && more) restorer = argv[++i];
         else if (!strcmp(a, "--prepare")) prepare = 1;
         else if (!strcmp(a, "--summary")) summary = 1;
@@ -148,8 +161,13 @@ int main(int argc, char **argv) {
         die("usage: xhap-replay BUNDLE TRACE.csv [--mask FILE | --every N --burst B] "
             "[--prepare] [--repeat R] [--decoder HEARTBEAT [--restorer BUNDLE]] [--summary]",
             NULL);
-    if (repeat < 1 || every < 0 || burst < 0 || (every && burst >= every))
-        die("--repeat >= 1, and --burst < --every", NULL);
+    if (repeat < 1 || (pattern && (every < 1 || burst >= every)))
+        die("--repeat >= 1, and 0 <= --burst < --every", NULL);
+    if (decoder && (heartbeat < 1 || mask || pattern || prepare))
+        die("--decoder takes a heartbeat >= 1 and its losses from the trace's arrived column "
+            "(no --mask, --every, --burst or --prepare)", NULL);
+    if (!decoder && restorer) die("--restorer goes with --decoder", NULL);
+    if (mask && pattern) die("--mask or --every/--burst, not both", NULL);
     const char *names[] = {"pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps",
                            "vel_z_mps", "force_x_n", "force_y_n", "force_z_n", "lost",
                            "arrived", "packet", "keepalive"};
@@ -158,7 +176,7 @@ int main(int argc, char **argv) {
     const size_t n = t.n;
     unsigned char *lost = calloc(n, 1);
     if (!lost) die("out of memory", NULL);
-    if (heartbeat) {
+    if (decoder) {
         if (!t.col[10] || !t.col[11] || !t.col[12])
             die("--decoder needs the columns arrived, packet and keepalive", trace);
         for (size_t i = 0; i < n; i++) lost[i] = t.col[10][i] == 0;
@@ -180,9 +198,10 @@ int main(int argc, char **argv) {
     xhap_error err;
     xhap_receiver *r = NULL;
     xhap_decoder *d = NULL;
-    if (heartbeat) d = xhap_decoder_open(bundle, restorer, (int)heartbeat, &err);
+    if (decoder) d = xhap_decoder_open(bundle, restorer, (int)heartbeat, &err);
     else r = xhap_open(bundle, &err);
     if (!r && !d) die(err.message, NULL);
+    if ((size_t)repeat > SIZE_MAX / sizeof(double) / n) die("--repeat too large", NULL);
     const size_t total = n * (size_t)repeat;
     double *step = malloc(total * sizeof(double)), *lstep = malloc(total * sizeof(double)),
            *prep = malloc(total * sizeof(double));
@@ -198,7 +217,13 @@ int main(int argc, char **argv) {
             int rc;
             const double t0 = now_ns();
             if (d) {
-                xhap_packet p = {(uint32_t)t.col[11][i], t.col[12][i] != 0, {f[0], f[1], f[2]}};
+                xhap_packet p = {0, t.col[12][i] != 0, {f[0], f[1], f[2]}};
+                if (!lost[i]) { /* the packet number of an arrival: 0 .. 2^32 - 1 */
+                    const double k = t.col[11][i];
+                    if (!(k >= 0 && k <= 4294967295.0) || k != (double)(uint32_t)k)
+                        die("packet: not a number in 0 .. 2^32 - 1 on an arrival", trace);
+                    p.packet = (uint32_t)k;
+                }
                 rc = xhap_decoder_step(d, lost[i] ? NULL : &p, op, out, NULL);
             } else {
                 rc = xhap_step(r, lost[i] ? NULL : f, op, out);
@@ -218,8 +243,13 @@ int main(int argc, char **argv) {
     FILE *so = summary ? stdout : stderr;
     xhap_info_t info = {0};
     if (r) xhap_info(r, &info);
-    fprintf(so, "{\"bundle\":\"%s\",\"model\":\"%s\",\"ticks\":%zu,\"lost\":%zu,\"prepare\":%d,",
-            bundle, r ? info.model : "decoder", total, nl, prepare);
+    fprintf(so, "{\"bundle\":\"");
+    for (const char *c = bundle; *c; c++) /* a JSON string */
+        if (*c == '"' || *c == '\\') fprintf(so, "\\%c", *c);
+        else if ((unsigned char)*c < 32) fprintf(so, "\\u%04x", *c);
+        else fputc(*c, so);
+    fprintf(so, "\",\"model\":\"%s\",\"ticks\":%zu,\"lost\":%zu,\"prepare\":%d,",
+            r ? info.model : "decoder", total, nl, prepare);
     stats(so, "step", step, total, 0);
     stats(so, "lost_step", lstep, nl, 1);
     stats(so, "prepare_next", prep, np, 1);

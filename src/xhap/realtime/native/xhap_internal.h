@@ -65,7 +65,7 @@ typedef struct {
 
 typedef struct {
     int kind, window;
-    long n_params;
+    int64_t n_params;
     char name[32], output[16], base[16], dataset[64];
     xm_ridge ridge;                /* XM_RIDGE, and xhap's ridge base */
     double *gains;                 /* XM_KALMAN: [L][2] */

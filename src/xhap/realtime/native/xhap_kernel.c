@@ -28,6 +28,36 @@
 
 #define BLK 128 /* outputs per recurrent block: 8 AVX-512 registers */
 
+/* The x86 extensions this file was compiled for, as data (libxhap reads it before it runs any
+ * of the kernel's code and refuses a CPU that lacks one: a clear error at open instead of an
+ * illegal instruction in the servo thread). */
+const char xhapk_isa[] = " "
+#ifdef __AVX512F__
+                         "avx512f "
+#endif
+#ifdef __AVX512BW__
+                         "avx512bw "
+#endif
+#ifdef __AVX512VL__
+                         "avx512vl "
+#endif
+#ifdef __AVX512DQ__
+                         "avx512dq "
+#endif
+#ifdef __AVX2__
+                         "avx2 "
+#endif
+#ifdef __FMA__
+                         "fma "
+#endif
+#ifdef __AVX__
+                         "avx "
+#endif
+#ifdef __BMI2__
+                         "bmi2 "
+#endif
+    ;
+
 typedef struct {
     int din, D, nblk;     /* input size, hidden size, ceil(3D / BLK) */
     float *w_ih;          /* [din][3D] (transposed) */
@@ -43,7 +73,7 @@ struct xhap_kernel {
     float *wq, *bq, *wk, *wv, *bv, *wo, *bo, *w1, *b1, *w2, *b2;
     /* scratch */
     float *gi_top, *gi_op, *gh, *xbuf, *heads, *a, *z, *hidden, *sb1;
-    /* prepared state (xhap_prepare -> xhap_finish) */
+    /* prepared state (xhapk_prepare -> xhapk_finish) */
     int prepared, L;
     float *r_top, *q, *u, *s_op, *sbar; /* [D], [D], [H][D], [Lmax][D], [H][D] */
     float smax[64], ssum[64];           /* per head: running max score, sum of exp */
@@ -252,7 +282,7 @@ static void linear(const float *W, const float *b, const float *x, int n_out, in
 
 /* ---- public API -------------------------------------------------------------------------- */
 
-void xhap_destroy(Model *m) {
+void xhapk_destroy(Model *m) {
     if (!m) return;
     gru_free(&m->top);
     gru_free(&m->op);
@@ -264,7 +294,7 @@ void xhap_destroy(Model *m) {
 }
 
 /* dims: d_top, d_op, d_model, n_heads, d_hidden, L_max (<= 256). Returns NULL on bad dims or no memory. */
-Model *xhap_create(const float *params, const int *dims) {
+Model *xhapk_create(const float *params, const int *dims) {
     int dt = dims[0], dop = dims[1], D = dims[2], H = dims[3], hid = dims[4], Lmax = dims[5];
     if (dt < 1 || dt > 8 || dop < 1 || dop > 16 || D < 1 || H < 1 || H > 64 || D % H || hid < 1 ||
         Lmax < 1 || Lmax > 256) /* 256: the softmax's stack buffer */
@@ -298,7 +328,7 @@ Model *xhap_create(const float *params, const int *dims) {
                      m->hidden, m->sb1, m->r_top, m->q, m->u, m->s_op, m->sbar};
     for (size_t i = 0; i < sizeof need / sizeof *need; i++) bad |= !need[i];
     if (bad) {
-        xhap_destroy(m);
+        xhapk_destroy(m);
         return NULL;
     }
     return m;
@@ -308,14 +338,14 @@ Model *xhap_create(const float *params, const int *dims) {
  *
  * At the operator side the window of tick t is the forces t-L .. t-1 and the operator states
  * t-L+1 .. t. Everything but the newest operator state is known one tick ahead, so a 1 kHz loop
- * can run xhap_prepare in the slack after rendering tick t-1, and at tick t's deadline only
- * xhap_finish is on the critical path: one GRU step, the newest key of the attention and the
+ * can run xhapk_prepare in the slack after rendering tick t-1, and at tick t's deadline only
+ * xhapk_finish is on the critical path: one GRU step, the newest key of the attention and the
  * head. The softmax is kept as per-head running (max, sum, weighted sum of states) so the
- * newest key folds in exactly. xhap_forward is prepare + finish. */
+ * newest key folds in exactly. xhapk_forward is prepare + finish. */
 
 /* force [L][d_top], op [L-1][d_op] (the L-1 older operator states), physical units. Returns 0,
  * or -1 if L is out of range. */
-int xhap_prepare(Model *m, const float *force, const float *op, int L) {
+int xhapk_prepare(Model *m, const float *force, const float *op, int L) {
     m->prepared = 0;
     if (L < 1 || L > m->Lmax) return -1;
     const int D = m->D, H = m->H, dh = D / H, dt = m->dt, dop = m->dop;
@@ -369,7 +399,7 @@ int xhap_prepare(Model *m, const float *force, const float *op, int L) {
 
 /* op_last [d_op]: the newest operator state -> out [d_top]. Leaves the prepared state as it
  * is (calling it twice gives the same answer). Returns -1 if nothing is prepared. */
-int xhap_finish(Model *m, const float *op_last, float *out) {
+int xhapk_finish(Model *m, const float *op_last, float *out) {
     if (!m->prepared) return -1;
     const int D = m->D, H = m->H, dh = D / H, dt = m->dt, dop = m->dop, L = m->L;
     float *xo = m->xbuf + L * dt + (L - 1) * dop, *s_new = m->s_op + (L - 1) * D;
@@ -403,15 +433,15 @@ int xhap_finish(Model *m, const float *op_last, float *out) {
 
 /* force [L][d_top], op [L][d_op] in physical units -> out [d_top]. Returns 0, or -1 if L is
  * out of range. */
-int xhap_forward(Model *m, const float *force, const float *op, int L, float *out) {
-    if (xhap_prepare(m, force, op, L)) return -1;
-    return xhap_finish(m, op + (size_t)(L - 1) * m->dop, out);
+int xhapk_forward(Model *m, const float *force, const float *op, int L, float *out) {
+    if (xhapk_prepare(m, force, op, L)) return -1;
+    return xhapk_finish(m, op + (size_t)(L - 1) * m->dop, out);
 }
 
 /* B windows: force [B][L][d_top], op [B][L][d_op] -> out [B][d_top]. */
-int xhap_forward_batch(Model *m, const float *force, const float *op, int B, int L, float *out) {
+int xhapk_forward_batch(Model *m, const float *force, const float *op, int B, int L, float *out) {
     for (int b = 0; b < B; b++)
-        if (xhap_forward(m, force + (size_t)b * L * m->dt, op + (size_t)b * L * m->dop, L,
+        if (xhapk_forward(m, force + (size_t)b * L * m->dt, op + (size_t)b * L * m->dop, L,
                          out + (size_t)b * m->dt))
             return -1;
     return 0;
@@ -419,19 +449,19 @@ int xhap_forward_batch(Model *m, const float *force, const float *op, int B, int
 
 /* Times `calls` forward passes in C (CLOCK_MONOTONIC), ns per call into ns_out: the kernel's
  * own latency distribution, free of the Python call overhead. */
-int xhap_time(Model *m, const float *force, const float *op, int L, int calls, double *ns_out) {
+int xhapk_time(Model *m, const float *force, const float *op, int L, int calls, double *ns_out) {
     float out[8];
     for (int i = 0; i < calls; i++) {
         struct timespec t0, t1;
         clock_gettime(CLOCK_MONOTONIC, &t0);
-        if (xhap_forward(m, force, op, L, out)) return -1;
+        if (xhapk_forward(m, force, op, L, out)) return -1;
         clock_gettime(CLOCK_MONOTONIC, &t1);
         ns_out[i] = (t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec);
     }
     return 0;
 }
 
-int xhap_has_avx512(void) {
+int xhapk_has_avx512(void) {
 #ifdef __AVX512F__
     return 1;
 #else

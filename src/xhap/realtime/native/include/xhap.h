@@ -14,16 +14,20 @@
  *
  * Semantics (bit for bit those of the Python `xhap.realtime.Restorer.step`): the receiver keeps
  * the last L forces it rendered and the last L operator states (position m, velocity m/s). A
- * force that arrived is rendered as is (rounded to float32). A missing one before L forces have
- * arrived renders zero; afterwards the model estimates it from the window, and the estimate is
- * rendered and pushed into the window (autoregressive over a burst of losses).
+ * force that arrived is rendered as is (rounded to float32) and pushed. A missing one renders
+ * zero until the window is "filled": an arrival that finds at least L forces pushed (the zeros
+ * and estimates of earlier losses count, as in Python, so right after a start-up outage the
+ * first estimates read zero padding). Afterwards the model estimates it from the window, and
+ * the estimate is rendered and pushed (autoregressive over a burst of losses).
  *
  * Models: zoh, linear, ridge, kalman and xhap (the paper's estimator, native). A bundle of any
  * other model is refused by xhap_open with a clear message.
  *
  * No allocation, no I/O and no locks on the per-tick path (xhap_step, xhap_prepare_next,
  * xhap_decoder_step). Thread safety: a receiver (or decoder) is used by one thread at a time;
- * separate receivers are independent (one per thread). xhap_open/xhap_close are thread-safe.
+ * separate receivers are independent (one per thread). xhap_open and xhap_close may run on
+ * several threads at once (no shared state); call them outside the servo loop (they read a
+ * file and allocate). POSIX systems (Linux, macOS); Windows is not supported.
  *
  * Every call returns 0 (or a documented non-negative value) on success and a negative
  * XHAP_E_* code otherwise; the functions that take an xhap_error fill it on failure.
@@ -44,9 +48,7 @@ extern "C" {
 #define XHAP_VERSION "0.1.0"
 #define XHAP_BUNDLE_VERSION 1 /* the bundle format this library reads */
 
-#if defined(_WIN32) && defined(XHAP_SHARED_BUILD)
-#define XHAP_API __declspec(dllexport)
-#elif defined(__GNUC__)
+#if defined(__GNUC__)
 #define XHAP_API __attribute__((visibility("default")))
 #else
 #define XHAP_API
@@ -76,7 +78,7 @@ typedef struct {
     char base[16];           /* what a delta is added to: "zoh", "ridge"; else "none" */
     char dataset[64];        /* the fingerprint of the data it was fitted on ("" if none) */
     int window;              /* L, the forces and operator states it reads */
-    long n_params;           /* fitted parameters */
+    int64_t n_params;        /* fitted parameters */
     int can_prepare;         /* 1 if xhap_prepare_next splits the forward (xhap) */
     int bundle_version;
     const char *version;     /* the library's, XHAP_VERSION */
@@ -91,14 +93,18 @@ XHAP_API void xhap_close(xhap_receiver *r); /* NULL is fine */
 
 /* One tick: force [3] in N, or NULL when this tick's packet is missing or late;
  * operator_state [6] (position m, velocity m/s), never NULL. Writes the force to render into
- * force_out [3]. Returns 0, or XHAP_E_ARG (NULL pointer, non-finite input; nothing changes). */
+ * force_out [3]. Returns 0, or XHAP_E_ARG (NULL pointer, non-finite input): then nothing
+ * changes and the tick is not consumed, so the caller should call again with a valid operator
+ * state (e.g. the previous one) to keep the receiver in step with the packet clock. */
 XHAP_API int xhap_step(xhap_receiver *r, const double force[3], const double operator_state[6],
                        double force_out[3]);
 
 /* In the slack after a tick: prepare the next tick's estimate from everything but its operator
  * state, so that a loss at the next tick costs only the finish. Returns 1 if something was
  * prepared, 0 if there is nothing to prepare (a model without a split forward, or the window is
- * not full), negative on error. The result of xhap_step is the same with or without it. */
+ * not full), negative on error. The result of xhap_step is the same with or without it, bit for
+ * bit, except for an xhap on a ridge base: its split sums the ridge's float64 terms in another
+ * order (as the Python NativeXHap's split does), equal to the rounding (<= 1e-5 N tested). */
 XHAP_API int xhap_prepare_next(xhap_receiver *r);
 
 /* Forget the window and the counters (a new session); the model stays. */
