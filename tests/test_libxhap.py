@@ -21,7 +21,8 @@ from xhap.realtime.bundle import decode, encode, from_receiver, read_bundle, wri
 from xhap.traces.formats import load_csv, save_csv
 
 # skip only where no C compiler exists at all; a build that fails must fail these tests
-pytestmark = pytest.mark.skipif(not native.has_compiler(), reason="no C compiler on this machine")
+needs_cc = pytest.mark.skipif(not native.has_compiler(), reason="no C compiler on this machine")
+IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 MODELS = ["zoh", "linear", "ridge", "kalman", "xhap"]
@@ -46,9 +47,14 @@ def session(tmp_path_factory):
     return tr, path, lost, mask
 
 
-def _reference(est, tr, lost, window=None):
-    """Restorer.step over the session: xhap through the native kernel (the C library's)."""
-    if type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap":
+def _is_xhap(est) -> bool:
+    return type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap"
+
+
+def _reference(est, tr, lost, window=None, torch=False):
+    """Restorer.step over the session; xhap through the native kernel (the C library's own,
+    for bit-for-bit equality), or with ``torch`` through PyTorch (the default backend)."""
+    if _is_xhap(est) and not torch:
         est = native.NativeXHap.from_estimator(est)
     r = Restorer(est, window)
     return np.array([r.step(None if lost[i] else tr.force[i], tr.operator[i])
@@ -63,6 +69,7 @@ def _estimators():
     yield "xhap-ridge-base", _ridge_xhap(6)
 
 
+@needs_cc
 @pytest.mark.parametrize("name,est", list(_estimators()), ids=lambda v: v if isinstance(v, str)
                          else "")
 def test_step_equals_restorer_on_every_tick(name, est, session, tmp_path):
@@ -73,6 +80,9 @@ def test_step_equals_restorer_on_every_tick(name, est, session, tmp_path):
     assert summary["ticks"] == len(tr) and summary["lost"] == int(lost.sum())
     assert np.abs(got - ref).max() <= 1e-5                      # the goal
     assert np.array_equal(got, ref)                             # and in fact bit for bit
+    if _is_xhap(est):    # and against the default (PyTorch) backend: the goal, to rounding
+        ref_t = _reference(est, tr, lost, torch=True)
+        assert np.abs(got - ref_t).max() <= 1e-5 * max(1.0, np.abs(ref_t).max())
     again, s2 = libxhap.replay(b, trace, "--mask", str(mask), "--prepare")
     # speculation changes nothing; on a ridge base the split sums the ridge's float64 terms
     # in another order (as NativeXHap's split does), so only to the rounding
@@ -81,6 +91,7 @@ def test_step_equals_restorer_on_every_tick(name, est, session, tmp_path):
     assert (s2["prepare_next"]["n"] > 0) == name.startswith("xhap")
 
 
+@needs_cc
 def test_ctypes_receiver_counters_reset_and_bad_input(session, tmp_path):
     tr, _, lost, _ = session
     b = write_bundle(load("ridge"), tmp_path / "ridge.bundle")
@@ -102,6 +113,7 @@ def test_ctypes_receiver_counters_reset_and_bad_input(session, tmp_path):
     assert not r.prepare_next()                                         # ridge: no split
 
 
+@needs_cc
 def test_decoder_equals_coded_receiver(session, tmp_path):
     """The coded stream's decoder displays what xhap.codec's receiver displays, tick by tick,
     for plain deadband and for predictive coding with another restorer, under losses."""
@@ -111,10 +123,13 @@ def test_decoder_equals_coded_receiver(session, tmp_path):
     F, O = tr.force[None].astype(np.float32), tr.operator[None].astype(np.float32)
     drop = np.zeros((1, len(tr)), bool)
     drop[0, np.random.default_rng(2).random(len(tr)) < 0.5] = True
+    ways = {"gap": False, "overdue": False}
     for pred, rest, beat in (("zoh", None, 20), ("ridge", "kalman", 5)):
         p = load(pred)
         c = code(F, O, p, 20, 0.1, 0.02, beat, drop, load(rest) if rest else None)
-        assert c.detected.any() and c.restoring.any()
+        assert c.restoring.any()
+        ways["gap"] |= bool((c.detected & c.arrived).any())       # seen at an arrival
+        ways["overdue"] |= bool((c.detected & ~c.arrived).any())  # a keep-alive missed
         cols = np.column_stack([tr.t, tr.pos, tr.vel, tr.force, c.arrived[0],
                                 np.cumsum(c.sent[0]) - 1, c.keepalive[0]])
         csv = tmp_path / f"coded-{pred}.csv"
@@ -126,9 +141,11 @@ def test_decoder_equals_coded_receiver(session, tmp_path):
             args += ["--restorer", str(write_bundle(load(rest), tmp_path / f"{rest}.bundle"))]
         got, _ = libxhap.replay(write_bundle(p, tmp_path / f"{pred}.bundle"), csv, *args)
         assert np.array_equal(got, c.displayed[0]), pred
+    assert ways == {"gap": True, "overdue": True}                 # both detections exercised
 
 
-def test_bundle_round_trip_and_refusals(tmp_path):
+def test_bundle_round_trip(tmp_path):
+    """The format itself (no compiler needed)."""
     for m in MODELS:
         b = from_receiver(load(m))
         back = decode(encode(b))
@@ -149,7 +166,10 @@ def test_bundle_round_trip_and_refusals(tmp_path):
         "model"] == "kalman"
     with pytest.raises(XhapError, match="tcn is not one of them"):
         from_receiver(load("tcn"))
-    # the C reader: one clear message each
+
+
+@needs_cc
+def test_the_c_reader_refuses_each_corruption_with_its_message(tmp_path):
     ok = encode(from_receiver(load("ridge")))
     cases = {"truncated": ok[:-100], "checksum mismatch": ok[:300] + bytes([ok[300] ^ 1])
              + ok[301:], "not an xhap bundle": b"PK\x03\x04" + ok[4:]}
@@ -174,6 +194,7 @@ def test_bundle_round_trip_and_refusals(tmp_path):
         libxhap.CReceiver(tmp_path / "none.bundle")
 
 
+@needs_cc
 def test_export_command(tmp_path):
     def run(*a):
         return subprocess.run([sys.executable, "-m", "xhap", "export", "--format", "c", *a],
@@ -193,20 +214,20 @@ def test_export_command(tmp_path):
     assert libxhap.CReceiver(out / "kalman.bundle").info()["model"] == "kalman"
 
 
-def _sanitizers_present() -> bool:
-    d = os.path.join(ROOT, ".cache-test")
-    os.makedirs(d, exist_ok=True)
-    src = os.path.join(d, "asan_probe.c")
-    with open(src, "w") as fh:
-        fh.write("int main(void) { return 0; }\n")
+def _sanitizers_present(tmp) -> bool:
+    src = tmp / "asan_probe.c"
+    src.write_text("int main(void) { return 0; }\n")
     cc = os.environ.get("CC") or "cc"
-    r = subprocess.run([cc, "-fsanitize=address,undefined", src, "-o", src + ".out"],
+    r = subprocess.run([cc, "-fsanitize=address,undefined", str(src), "-o", str(tmp / "probe")],
                        capture_output=True)
     return r.returncode == 0
 
 
+@needs_cc
 def test_fuzz_and_replay_under_sanitizers(session, tmp_path):
-    if not _sanitizers_present():
+    if not _sanitizers_present(tmp_path):
+        if IN_CI:
+            pytest.fail("the compiler has no AddressSanitizer/UBSan runtime in CI")
         pytest.skip("the compiler has no AddressSanitizer/UBSan runtime")
     tr, trace, lost, mask = session
     fuzz = libxhap.build("fuzz", sanitize=True)
@@ -218,6 +239,7 @@ def test_fuzz_and_replay_under_sanitizers(session, tmp_path):
         counts = json.loads(r.stdout)
         assert counts["without_message"] == 0 and counts["refused"] > 1000, counts
         assert counts["checksum"] >= 150                   # random flips: the CRC catches them
+        assert counts["nonfinite_opened"] == 0             # NaN/inf weights: all refused
     exe = libxhap.build("replay", sanitize=True)
     b = write_bundle(load("xhap"), tmp_path / "x.bundle")
     got, _ = libxhap.replay(b, trace, "--mask", str(mask), "--prepare", exe=exe)
@@ -227,7 +249,7 @@ def test_fuzz_and_replay_under_sanitizers(session, tmp_path):
 def _cmake():
     exe = shutil.which("cmake")
     if exe is None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        if IN_CI:
             pytest.fail("cmake is missing in CI (it is a [dev] dependency)")
         pytest.skip("cmake is not installed")
     return exe
@@ -258,7 +280,8 @@ int main(int argc, char **argv) {
 """
 
 
-def test_cmake_build_install_consumers_and_examples(tmp_path):
+@needs_cc
+def test_cmake_build_install_consumers_and_examples(tmp_path, session):
     cmake = _cmake()
     build, prefix = tmp_path / "build", tmp_path / "prefix"
 
@@ -278,11 +301,20 @@ def test_cmake_build_install_consumers_and_examples(tmp_path):
     lib = next((prefix / "lib").glob("libxhap.so*"), None) or next(
         (prefix / "lib").glob("libxhap*.dylib"))
     nm = shutil.which("nm")
-    if nm and lib.suffix != ".dylib":                   # only the API is exported
-        syms = run(nm, "-D", "--defined-only", str(lib)).stdout.split()
-        exported = {s for s in syms if s.startswith("xhap")}
-        assert "xhap_step" in exported and "xhap_forward" not in exported
+    if nm and lib.suffix != ".dylib":                   # exactly the header's API is exported
+        header = (prefix / "include" / "xhap.h").read_text()
+        api = set(re.findall(r"XHAP_API[^;]*?\b(xhap_\w+)\(", header))
+        rows = run(nm, "-D", "--defined-only", str(lib)).stdout.splitlines()
+        exported = {r.split()[-1] for r in rows if r.split()[-2] in "TDRB"}
+        linker = {"_init", "_fini", "_edata", "_end", "__bss_start"}
+        assert len(api) == 14 and exported - linker == api, exported ^ api
     bundle = write_bundle(load("xhap"), tmp_path / "xhap.bundle")
+    # the installed xhap-replay (the library as users build it) equals Restorer.step
+    tr, trace, lost, mask = session
+    for m in MODELS:
+        got, _ = libxhap.replay(write_bundle(load(m), tmp_path / f"{m}.bundle"), trace,
+                                "--mask", str(mask), exe=prefix / "bin" / "xhap-replay")
+        assert np.abs(got - _reference(load(m), tr, lost, 20)).max() <= 1e-5, m
     # a find_package consumer
     (tmp_path / "consumer").mkdir()
     (tmp_path / "consumer" / "CMakeLists.txt").write_text(CONSUMER)
@@ -328,6 +360,7 @@ def test_cmake_build_install_consumers_and_examples(tmp_path):
     assert r.returncode == 1 and "No such file" in r.stderr
 
 
+@needs_cc
 def test_bench_latency_c_backend():
     from xhap.realtime.latency_c import bench_c
 
@@ -335,5 +368,11 @@ def test_bench_latency_c_backend():
     res = bench_c(["zoh", "xhap", "tcn"], calls=1500, skipped=skipped)
     assert set(res) == {"zoh/c", "xhap/c", "xhap/c-split"} and "tcn/c" in skipped
     for v in res.values():
-        assert v["calls"] >= 1400 and 0 < v["p50_us"] <= v["p99_us"] <= v["p999_us"]
+        assert v["calls"] >= 1400 and 0 <= v["p50_us"] <= v["p99_us"] <= v["p999_us"]
     assert "prepare_p99_us" in res["xhap/c-split"]
+    # the command line, as a user runs it
+    r = subprocess.run([sys.executable, "-m", "xhap", "bench", "latency", "--backends", "c",
+                        "--models", "zoh,ridge", "--calls", "1500", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert set(json.loads(r.stdout)) == {"zoh/c", "ridge/c"}

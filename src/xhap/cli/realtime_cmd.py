@@ -18,8 +18,9 @@ def register(sub) -> None:
                         "for libxhap (zoh, linear, ridge, kalman, xhap; docs/libxhap.md)")
     p.add_argument("--out", required=True, metavar="FILE|DIR",
                    help="onnx: FILE.onnx, its manifest FILE.json beside it; c: the folder")
-    p.add_argument("--window", type=positive_int("--window"), default=20,
-                   help="c: the window of a receiver that takes any (zoh, linear; default 20)")
+    p.add_argument("--window", type=positive_int("--window"),
+                   help="c: the window of a receiver that takes any (zoh, linear; default 20); "
+                        "a trained one has its own")
     p.add_argument("--parents", action="store_true", help="create missing folders of --out")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--weights", metavar="FILE", help="weights instead of the shipped ones")
@@ -33,7 +34,8 @@ def register(sub) -> None:
                    help="comma-separated: torch, onnx, native, c (libxhap, timed in C by "
                         "xhap-replay); default torch,onnx,native")
     p.add_argument("--calls", type=positive_int("--calls"), default=10_000,
-                   help="timed calls per model and backend, at most (default 10000)")
+                   help="timed calls per model and backend, at most (default 10000; c: "
+                        "rounded up to whole passes of 1,497, at most 200 passes)")
     p.add_argument("--budget-s", type=finite("--budget-s", 0.0), default=1.5, metavar="S",
                    help="stop timing an entry after S seconds once 2000 calls are in (0: "
                         "always --calls; default 1.5)")
@@ -54,6 +56,8 @@ def run_export(args) -> int:
     out = Path(args.out)
     if args.format == "c":
         return _export_bundle(args, out)
+    if args.window is not None:
+        raise XhapError("--window is for --format c (an ONNX export has the model's window)")
     if out.suffix != ".onnx":
         raise XhapError(f"--out must end in .onnx, got {args.out!r}")
     if not out.parent.is_dir() and not args.parents:
@@ -74,20 +78,31 @@ def run_export(args) -> int:
 
 
 def _export_bundle(args, folder) -> int:
+    from pathlib import Path
+
     from ..estimators import get, resolve
-    from ..realtime.bundle import MODELS, write_bundle
+    from ..io import atomic_path
+    from ..realtime.bundle import MODELS, encode, from_receiver
 
     name = resolve([args.model], "--model")[0]
     if name not in MODELS:
         raise XhapError(f"libxhap runs {', '.join(MODELS)}, not {name!r} (export it with "
                         f"--format onnx)")
-    if not folder.is_dir():
-        if folder.exists() or not args.parents:
-            raise XhapError(f"--out {folder}: no such folder (--parents creates it)")
-        folder.mkdir(parents=True)
-    out = check_file(folder / f"{name}.bundle", inputs=[args.weights], force=args.force)
-    est = get(name).load(args.weights)
-    print(write_bundle(est, out, args.window))
+    if folder.exists() and not folder.is_dir() or not (folder.is_dir() or args.parents):
+        raise XhapError(f"--out {folder}: no such folder (--parents creates it)")
+    est = get(name).load(args.weights)                 # every input checked before a write
+    own = getattr(est, "window", None)
+    if own and args.window not in (None, own):
+        raise XhapError(f"{name} was trained with window {own}; --window is for receivers "
+                        f"that take any (zoh, linear)")
+    raw = encode(from_receiver(est, args.window))
+    if folder.is_dir():
+        check_file(folder / f"{name}.bundle", inputs=[args.weights], force=args.force)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{name}.bundle"
+    with atomic_path(out, suffix=".bundle") as tmp:
+        Path(tmp).write_bytes(raw)
+    print(out)
     return 0
 
 
@@ -117,7 +132,12 @@ def run_latency(args) -> int:
     from ..resources import require_memory
 
     # each call's time and, for a split forward, its prepare's: float64 each, one entry at a time
-    require_memory(16 * args.calls, f"--calls {args.calls:,}", "ask for fewer calls")
+    need = 16 * args.calls
+    if "c" in backends:              # the replay program's timings of every tick of its passes
+        from ..realtime.latency_c import BYTES_PER_CALL, LOST_PER_PASS, passes
+
+        need = max(need, BYTES_PER_CALL * passes(args.calls) * LOST_PER_PASS)
+    require_memory(need, f"--calls {args.calls:,}", "ask for fewer calls")
     skipped: dict = {}
     res = bench_all(models, backends, args.calls, skipped=skipped,
                     budget_s=args.budget_s or None, warmup=args.warmup)

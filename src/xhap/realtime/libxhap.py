@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -27,7 +28,8 @@ from . import native
 
 SRC = Path(__file__).with_name("native")
 LIB_SOURCES = ("libxhap.c", "models.c", "bundle.c")
-HEADERS = ("include/xhap.h", "xhap_internal.h", "xhap_kernel.h")
+# every header beside the sources is in the build's key: one included later cannot go stale
+HEADERS = tuple(sorted(str(p.relative_to(SRC)) for p in SRC.rglob("*.h")))
 # -ffp-contract=off: clang fuses a*b+c into an FMA even in ISO C (gcc does not)
 PLAIN = ["-O2", "-std=c99", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
 SANITIZE = ["-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
@@ -44,9 +46,10 @@ def _kernel_object(cc: str, ident: str, sanitize: bool) -> Path:
         return native.compile_cached(cc, ident, [SRC / "xhap_kernel.c"], [*flags, "-c"],
                                      "xhap_kernel-asan", ".o", headers=heads)
     for flags in (native.native_flags(), native.PORTABLE_FLAGS):
-        try:
+        try:     # hidden: libxhap.so exports only the API, as the CMake build's does
             return native.compile_cached(cc, ident, [SRC / "xhap_kernel.c"],
-                                         [f for f in flags if f != "-shared"] + ["-c"],
+                                         [f for f in flags if f != "-shared"]
+                                         + ["-fvisibility=hidden", "-c"],
                                          "xhap_kernel", ".o", headers=heads)
         except native.CompileError:
             if flags is native.PORTABLE_FLAGS:
@@ -66,10 +69,13 @@ def build(what: str = "library", sanitize: bool = False) -> Path:
     # the kernel object is hashed as a header (its bytes are in the key), linked as an input
     extra = ["-shared"] if what == "library" else []
     stem = {"library": "libxhap", "replay": "xhap-replay", "fuzz": "xhap-fuzz"}[what]
-    return native.compile_cached(cc, ident, [*sources, kernel], [*flags, *extra],
-                                 stem + ("-asan" if sanitize else ""),
-                                 ".so" if what == "library" else "",
-                                 headers=[SRC / h for h in HEADERS])
+    out = native.compile_cached(cc, ident, [*sources, kernel], [*flags, *extra],
+                                stem + ("-asan" if sanitize else ""),
+                                ".so" if what == "library" else "",
+                                headers=[SRC / h for h in HEADERS])
+    if what != "library" and not os.access(out, os.X_OK):    # whatever the linker left
+        out.chmod(0o755)
+    return out
 
 
 class _Error(ctypes.Structure):
@@ -166,11 +172,17 @@ def replay(bundle: str | Path, trace_csv: str | Path, *args: str, exe: Path | No
     """Run ``xhap-replay BUNDLE TRACE *args``: (the rendered forces [T, 3] (float32), its
     latency summary)."""
     exe = exe or build("replay")
-    r = subprocess.run([str(exe), str(bundle), str(trace_csv), *args], capture_output=True,
-                       text=True, timeout=timeout)
+    try:
+        r = subprocess.run([str(exe), str(bundle), str(trace_csv), *args], capture_output=True,
+                           text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise XhapError(f"xhap-replay did not finish in {timeout:g} s") from None
     if r.returncode != 0:
         raise XhapError((r.stderr.strip().splitlines() or ["xhap-replay failed"])[-1])
-    if "--summary" in args:
-        return np.zeros((0, 3), np.float32), json.loads(r.stdout)
-    rows = np.loadtxt(r.stdout.splitlines(), delimiter=",", ndmin=2)
-    return rows[:, 2:5].astype(np.float32), json.loads(r.stderr.strip().splitlines()[-1])
+    try:
+        if "--summary" in args:
+            return np.zeros((0, 3), np.float32), json.loads(r.stdout)
+        rows = np.loadtxt(r.stdout.splitlines(), delimiter=",", ndmin=2)
+        return rows[:, 2:5].astype(np.float32), json.loads(r.stderr.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        raise XhapError("xhap-replay printed something that is not its output") from None

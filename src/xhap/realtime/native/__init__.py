@@ -111,12 +111,17 @@ def _build(cc: str, ident: str, flags: list[str], force: bool) -> Path:
 def compile_cached(cc: str, ident: str, sources: list[Path], flags: list[str], stem: str,
                    suffix: str, force: bool = False, headers: list[Path] = ()) -> Path:
     """Compile ``sources`` with ``flags`` into ``cache_dir()/STEM-KEY.SUFFIX`` (atomically,
-    stamped) unless an identical build is there; the key covers the sources and ``headers``,
-    the flags, the compiler and the CPU."""
-    files = [*sources, *(h for h in headers if h.exists())]
-    key = hashlib.sha256(b"".join(p.read_bytes() for p in files) + " ".join(flags).encode()
-                         + ident.encode() + platform.machine().encode()
-                         + _cpu_id().encode()).hexdigest()[:16]
+    stamped) unless an identical build is there; the key covers each source's and header's
+    name, length and bytes (a header that does not exist is left out: a developer's kernel
+    elsewhere, ``XHAP_NATIVE_SOURCE``), the flags, the compiler's path and version, and the
+    CPU."""
+    h = hashlib.sha256()
+    for p in [*sources, *(x for x in headers if x.exists())]:
+        raw = p.read_bytes()
+        h.update(f"{p.name}\0{len(raw)}\0".encode() + raw)
+    for part in (*flags, cc, ident, platform.machine(), _cpu_id()):
+        h.update(part.encode() + b"\0")
+    key = h.hexdigest()[:16]
     out = cache_dir() / f"{stem}-{key}{suffix}"
     if out.exists() and not force:
         if stamp_ok(out):                          # the stamp is written after the library

@@ -132,7 +132,8 @@ int main(int argc, char **argv) {
     /* non-finite values in the weights (the checksum recomputed): every one refused */
     long nan_opened = 0;
     const char *isxhap = (const char *)orig + 24;
-    for (uint32_t e = 0; e <= nt; e++) {
+    const int norm_slots = !strcmp(isxhap, "xhap") ? 21 : 0; /* the normaliser xhap reads */
+    for (uint32_t e = 0; e < nt + (uint32_t)norm_slots; e++) {
         size_t at;
         int item;
         if (e < nt) { /* the first element of each float tensor */
@@ -143,10 +144,8 @@ int main(int argc, char **argv) {
             const uint32_t count0 = (uint32_t)ent[56] | (uint32_t)ent[57] << 8;
             if (dtype > 1 || (ent[52] && !count0)) continue; /* uint8, or empty */
             at = (size_t)off, item = dtype ? 8 : 4;
-        } else if (!strcmp(isxhap, "xhap")) { /* the normaliser, which xhap reads */
-            at = 72 + 4 * (next() % 21), item = 4;
-        } else {
-            continue;
+        } else { /* each of the 21 normaliser floats */
+            at = 72 + 4 * (size_t)(e - nt), item = 4;
         }
         for (int v = 0; v < 2; v++) {
             memcpy(b, orig, n);

@@ -150,8 +150,7 @@ static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
         at += (size_t)t[i]->count;
     }
     m->n_params = (int64_t)(total - 18);
-    const long bad = nonfinite_f32(flat, total);
-    int why = bad >= 0;
+    int why = nonfinite_f32(flat, total) >= 0 || nonfinite_f32(b->norm, 21) >= 0;
     for (int c = 0; c < 9; c++) /* force_std [3] and op_std [6] divide */
         why |= !(flat[c < 3 ? 3 + c : 12 + c - 3] > 0) << 1;
     if (b->output == 1)
