@@ -86,6 +86,9 @@ add_library(xhap::xhap_static ALIAS xhap_static)
 
 add_executable(xhap-replay ${XHAP_SRC}/replay.c)
 target_link_libraries(xhap-replay PRIVATE xhap_static)
+add_executable(xhap-operator ${XHAP_SRC}/operator.c)   # the UDP demo's operator loop in C
+target_include_directories(xhap-operator PRIVATE ${XHAP_SRC})
+target_link_libraries(xhap-operator PRIVATE xhap_static)
 add_executable(xhap-fuzz ${XHAP_SRC}/fuzz_bundle.c)    # for the sanitizer build; not installed
 target_include_directories(xhap-fuzz PRIVATE ${XHAP_SRC})
 target_link_libraries(xhap-fuzz PRIVATE xhap_static)
@@ -95,7 +98,7 @@ if(XHAP_BUILD_EXAMPLES)
 endif()
 
 # ---- install: library, header, find_package(xhap), pkg-config -----------------------------
-install(TARGETS xhap xhap_static xhap-replay EXPORT xhapTargets
+install(TARGETS xhap xhap_static xhap-replay xhap-operator EXPORT xhapTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}

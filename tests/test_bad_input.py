@@ -212,7 +212,10 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                         (["--model", "zoh", "--backend", "native"], "runs on numpy"),
                         (["--data", str(f / "nowhere")], "no such dataset"),
                         (["--codec", "zip"], "invalid choice"),
-                        (["--codec", "deadband", "--k", "-0.1"], "must be >=")],
+                        (["--codec", "deadband", "--k", "-0.1"], "must be >="),
+                        (["--model", "tcn", "--backend", "c"], "libxhap runs"),
+                        (["--model", "ridge", "--backend", "c", "--codec", "deadband"],
+                         "--backend c runs the raw stream")],
         "config show": [(["--config", str(f / "bad.toml")], "link.rho"),
                         (["--config", str(f / "dir")], "cannot read")],
     }

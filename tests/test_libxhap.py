@@ -376,3 +376,22 @@ def test_bench_latency_c_backend():
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert set(json.loads(r.stdout)) == {"zoh/c", "ridge/c"}
+
+
+@needs_cc
+def test_udp_demo_with_the_c_operator(session):
+    """xhap-operator, the operator's 1 kHz loop in C, over real sockets: every datagram
+    accounted for, and what it rendered equals an offline Restorer over the same arrivals."""
+    from xhap.realtime.teleop_c import demo_c
+
+    tr, _, lost, _ = session
+    drop = np.zeros(1000, bool)
+    drop[np.random.default_rng(3).random(1000) < 0.1] = True
+    drop[500:512] = True                                          # a burst of 12
+    res = demo_c(tr, load("ridge"), 20, drop)
+    assert res["online_equals_offline"] and res["sent"] == 1000
+    assert res["dropped_by_emulator"] == int(drop.sum())
+    assert res["lost"] >= res["dropped_by_emulator"] and res["received"] + res["lost"] == 1000
+    d = res["datagrams"]
+    assert d["datagrams"] == d["accepted"] + d["late"] + d["malformed"] + d["duplicate"] + \
+        d["stale"] and d["malformed"] == 0

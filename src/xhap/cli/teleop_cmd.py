@@ -78,12 +78,15 @@ def _common(p, trace=True):
     p.add_argument("--config", metavar="FILE")
 
 
-def _backend_arg(p):
+def _backend_arg(p, c: bool = False):
     from ..realtime.backends import BACKENDS  # light: names only
 
-    p.add_argument("--backend", choices=["auto", *BACKENDS], default="auto",
+    p.add_argument("--backend", choices=["auto", *BACKENDS, *(["c"] if c else [])],
+                   default="auto",
                    help="inference backend (auto: the model's first that works here, e.g. the "
-                        "native kernel for xhap if it builds)")
+                        "native kernel for xhap if it builds"
+                        + ("; c: the operator's loop is libxhap's xhap-operator, in C)" if c
+                           else ")"))
     p.add_argument("--spin", action="store_true",
                    help="poll without sleeping from the prepare to the deadline (warm caches; "
                         "wants a core of its own)")
@@ -111,7 +114,16 @@ def _estimator(args, ds=None):
         if sel.split.val_is_test:
             warn("the selection split is the reported one here (the same held-out sessions)")
     weights, notes = weights_path(args.model, args.weights_dir)
-    est = open_estimator(args.model, args.backend, weights, cfg.data.world)
+    if args.backend == "c":              # the loaded receiver: written as libxhap's bundle
+        from ..estimators import get
+        from ..realtime.bundle import MODELS
+
+        if args.model not in MODELS:
+            raise XhapError(f"libxhap runs {', '.join(MODELS)}, not {args.model!r}")
+        est = get(args.model).load(weights, cfg.data.world)
+        est.backend = "c"
+    else:
+        est = open_estimator(args.model, args.backend, weights, cfg.data.world)
     w = foreign_weights(args.model, est, ds) if ds is not None else None
     for line in notes + ([w] if w else []):
         warn(line)
@@ -157,7 +169,7 @@ def register(sub) -> None:
     p.add_argument("--model", default="xhap",
                    help="an estimator, or 'best': the one the selection split favours")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
-    _backend_arg(p)
+    _backend_arg(p, c=True)
     p.add_argument("--threshold", type=finite("--threshold", 0.0, 100.0, lo_open=True),
                    default=0.1)
     p.add_argument("--codec", choices=["none", "deadband", "predictive"], default=None,
@@ -228,6 +240,9 @@ def run_demo(args) -> int:
     tr = _trace(args, ds)
     drop = _loss_mask(args, len(tr))
     cfg = config_from(args, **{"codec.model": args.codec, "codec.k": args.k})
+    if cfg.codec.model != "none" and backend == "c":
+        raise XhapError("--backend c runs the raw stream's operator; the coded demo's "
+                        "operator is the Python one (its decoder in C: docs/libxhap.md)")
     if cfg.codec.model != "none":
         from ..estimators.classical import ZeroOrderHold
         from ..realtime.coded import demo_coded
@@ -241,7 +256,12 @@ def run_demo(args) -> int:
                             c.heartbeat_ms, c.k_jnd)}
         emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
         return 0
-    res = {"backend": backend, **demo(tr, est, _window(args, est), drop,
-                                      args.threshold, spin=args.spin)}
+    if backend == "c":
+        from ..realtime.teleop_c import demo_c
+
+        res = {"backend": backend, **demo_c(tr, est, _window(args, est), drop, args.threshold)}
+    else:
+        res = {"backend": backend, **demo(tr, est, _window(args, est), drop,
+                                          args.threshold, spin=args.spin)}
     emit(args, res, [(k, v) for k, v in res.items() if k != "datagrams"])
     return 0

@@ -59,16 +59,18 @@ def _kernel_object(cc: str, ident: str, sanitize: bool) -> Path:
 
 def build(what: str = "library", sanitize: bool = False) -> Path:
     """Build (or find cached) ``"library"`` (``libxhap.so``), ``"replay"`` (the xhap-replay
-    program) or ``"fuzz"`` (the bundle fuzzer); ``sanitize``: with AddressSanitizer and
-    UBSan."""
+    program), ``"operator"`` (the UDP operator, xhap-operator) or ``"fuzz"`` (the bundle
+    fuzzer); ``sanitize``: with AddressSanitizer and UBSan."""
     cc, ident = native.compiler_ident()
     kernel = _kernel_object(cc, ident, sanitize)
     flags = SANITIZE if sanitize else PLAIN
-    main = {"library": [], "replay": [SRC / "replay.c"], "fuzz": [SRC / "fuzz_bundle.c"]}[what]
+    main = {"library": [], "replay": [SRC / "replay.c"], "fuzz": [SRC / "fuzz_bundle.c"],
+            "operator": [SRC / "operator.c"]}[what]
     sources = [*main, *(SRC / s for s in LIB_SOURCES)]
     # the kernel object is hashed as a header (its bytes are in the key), linked as an input
     extra = ["-shared"] if what == "library" else []
-    stem = {"library": "libxhap", "replay": "xhap-replay", "fuzz": "xhap-fuzz"}[what]
+    stem = {"library": "libxhap", "replay": "xhap-replay", "fuzz": "xhap-fuzz",
+            "operator": "xhap-operator"}[what]
     out = native.compile_cached(cc, ident, [*sources, kernel], [*flags, *extra],
                                 stem + ("-asan" if sanitize else ""),
                                 ".so" if what == "library" else "",

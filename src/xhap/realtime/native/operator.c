@@ -1,0 +1,221 @@
+/* xhap-operator: the operator side of the UDP teleoperation demo in C, on libxhap.
+ *
+ *   xhap-operator BUNDLE TRACE.csv (--fd N | --port P) --t0 SECONDS [--ticks T]
+ *                 [--slack-us 2000] [--lead-us 500]
+ *
+ * Receives the teleoperator's force packets (wire version 1, docs/realtime.md: 32 bytes, magic
+ * 0x4858, sequence number = tick, CRC-32; big-endian) on a UDP socket (an inherited descriptor
+ * N, or one bound to 127.0.0.1:P) and runs the 1 kHz loop of xhap.realtime.teleop.operate:
+ * tick i's deadline is t0 + i ms + slack (t0 in CLOCK_MONOTONIC seconds, the clock every
+ * process on the machine shares); a packet for the tick that arrived by then is rendered,
+ * otherwise xhap_step estimates; when the packet is still missing `lead` before the deadline it
+ * calls xhap_prepare_next, so that a loss costs only the finish. The operator states come from
+ * the trace (a real loop reads them from its device).
+ *
+ * Prints `tick,lost,fx,fy,fz,step_ns` per tick and, on stderr, one JSON line: the datagram
+ * counters (datagrams, malformed, stale, duplicate, late, accepted) and the lost ticks' step
+ * latency. */
+#define _POSIX_C_SOURCE 200809L
+#include <arpa/inet.h>
+#include <errno.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <time.h>
+
+#include "include/xhap.h"
+#include "xhap_internal.h" /* xb_crc32 */
+
+static void die(const char *msg, const char *what) {
+    fprintf(stderr, "xhap-operator: %s%s%s\n", what ? what : "", what ? ": " : "", msg);
+    exit(2);
+}
+
+static double now_s(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static uint32_t be32(const unsigned char *p) {
+    return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+/* a version-1 packet: 0 and (seq, force), or -1 */
+static int decode(const unsigned char *p, ssize_t n, uint32_t *seq, double f[3]) {
+    if (n != 32 || be32(p + 28) != xb_crc32(p, 28) || p[0] != 0x48 || p[1] != 0x58 || p[2] != 1)
+        return -1;
+    *seq = be32(p + 4);
+    for (int c = 0; c < 3; c++) {
+        const uint32_t bits = be32(p + 16 + 4 * c);
+        float x;
+        memcpy(&x, &bits, 4);
+        f[c] = x;
+    }
+    return 0;
+}
+
+static long opt_long(const char *s, const char *opt) {
+    char *end;
+    errno = 0;
+    const long v = strtol(s, &end, 10);
+    if (end == s || *end || errno || v < 0) die("expects a non-negative integer", opt);
+    return v;
+}
+
+/* the operator states [n][6] of a project trace CSV (its columns by name) */
+static double *read_operator(const char *path, size_t *n_out) {
+    FILE *fh = fopen(path, "r");
+    if (!fh) die(strerror(errno), path);
+    const char *names[6] = {"pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps",
+                            "vel_z_mps"};
+    int idx[6], header = 0;
+    size_t n = 0, cap = 0;
+    double *op = NULL;
+    char line[8192];
+    while (fgets(line, sizeof line, fh)) {
+        if (line[0] == '#' || line[0] == '\n') continue;
+        line[strcspn(line, "\r\n")] = 0;
+        char *fields[64];
+        int nf = 0;
+        for (char *s = line; nf < 64;) {
+            fields[nf++] = s;
+            char *comma = strchr(s, ',');
+            if (!comma) break;
+            *comma = 0, s = comma + 1;
+        }
+        if (!header) {
+            for (int w = 0; w < 6; w++) {
+                idx[w] = -1;
+                for (int c = 0; c < nf; c++)
+                    if (!strcmp(fields[c], names[w])) idx[w] = c;
+                if (idx[w] < 0) die("missing an operator column (pos_*_m, vel_*_mps)", path);
+            }
+            header = 1;
+            continue;
+        }
+        if (n == cap && !(op = realloc(op, (cap = cap ? 2 * cap : 4096) * 6 * sizeof *op)))
+            die("out of memory", path);
+        for (int w = 0; w < 6; w++) {
+            char *end;
+            if (idx[w] >= nf) die("a row is shorter than the header", path);
+            op[6 * n + w] = strtod(fields[idx[w]], &end);
+            if (end == fields[idx[w]] || *end) die("a value is not a number", path);
+        }
+        n++;
+    }
+    fclose(fh);
+    if (!n) die("no rows", path);
+    *n_out = n;
+    return op;
+}
+
+int main(int argc, char **argv) {
+    const char *bundle = NULL, *trace = NULL;
+    long fd = -1, port = -1, ticks = -1, slack_us = 2000, lead_us = 500;
+    double t0 = -1;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const int more = i + 1 < argc;
+        if (!strcmp(a, "--fd") && more) fd = opt_long(argv[++i], a);
+        else if (!strcmp(a, "--port") && more) port = opt_long(argv[++i], a);
+        else if (!strcmp(a, "--ticks") && more) ticks = opt_long(argv[++i], a);
+        else if (!strcmp(a, "--slack-us") && more) slack_us = opt_long(argv[++i], a);
+        else if (!strcmp(a, "--lead-us") && more) lead_us = opt_long(argv[++i], a);
+        else if (!strcmp(a, "--t0") && more) t0 = strtod(argv[++i], NULL);
+        else if (a[0] == '-') die("unknown option or missing value", a);
+        else if (!bundle) bundle = a;
+        else if (!trace) trace = a;
+        else die("one bundle and one trace", a);
+    }
+    if (!bundle || !trace || (fd < 0) == (port < 0) || !(t0 > 0))
+        die("usage: xhap-operator BUNDLE TRACE.csv (--fd N | --port P) --t0 SECONDS "
+            "[--ticks T] [--slack-us U] [--lead-us U]", NULL);
+    size_t n;
+    double *op = read_operator(trace, &n);
+    if (ticks >= 0 && (size_t)ticks < n) n = (size_t)ticks;
+    xhap_error err;
+    xhap_receiver *r = xhap_open(bundle, &err);
+    if (!r) die(err.message, NULL);
+    xhap_info_t info;
+    xhap_info(r, &info);
+    int sock = (int)fd;
+    if (port >= 0) {
+        struct sockaddr_in sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sin_family = AF_INET, sa.sin_port = htons((uint16_t)port);
+        sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        if ((sock = socket(AF_INET, SOCK_DGRAM, 0)) < 0 ||
+            bind(sock, (struct sockaddr *)&sa, sizeof sa))
+            die(strerror(errno), "socket");
+    }
+    unsigned char *seen = calloc(n, 1), *pending = calloc(n, 1), *lost = calloc(n, 1);
+    double *early = calloc(3 * n, sizeof(double)), *out = calloc(3 * n, sizeof(double));
+    double *lat = calloc(n, sizeof(double));
+    if (!seen || !pending || !lost || !early || !out || !lat) die("out of memory", NULL);
+    long datagrams = 0, malformed = 0, stale = 0, duplicate = 0, late = 0, accepted = 0;
+    size_t nl = 0;
+    const double slack = slack_us * 1e-6, lead = lead_us * 1e-6;
+    for (size_t tick = 0; tick < n; tick++) {
+        const double deadline = t0 + tick * 1e-3 + slack;
+        int prepared = !info.can_prepare;
+        while (!pending[tick]) { /* block in poll until the packet, the prepare time, the deadline */
+            const double now = now_s();
+            if (now >= deadline) break;
+            if (!prepared && now >= deadline - lead) {
+                xhap_prepare_next(r); /* wasted (harmlessly) if the packet still comes */
+                prepared = 1;
+                continue;
+            }
+            const double wake = prepared ? deadline : deadline - lead;
+            struct pollfd p = {sock, POLLIN, 0};
+            int ms = (int)((wake - now) * 1e3);
+            if (poll(&p, 1, ms > 0 ? ms : 0) <= 0) continue;
+            unsigned char buf[2048];
+            const ssize_t got = recv(sock, buf, sizeof buf, 0);
+            if (got < 0) continue;
+            datagrams++;
+            uint32_t seq;
+            double f[3];
+            if (decode(buf, got, &seq, f)) {
+                malformed++;
+            } else if (seq >= n || seq > tick + 10000) {
+                stale++;
+            } else if (seen[seq]) {
+                duplicate++;
+            } else {
+                seen[seq] = 1;
+                if (seq < tick) {
+                    late++;
+                } else {
+                    memcpy(early + 3 * seq, f, sizeof f);
+                    pending[seq] = 1;
+                }
+            }
+        }
+        struct timespec a, b;
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        const int arrived = pending[tick];
+        if (xhap_step(r, arrived ? early + 3 * tick : NULL, op + 6 * tick, out + 3 * tick))
+            die("xhap_step refused this tick's operator state", NULL);
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        accepted += arrived;
+        lost[tick] = !arrived;
+        if (!arrived) lat[nl++] = (b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec);
+    }
+    for (size_t i = 0; i < n; i++)
+        printf("%zu,%d,%.9g,%.9g,%.9g\n", i, lost[i], out[3 * i], out[3 * i + 1], out[3 * i + 2]);
+    xhap_info(r, &info);
+    fprintf(stderr, "{\"ticks\":%zu,\"datagrams\":%ld,\"malformed\":%ld,\"stale\":%ld,"
+            "\"duplicate\":%ld,\"late\":%ld,\"accepted\":%ld,\"estimated\":%llu,\"zeros\":%llu,"
+            "\"lost_step_ns\":[", n, datagrams, malformed, stale, duplicate, late, accepted,
+            (unsigned long long)info.estimated, (unsigned long long)info.zeros);
+    for (size_t i = 0; i < nl; i++) fprintf(stderr, i ? ",%.0f" : "%.0f", lat[i]);
+    fprintf(stderr, "]}\n");
+    xhap_close(r);
+    free(seen), free(pending), free(lost), free(early), free(out), free(lat), free(op);
+    return 0;
+}
