@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import XhapError
-from ..traces.formats import save_csv
+from ..traces.formats import load_csv, save_csv
 from . import libxhap
 from .bundle import write_bundle
+from .native import NativeXHap
 from .restorer import Restorer
 from .teleop import Counters, OperatorLog, summary, with_peer
 
@@ -54,7 +55,6 @@ def demo_c(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0
     ``estimator``: a loaded receiver (:func:`xhap.estimators.load`), written as the bundle."""
     n = drop.size
     force = trace.force[:n].astype(np.float32)
-    op = trace.operator[:n].astype(np.float32)
     exe = libxhap.build("operator")
     with tempfile.TemporaryDirectory() as tmp:
         bundle = write_bundle(estimator, Path(tmp) / "receiver.bundle", window)
@@ -64,14 +64,10 @@ def demo_c(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0
             lambda sock, t0: run_operator(exe, bundle, csv, sock, t0, n, slack_s))
     # the same arrivals offline, through the Python receiver (the C program read the operator
     # states from the CSV, as rounded there: so does this)
-    from ..traces.formats import load_csv
-
     with tempfile.TemporaryDirectory() as tmp:
         back = load_csv(save_csv(trace.slice(0, n), Path(tmp) / "t.csv"))
     ref = estimator
     if type(getattr(getattr(ref, "module", None), "core", None)).__name__ == "XHap":
-        from .native import NativeXHap
-
         ref = NativeXHap.from_estimator(ref)        # the library's own kernel
     r = Restorer(ref, None if getattr(ref, "window", None) else window)
     off = np.empty((n, 3), np.float32)
