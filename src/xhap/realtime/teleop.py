@@ -265,13 +265,20 @@ def demo(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0.1
         {"force": force, "drop": np.asarray(drop, bool)}, estimator, window,
         lambda sock, t0: operate(sock, op, estimator, window, t0, slack_s, spin=spin))
     off = restore_loop(force, op, log.lost, estimator, window, threshold, "deployable")
+    return figures(log, sent, stats, force, threshold,
+                   offline_effective_plr=off.effective_plr)
+
+
+def figures(log: OperatorLog, sent: int, stats: dict, force: np.ndarray, threshold: float,
+            **extra) -> dict:
+    """The demo's figures from the operator's log, the packets sent and the emulator's
+    counters; ``extra`` goes in before the latency and datagram entries."""
     summ = summary(log, force, threshold)
     return {"sent": int(sent), "received": int(log.counters.accepted),
             "lost": summ["lost"], "restored": summ["restored"],
             "effective_plr": summ["effective_plr"],
             "deadline_misses": summ["lost"] - int(stats.get("dropped", 0)),
-            "dropped_by_emulator": int(stats.get("dropped", 0)),
-            "offline_effective_plr": off.effective_plr,
+            "dropped_by_emulator": int(stats.get("dropped", 0)), **extra,
             **{k: v for k, v in summ.items() if k.startswith("estimator_")},
             "datagrams": summ["datagrams"]}
 

@@ -24,7 +24,7 @@ from . import libxhap
 from .bundle import write_bundle
 from .native import NativeXHap
 from .restorer import Restorer
-from .teleop import Counters, OperatorLog, summary, with_peer
+from .teleop import Counters, OperatorLog, figures, with_peer
 
 
 def run_operator(exe: Path, bundle: Path, trace_csv: Path, sock, t0: float, ticks: int,
@@ -74,12 +74,5 @@ def demo_c(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0
     for i in range(n):
         log.estimated[i] = bool(log.lost[i] and r.filled)
         off[i] = r.step(None if log.lost[i] else force[i], back.operator[i])
-    summ = summary(log, force, threshold)
-    return {"sent": int(sent), "received": int(log.counters.accepted),
-            "lost": summ["lost"], "restored": summ["restored"],
-            "effective_plr": summ["effective_plr"],
-            "deadline_misses": summ["lost"] - int(stats.get("dropped", 0)),
-            "dropped_by_emulator": int(stats.get("dropped", 0)),
-            "online_equals_offline": bool(np.array_equal(log.rendered, off)),
-            **{k: v for k, v in summ.items() if k.startswith("estimator_")},
-            "datagrams": summ["datagrams"]}
+    return figures(log, sent, stats, force, threshold,
+                   online_equals_offline=bool(np.array_equal(log.rendered, off)))
