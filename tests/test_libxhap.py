@@ -130,12 +130,7 @@ def test_decoder_equals_coded_receiver(session, tmp_path):
         assert c.restoring.any()
         ways["gap"] |= bool((c.detected & c.arrived).any())       # seen at an arrival
         ways["overdue"] |= bool((c.detected & ~c.arrived).any())  # a keep-alive missed
-        cols = np.column_stack([tr.t, tr.pos, tr.vel, tr.force, c.arrived[0],
-                                np.cumsum(c.sent[0]) - 1, c.keepalive[0]])
-        csv = tmp_path / f"coded-{pred}.csv"
-        header = ("t_s,pos_x_m,pos_y_m,pos_z_m,vel_x_mps,vel_y_mps,vel_z_mps,force_x_n,"
-                  "force_y_n,force_z_n,arrived,packet,keepalive")
-        np.savetxt(csv, cols, delimiter=",", header=header, comments="", fmt="%.9g")
+        csv = _coded_csv(tr, c, tmp_path / f"coded-{pred}.csv")
         args = ["--decoder", str(beat)]
         if rest:
             args += ["--restorer", str(write_bundle(load(rest), tmp_path / f"{rest}.bundle"))]
@@ -244,6 +239,31 @@ def test_fuzz_and_replay_under_sanitizers(session, tmp_path):
     b = write_bundle(load("xhap"), tmp_path / "x.bundle")
     got, _ = libxhap.replay(b, trace, "--mask", str(mask), "--prepare", exe=exe)
     assert np.abs(got - _reference(load("xhap"), tr, lost)).max() <= 1e-5
+    for m in ("zoh", "linear", "ridge", "kalman"):                # the classical models too
+        b = write_bundle(load(m), tmp_path / f"{m}.bundle")
+        got, _ = libxhap.replay(b, trace, "--mask", str(mask), exe=exe)
+        assert np.array_equal(got, _reference(load(m), tr, lost, 20)), m
+    # and the decoder, on a lossy predictive stream with another restorer
+    from xhap.codec.stream import code
+
+    F, O = tr.force[None].astype(np.float32), tr.operator[None].astype(np.float32)
+    drop = np.random.default_rng(4).random((1, len(tr))) < 0.3
+    c = code(F, O, load("ridge"), 20, 0.1, 0.02, 5, drop, load("kalman"))
+    csv = _coded_csv(tr, c, tmp_path / "coded.csv")
+    got, _ = libxhap.replay(tmp_path / "ridge.bundle", csv, "--decoder", "5", "--restorer",
+                            str(tmp_path / "kalman.bundle"), exe=exe)
+    assert np.array_equal(got, c.displayed[0])
+
+
+def _coded_csv(tr, c, path):
+    """A coded stream as the replay program reads it: the trace plus what arrived, the packet
+    numbers and the keep-alive flags."""
+    cols = np.column_stack([tr.t, tr.pos, tr.vel, tr.force, c.arrived[0],
+                            np.cumsum(c.sent[0]) - 1, c.keepalive[0]])
+    header = ("t_s,pos_x_m,pos_y_m,pos_z_m,vel_x_mps,vel_y_mps,vel_z_mps,force_x_n,"
+              "force_y_n,force_z_n,arrived,packet,keepalive")
+    np.savetxt(path, cols, delimiter=",", header=header, comments="", fmt="%.9g")
+    return path
 
 
 def _cmake():

@@ -33,7 +33,7 @@ HEADERS = tuple(sorted(str(p.relative_to(SRC)) for p in SRC.rglob("*.h")))
 # -ffp-contract=off: clang fuses a*b+c into an FMA even in ISO C (gcc does not)
 PLAIN = ["-O2", "-std=c99", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
 SANITIZE = ["-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-            "-fno-sanitize-recover=all", "-std=c99", "-fPIC"]
+            "-fno-sanitize-recover=all", "-std=c99", "-fPIC", "-ffp-contract=off"]
 MODELS = ("zoh", "linear", "ridge", "kalman", "xhap")
 
 
