@@ -192,9 +192,14 @@ def test_no_compiler_is_one_clear_line(tmp_path):
     code = ("from xhap.realtime import native; print(native.available())")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == "False"
+    # a small trace of its own: the default dataset would be simulated into the empty cache
+    from xhap.traces.formats import save_csv
+    from xhap.traces.simulator import simulate
+
+    trace = save_csv(simulate("rb_tap", 0, 7).slice(0, 400), tmp_path / "t.csv")
     out = subprocess.run([sys.executable, "-m", "xhap.cli.main", "teleop", "demo",
-                          "--backend", "native", "--seconds", "0.1"], env=env,
-                         capture_output=True, text=True)
+                          "--backend", "native", "--seconds", "0.1", "--trace", str(trace)],
+                         env=env, capture_output=True, text=True)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "C compiler" in out.stderr
 
