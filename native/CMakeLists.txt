@@ -84,9 +84,10 @@ set_target_properties(xhap_static PROPERTIES OUTPUT_NAME xhap POSITION_INDEPENDE
 add_library(xhap::xhap ALIAS xhap)
 add_library(xhap::xhap_static ALIAS xhap_static)
 
-add_executable(xhap-replay ${XHAP_SRC}/replay.c)
+add_executable(xhap-replay ${XHAP_SRC}/replay.c ${XHAP_SRC}/tool_csv.c)
 target_link_libraries(xhap-replay PRIVATE xhap_static)
-add_executable(xhap-operator ${XHAP_SRC}/operator.c)   # the UDP demo's operator loop in C
+# the UDP demo's operator loop in C
+add_executable(xhap-operator ${XHAP_SRC}/operator.c ${XHAP_SRC}/tool_csv.c)
 target_include_directories(xhap-operator PRIVATE ${XHAP_SRC})
 target_link_libraries(xhap-operator PRIVATE xhap_static)
 add_executable(xhap-fuzz ${XHAP_SRC}/fuzz_bundle.c)    # for the sanitizer build; not installed

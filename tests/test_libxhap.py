@@ -17,7 +17,7 @@ import pytest
 from xhap.errors import XhapError
 from xhap.estimators import load
 from xhap.realtime import Restorer, libxhap, native
-from xhap.realtime.bundle import decode, encode, from_receiver, read_bundle, write_bundle
+from xhap.realtime.bundle import decode, encode, from_receiver, is_xhap, read_bundle, write_bundle
 from xhap.traces.formats import load_csv, save_csv
 
 # skip only where no C compiler exists at all; a build that fails must fail these tests
@@ -47,14 +47,10 @@ def session(tmp_path_factory):
     return tr, path, lost, mask
 
 
-def _is_xhap(est) -> bool:
-    return type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap"
-
-
 def _reference(est, tr, lost, window=None, torch=False):
     """Restorer.step over the session; xhap through the native kernel (the C library's own,
     for bit-for-bit equality), or with ``torch`` through PyTorch (the default backend)."""
-    if _is_xhap(est) and not torch:
+    if is_xhap(est) and not torch:
         est = native.NativeXHap.from_estimator(est)
     r = Restorer(est, window)
     return np.array([r.step(None if lost[i] else tr.force[i], tr.operator[i])
@@ -80,7 +76,7 @@ def test_step_equals_restorer_on_every_tick(name, est, session, tmp_path):
     assert summary["ticks"] == len(tr) and summary["lost"] == int(lost.sum())
     assert np.abs(got - ref).max() <= 1e-5                      # the goal
     assert np.array_equal(got, ref)                             # and in fact bit for bit
-    if _is_xhap(est):    # and against the default (PyTorch) backend: the goal, to rounding
+    if is_xhap(est):    # and against the default (PyTorch) backend: the goal, to rounding
         ref_t = _reference(est, tr, lost, torch=True)
         assert np.abs(got - ref_t).max() <= 1e-5 * max(1.0, np.abs(ref_t).max())
     again, s2 = libxhap.replay(b, trace, "--mask", str(mask), "--prepare")

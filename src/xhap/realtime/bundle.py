@@ -60,6 +60,11 @@ class Bundle:
         return json.loads(bytes(raw).decode()) if raw is not None else {}
 
 
+def is_xhap(est) -> bool:
+    """Whether ``est`` is a loaded xhap (a torch module whose core is XHap)."""
+    return type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap"
+
+
 def from_receiver(est, window: int | None = None) -> Bundle:
     """The bundle of a loaded receiver (``window`` for those that take any; default 20)."""
     name = getattr(est, "name", None) or getattr(est, "spec_name", None)
@@ -77,7 +82,7 @@ def from_receiver(est, window: int | None = None) -> Bundle:
                                         for k, v in est.state().items()})
     elif cls == "Kalman":
         b = Bundle("kalman", L, tensors={"gains": np.asarray(est.state()["gains"], "<f8")})
-    elif type(getattr(getattr(est, "module", None), "core", None)).__name__ == "XHap":
+    elif is_xhap(est):
         b = _xhap(est, L)
     else:
         raise XhapError(f"libxhap runs {', '.join(MODELS)}; {name or cls} is not one of them "

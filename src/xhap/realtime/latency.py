@@ -114,10 +114,11 @@ def bench_all(models=None, backends=("torch", "onnx", "native"), calls: int = 10
     torch.set_num_threads(1)
     out = {}
     models = resolve(models)
+    python = [b for b in backends if b != "c"]     # "c" is timed in C, below
     for name in models:
         have = get(name).backends
-        chosen = [b for b in backends if b in have] if have != ("numpy",) else ["numpy"]
-        chosen = chosen if any(b != "c" for b in backends) else []
+        chosen = ([b for b in python if b in have] if have != ("numpy",) else ["numpy"]) \
+            if python else []
         for b in chosen:
             if progress:
                 progress(f"{name}/{b}")

@@ -64,8 +64,9 @@ def build(what: str = "library", sanitize: bool = False) -> Path:
     cc, ident = native.compiler_ident()
     kernel = _kernel_object(cc, ident, sanitize)
     flags = SANITIZE if sanitize else PLAIN
-    main = {"library": [], "replay": [SRC / "replay.c"], "fuzz": [SRC / "fuzz_bundle.c"],
-            "operator": [SRC / "operator.c"]}[what]
+    tool = SRC / "tool_csv.c"                # the programs' shared CSV and option helpers
+    main = {"library": [], "replay": [SRC / "replay.c", tool],
+            "fuzz": [SRC / "fuzz_bundle.c"], "operator": [SRC / "operator.c", tool]}[what]
     sources = [*main, *(SRC / s for s in LIB_SOURCES)]
     # the kernel object is hashed as a header (its bytes are in the key), linked as an input
     extra = ["-shared"] if what == "library" else []

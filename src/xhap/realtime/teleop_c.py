@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import XhapError
 from ..traces.formats import load_csv, save_csv
 from . import libxhap
-from .bundle import write_bundle
+from .bundle import is_xhap, write_bundle
 from .native import NativeXHap
 from .restorer import Restorer
 from .teleop import Counters, OperatorLog, figures, with_peer
@@ -62,17 +62,14 @@ def demo_c(trace, estimator, window: int, drop: np.ndarray, threshold: float = 0
         log, sent, stats = with_peer(
             {"force": force, "drop": np.asarray(drop, bool)}, estimator, window,
             lambda sock, t0: run_operator(exe, bundle, csv, sock, t0, n, slack_s))
-    # the same arrivals offline, through the Python receiver (the C program read the operator
-    # states from the CSV, as rounded there: so does this)
-    with tempfile.TemporaryDirectory() as tmp:
-        back = load_csv(save_csv(trace.slice(0, n), Path(tmp) / "t.csv"))
-    ref = estimator
-    if type(getattr(getattr(ref, "module", None), "core", None)).__name__ == "XHap":
-        ref = NativeXHap.from_estimator(ref)        # the library's own kernel
+        # the operator states as the C program read them (rounded in the CSV)
+        ops = load_csv(csv).operator
+    # the same arrivals offline, through the Python receiver (xhap: the library's own kernel)
+    ref = NativeXHap.from_estimator(estimator) if is_xhap(estimator) else estimator
     r = Restorer(ref, None if getattr(ref, "window", None) else window)
     off = np.empty((n, 3), np.float32)
     for i in range(n):
         log.estimated[i] = bool(log.lost[i] and r.filled)
-        off[i] = r.step(None if log.lost[i] else force[i], back.operator[i])
+        off[i] = r.step(None if log.lost[i] else force[i], ops[i])
     return figures(log, sent, stats, force, threshold,
                    online_equals_offline=bool(np.array_equal(log.rendered, off)))

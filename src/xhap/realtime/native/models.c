@@ -150,17 +150,19 @@ static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
         at += (size_t)t[i]->count;
     }
     m->n_params = (int64_t)(total - 18);
-    int why = nonfinite_f32(flat, total) >= 0 || nonfinite_f32(b->norm, 21) >= 0;
-    for (int c = 0; c < 9; c++) /* force_std [3] and op_std [6] divide */
-        why |= !(flat[c < 3 ? 3 + c : 12 + c - 3] > 0) << 1;
-    if (b->output == 1)
-        for (int c = 0; c < 3; c++) why |= !(isfinite(b->norm[18 + c]) && b->norm[18 + c] > 0) << 2;
-    if (why) {
+    /* flat = normaliser [18] + weights; norm[18..20] is delta_std */
+    const char *bad = NULL;
+    if (nonfinite_f32(flat, total) >= 0 || nonfinite_f32(b->norm, 21) >= 0)
+        bad = "xhap: a weight or normaliser value is not finite";
+    for (int c = 0; c < 3 && !bad; c++) /* the stds divide */
+        if (!(b->norm[3 + c] > 0)) bad = "xhap: a normaliser std is not positive";
+    for (int c = 0; c < 6 && !bad; c++)
+        if (!(b->norm[12 + c] > 0)) bad = "xhap: a normaliser std is not positive";
+    for (int c = 0; c < 3 && !bad && b->output == 1; c++)
+        if (!(b->norm[18 + c] > 0)) bad = "xhap: delta_std is not positive";
+    if (bad) {
         free(flat);
-        return xb_fail(err, XHAP_E_FORMAT, "%s",
-                       why & 1   ? "xhap: a weight or normaliser value is not finite"
-                       : why & 2 ? "xhap: a normaliser std is not positive"
-                                 : "xhap: delta_std is not positive and finite");
+        return xb_fail(err, XHAP_E_FORMAT, "%s", bad);
     }
     const int dims[6] = {dt, dop, D, H, hid, XB_MAX_WINDOW};
     m->kernel = xhapk_create(flat, dims);

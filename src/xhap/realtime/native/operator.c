@@ -27,12 +27,10 @@
 #include <time.h>
 
 #include "include/xhap.h"
+#include "tool_csv.h"
 #include "xhap_internal.h" /* xb_crc32 */
 
-static void die(const char *msg, const char *what) {
-    fprintf(stderr, "xhap-operator: %s%s%s\n", what ? what : "", what ? ": " : "", msg);
-    exit(2);
-}
+const char *tool_name = "xhap-operator";
 
 static double now_s(void) {
     struct timespec ts;
@@ -58,61 +56,6 @@ static int decode(const unsigned char *p, ssize_t n, uint32_t *seq, double f[3])
     return 0;
 }
 
-static long opt_long(const char *s, const char *opt) {
-    char *end;
-    errno = 0;
-    const long v = strtol(s, &end, 10);
-    if (end == s || *end || errno || v < 0) die("expects a non-negative integer", opt);
-    return v;
-}
-
-/* the operator states [n][6] of a project trace CSV (its columns by name) */
-static double *read_operator(const char *path, size_t *n_out) {
-    FILE *fh = fopen(path, "r");
-    if (!fh) die(strerror(errno), path);
-    const char *names[6] = {"pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps",
-                            "vel_z_mps"};
-    int idx[6], header = 0;
-    size_t n = 0, cap = 0;
-    double *op = NULL;
-    char line[8192];
-    while (fgets(line, sizeof line, fh)) {
-        if (line[0] == '#' || line[0] == '\n') continue;
-        line[strcspn(line, "\r\n")] = 0;
-        char *fields[64];
-        int nf = 0;
-        for (char *s = line; nf < 64;) {
-            fields[nf++] = s;
-            char *comma = strchr(s, ',');
-            if (!comma) break;
-            *comma = 0, s = comma + 1;
-        }
-        if (!header) {
-            for (int w = 0; w < 6; w++) {
-                idx[w] = -1;
-                for (int c = 0; c < nf; c++)
-                    if (!strcmp(fields[c], names[w])) idx[w] = c;
-                if (idx[w] < 0) die("missing an operator column (pos_*_m, vel_*_mps)", path);
-            }
-            header = 1;
-            continue;
-        }
-        if (n == cap && !(op = realloc(op, (cap = cap ? 2 * cap : 4096) * 6 * sizeof *op)))
-            die("out of memory", path);
-        for (int w = 0; w < 6; w++) {
-            char *end;
-            if (idx[w] >= nf) die("a row is shorter than the header", path);
-            op[6 * n + w] = strtod(fields[idx[w]], &end);
-            if (end == fields[idx[w]] || *end) die("a value is not a number", path);
-        }
-        n++;
-    }
-    fclose(fh);
-    if (!n) die("no rows", path);
-    *n_out = n;
-    return op;
-}
-
 int main(int argc, char **argv) {
     const char *bundle = NULL, *trace = NULL;
     long fd = -1, port = -1, ticks = -1, slack_us = 2000, lead_us = 500;
@@ -120,26 +63,34 @@ int main(int argc, char **argv) {
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const int more = i + 1 < argc;
-        if (!strcmp(a, "--fd") && more) fd = opt_long(argv[++i], a);
-        else if (!strcmp(a, "--port") && more) port = opt_long(argv[++i], a);
-        else if (!strcmp(a, "--ticks") && more) ticks = opt_long(argv[++i], a);
-        else if (!strcmp(a, "--slack-us") && more) slack_us = opt_long(argv[++i], a);
-        else if (!strcmp(a, "--lead-us") && more) lead_us = opt_long(argv[++i], a);
+        if (!strcmp(a, "--fd") && more) fd = tool_count(argv[++i], a);
+        else if (!strcmp(a, "--port") && more) port = tool_count(argv[++i], a);
+        else if (!strcmp(a, "--ticks") && more) ticks = tool_count(argv[++i], a);
+        else if (!strcmp(a, "--slack-us") && more) slack_us = tool_count(argv[++i], a);
+        else if (!strcmp(a, "--lead-us") && more) lead_us = tool_count(argv[++i], a);
         else if (!strcmp(a, "--t0") && more) t0 = strtod(argv[++i], NULL);
-        else if (a[0] == '-') die("unknown option or missing value", a);
+        else if (a[0] == '-') tool_die("unknown option or missing value", a);
         else if (!bundle) bundle = a;
         else if (!trace) trace = a;
-        else die("one bundle and one trace", a);
+        else tool_die("one bundle and one trace", a);
     }
     if (!bundle || !trace || (fd < 0) == (port < 0) || !(t0 > 0))
-        die("usage: xhap-operator BUNDLE TRACE.csv (--fd N | --port P) --t0 SECONDS "
+        tool_die("usage: xhap-operator BUNDLE TRACE.csv (--fd N | --port P) --t0 SECONDS "
             "[--ticks T] [--slack-us U] [--lead-us U]", NULL);
-    size_t n;
-    double *op = read_operator(trace, &n);
+    const char *names[6] = {"pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps",
+                            "vel_z_mps"};
+    tool_table tab;
+    tool_read_csv(trace, names, 6, 6, &tab);
+    size_t n = tab.n;
+    double *op = malloc(6 * n * sizeof *op);     /* [n][6], row-major for xhap_step */
+    if (!op) tool_die("out of memory", NULL);
+    for (size_t i = 0; i < n; i++)
+        for (int c = 0; c < 6; c++) op[6 * i + c] = tab.col[c][i];
+    for (int c = 0; c < 6; c++) free(tab.col[c]);
     if (ticks >= 0 && (size_t)ticks < n) n = (size_t)ticks;
     xhap_error err;
     xhap_receiver *r = xhap_open(bundle, &err);
-    if (!r) die(err.message, NULL);
+    if (!r) tool_die(err.message, NULL);
     xhap_info_t info;
     xhap_info(r, &info);
     int sock = (int)fd;
@@ -150,12 +101,12 @@ int main(int argc, char **argv) {
         sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
         if ((sock = socket(AF_INET, SOCK_DGRAM, 0)) < 0 ||
             bind(sock, (struct sockaddr *)&sa, sizeof sa))
-            die(strerror(errno), "socket");
+            tool_die(strerror(errno), "socket");
     }
     unsigned char *seen = calloc(n, 1), *pending = calloc(n, 1), *lost = calloc(n, 1);
     double *early = calloc(3 * n, sizeof(double)), *out = calloc(3 * n, sizeof(double));
     double *lat = calloc(n, sizeof(double));
-    if (!seen || !pending || !lost || !early || !out || !lat) die("out of memory", NULL);
+    if (!seen || !pending || !lost || !early || !out || !lat) tool_die("out of memory", NULL);
     long datagrams = 0, malformed = 0, stale = 0, duplicate = 0, late = 0, accepted = 0;
     size_t nl = 0;
     const double slack = slack_us * 1e-6, lead = lead_us * 1e-6;
@@ -200,7 +151,7 @@ int main(int argc, char **argv) {
         clock_gettime(CLOCK_MONOTONIC, &a);
         const int arrived = pending[tick];
         if (xhap_step(r, arrived ? early + 3 * tick : NULL, op + 6 * tick, out + 3 * tick))
-            die("xhap_step refused this tick's operator state", NULL);
+            tool_die("xhap_step refused this tick's operator state", NULL);
         clock_gettime(CLOCK_MONOTONIC, &b);
         accepted += arrived;
         lost[tick] = !arrived;

@@ -23,91 +23,9 @@
 #include <time.h>
 
 #include "include/xhap.h"
+#include "tool_csv.h"
 
-#define MAX_COLS 64
-
-static void die(const char *msg, const char *what) {
-    fprintf(stderr, "xhap-replay: %s%s%s\n", what ? what : "", what ? ": " : "", msg);
-    exit(2);
-}
-
-typedef struct {
-    double *col[16];
-    size_t n, cap;
-} table;
-
-/* the wanted columns of a CSV with a header row; missing optional ones stay NULL */
-static void read_csv(const char *path, const char **names, int nwant, int required, table *t) {
-    FILE *fh = fopen(path, "r");
-    if (!fh) die(strerror(errno), path);
-    char line[8192];
-    int idx[16], ncols = 0, have_header = 0;
-    size_t lineno = 0;
-    memset(t, 0, sizeof *t);
-    while (fgets(line, sizeof line, fh)) {
-        lineno++;
-        size_t len = strlen(line);
-        if (len == sizeof line - 1 && line[len - 1] != '\n') die("line too long", path);
-        if (line[0] == '#' || line[0] == '\n' || line[0] == '\r') continue;
-        char *fields[MAX_COLS];
-        int nf = 0;
-        line[strcspn(line, "\r\n")] = 0;
-        for (char *s = line; nf < MAX_COLS;) { /* empty fields kept: they are errors below */
-            fields[nf++] = s;
-            char *comma = strchr(s, ',');
-            if (!comma) break;
-            *comma = 0;
-            s = comma + 1;
-        }
-        if (!have_header) {
-            for (int w = 0; w < nwant; w++) {
-                idx[w] = -1;
-                for (int c = 0; c < nf; c++)
-                    if (!strcmp(fields[c], names[w])) idx[w] = c;
-                if (idx[w] < 0 && w < required) {
-                    char msg[128];
-                    snprintf(msg, sizeof msg, "missing column %s", names[w]);
-                    die(msg, path);
-                }
-            }
-            ncols = nf, have_header = 1;
-            continue;
-        }
-        if (nf != ncols) {
-            char msg[96];
-            snprintf(msg, sizeof msg, "line %zu has %d fields, the header %d", lineno, nf, ncols);
-            die(msg, path);
-        }
-        if (t->n == t->cap) {
-            t->cap = t->cap ? 2 * t->cap : 4096;
-            for (int w = 0; w < nwant; w++)
-                if (idx[w] >= 0 && !(t->col[w] = realloc(t->col[w], t->cap * sizeof(double))))
-                    die("out of memory", path);
-        }
-        for (int w = 0; w < nwant; w++) {
-            if (idx[w] < 0) continue;
-            char *end;
-            t->col[w][t->n] = strtod(fields[idx[w]], &end);
-            if (end == fields[idx[w]] || *end) {
-                char msg[128];
-                snprintf(msg, sizeof msg, "line %zu: %s is not a number", lineno, names[w]);
-                die(msg, path);
-            }
-        }
-        t->n++;
-    }
-    fclose(fh);
-    if (!have_header || !t->n) die("no rows", path);
-}
-
-/* a non-negative integer option value, or exit 2 */
-static long count(const char *s, const char *opt) {
-    char *end;
-    errno = 0;
-    const long v = strtol(s, &end, 10);
-    if (end == s || *end || errno || v < 0) die("expects a non-negative integer", opt);
-    return v;
-}
+const char *tool_name = "xhap-replay";
 
 static double now_ns(void) {
     struct timespec ts;
@@ -144,49 +62,50 @@ int main(int argc, char **argv) {
         const char *a = argv[i];
         const int more = i + 1 < argc;
         if (!strcmp(a, "--mask") && more) mask = argv[++i];
-        else if (!strcmp(a, "--every") && more) every = count(argv[++i], a), pattern = 1;
-        else if (!strcmp(a, "--burst") && more) burst = count(argv[++i], a), pattern = 1;
-        else if (!strcmp(a, "--repeat") && more) repeat = count(argv[++i], a);
-        else if (!strcmp(a, "--decoder") && more) heartbeat = count(argv[++i], a), decoder = 1;
+        else if (!strcmp(a, "--every") && more) every = tool_count(argv[++i], a), pattern = 1;
+        else if (!strcmp(a, "--burst") && more) burst = tool_count(argv[++i], a), pattern = 1;
+        else if (!strcmp(a, "--repeat") && more) repeat = tool_count(argv[++i], a);
+        else if (!strcmp(a, "--decoder") && more)
+            heartbeat = tool_count(argv[++i], a), decoder = 1;
         else if (!strcmp(a, "--restorer") && more) restorer = argv[++i];
         else if (!strcmp(a, "--prepare")) prepare = 1;
         else if (!strcmp(a, "--summary")) summary = 1;
-        else if (a[0] == '-' && a[1]) die("unknown option or missing value (see the header of "
+        else if (a[0] == '-' && a[1]) tool_die("unknown option or missing value (see the header of "
                                           "replay.c / docs/libxhap.md)", a);
         else if (!bundle) bundle = a;
         else if (!trace) trace = a;
-        else die("one bundle and one trace", a);
+        else tool_die("one bundle and one trace", a);
     }
     if (!bundle || !trace)
-        die("usage: xhap-replay BUNDLE TRACE.csv [--mask FILE | --every N --burst B] "
+        tool_die("usage: xhap-replay BUNDLE TRACE.csv [--mask FILE | --every N --burst B] "
             "[--prepare] [--repeat R] [--decoder HEARTBEAT [--restorer BUNDLE]] [--summary]",
             NULL);
     if (repeat < 1 || (pattern && (every < 1 || burst >= every)))
-        die("--repeat >= 1, and 0 <= --burst < --every", NULL);
+        tool_die("--repeat >= 1, and 0 <= --burst < --every", NULL);
     if (decoder && (heartbeat < 1 || mask || pattern || prepare))
-        die("--decoder takes a heartbeat >= 1 and its losses from the trace's arrived column "
+        tool_die("--decoder takes a heartbeat >= 1 and its losses from the trace's arrived column "
             "(no --mask, --every, --burst or --prepare)", NULL);
-    if (!decoder && restorer) die("--restorer goes with --decoder", NULL);
-    if (mask && pattern) die("--mask or --every/--burst, not both", NULL);
+    if (!decoder && restorer) tool_die("--restorer goes with --decoder", NULL);
+    if (mask && pattern) tool_die("--mask or --every/--burst, not both", NULL);
     const char *names[] = {"pos_x_m", "pos_y_m", "pos_z_m", "vel_x_mps", "vel_y_mps",
                            "vel_z_mps", "force_x_n", "force_y_n", "force_z_n", "lost",
                            "arrived", "packet", "keepalive"};
-    table t;
-    read_csv(trace, names, 13, 9, &t);
+    tool_table t;
+    tool_read_csv(trace, names, 13, 9, &t);
     const size_t n = t.n;
     unsigned char *lost = calloc(n, 1);
-    if (!lost) die("out of memory", NULL);
+    if (!lost) tool_die("out of memory", NULL);
     if (decoder) {
         if (!t.col[10] || !t.col[11] || !t.col[12])
-            die("--decoder needs the columns arrived, packet and keepalive", trace);
+            tool_die("--decoder needs the columns arrived, packet and keepalive", trace);
         for (size_t i = 0; i < n; i++) lost[i] = t.col[10][i] == 0;
     } else if (mask) {
         FILE *fh = fopen(mask, "r");
-        if (!fh) die(strerror(errno), mask);
+        if (!fh) tool_die(strerror(errno), mask);
         for (size_t i = 0; i < n; i++) {
             int v;
             if (fscanf(fh, "%d", &v) != 1 || (v != 0 && v != 1))
-                die("expected one 0/1 per tick of the trace", mask);
+                tool_die("expected one 0/1 per tick of the trace", mask);
             lost[i] = (unsigned char)v;
         }
         fclose(fh);
@@ -200,12 +119,12 @@ int main(int argc, char **argv) {
     xhap_decoder *d = NULL;
     if (decoder) d = xhap_decoder_open(bundle, restorer, (int)heartbeat, &err);
     else r = xhap_open(bundle, &err);
-    if (!r && !d) die(err.message, NULL);
-    if ((size_t)repeat > SIZE_MAX / sizeof(double) / n) die("--repeat too large", NULL);
+    if (!r && !d) tool_die(err.message, NULL);
+    if ((size_t)repeat > SIZE_MAX / sizeof(double) / n) tool_die("--repeat too large", NULL);
     const size_t total = n * (size_t)repeat;
     double *step = malloc(total * sizeof(double)), *lstep = malloc(total * sizeof(double)),
            *prep = malloc(total * sizeof(double));
-    if (!step || !lstep || !prep) die("out of memory", NULL);
+    if (!step || !lstep || !prep) tool_die("out of memory", NULL);
     size_t nl = 0, np = 0;
     for (long rep = 0; rep < repeat; rep++) {
         if (r) xhap_reset(r);
@@ -221,7 +140,7 @@ int main(int argc, char **argv) {
                 if (!lost[i]) { /* the packet number of an arrival: 0 .. 2^32 - 1 */
                     const double k = t.col[11][i];
                     if (!(k >= 0 && k <= 4294967295.0) || k != (double)(uint32_t)k)
-                        die("packet: not a number in 0 .. 2^32 - 1 on an arrival", trace);
+                        tool_die("packet: not a number in 0 .. 2^32 - 1 on an arrival", trace);
                     p.packet = (uint32_t)k;
                 }
                 rc = xhap_decoder_step(d, lost[i] ? NULL : &p, op, out, NULL);
@@ -229,7 +148,7 @@ int main(int argc, char **argv) {
                 rc = xhap_step(r, lost[i] ? NULL : f, op, out);
             }
             const double dt = now_ns() - t0;
-            if (rc) die(xhap_strerror(rc), "xhap_step");
+            if (rc) tool_die(xhap_strerror(rc), "xhap_step");
             step[rep * n + i] = dt;
             if (lost[i]) lstep[nl++] = dt;
             if (prepare && r) {
