@@ -5,6 +5,7 @@ arrival or an overdue keep-alive and not before, coded-stream losses equal a per
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -112,6 +113,12 @@ def test_stream_metrics_by_hand():
     assert m["outages"] == 2 and m["outage_ms_max"] == pytest.approx(2.0)
     assert runs(np.array([1, 1, 0, 1, 0, 0, 1, 1, 1], bool)).tolist() == [2, 1, 3]
     assert outside_jnd(np.array([[1.11, 0, 0]]), np.array([[1.0, 0, 0]])).tolist() == [False]
+    # a float32 display too large to square is outside the JND, with no overflow warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        huge = outside_jnd(np.array([[3e19, 0, 0], [1.0, 0, 0]], np.float32),
+                           np.array([[1.0, 0, 0], [1.0, 0, 0]], np.float32))
+    assert huge.tolist() == [True, False]
 
 
 def test_a_learned_predictor_codes_like_any_receiver():

@@ -13,6 +13,7 @@ from . import __version__
 from .config import QUICK, Config, to_dict
 from .errors import XhapError, warn
 from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, default_set, plan
+from .experiments.point_cache import PointCache
 from .io import write_csv, write_json
 from .outputs import run_folder, seal
 
@@ -72,7 +73,8 @@ def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, todo, pro
         origin = auto_train(cfg, weights_dir, step).replace(weights_dir, str(out / "weights"))
     step("loading the dataset and the estimators")
     rt = Runtime.create(cfg, weights_dir=weights_dir, progress=progress)
-    ex = Executor(cfg.experiments.workers, scheduler)
+    points = PointCache(rt) if cfg.compute.cache else None
+    ex = Executor(cfg.experiments.workers, scheduler, points)
     done: dict = {}
     try:
         for e in todo:
@@ -86,7 +88,12 @@ def _run_all(cfg, out: Path, tmp: Path, quick, scheduler, weights_dir, todo, pro
     res: dict = {"quick": quick, **{k: r.to_json() for k, r in done.items()},
                  "config": to_dict(cfg), "versions": versions(),
                  "dataset": rt.dataset.index(), "weights": origin,
-                 "warnings": list(rt.warnings), "seconds": time.perf_counter() - t0}
+                 "warnings": list(rt.warnings), "seconds": time.perf_counter() - t0,
+                 "point_cache": ({"points": points.points, "hits": points.hits}
+                                 if points is not None else None)}
+    if points is not None and points.hits:
+        step(f"{points.hits} of {points.points} experiment points read from the cache "
+             f"({points.root}; --no-cache computes every one)")
     step("writing report.html, the CSVs and results.json")
     subject = (f"built-in {cfg.data.world} world" if rt.dataset.root is None
                else f"dataset {rt.dataset.name}")

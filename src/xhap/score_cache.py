@@ -3,11 +3,11 @@
 A score (``xhap evaluate``'s Table II metrics or burst horizon of one receiver) is stored under
 a key made of everything it depends on: the receiver (its name, class, window and every weight,
 hashed), the exact input arrays it was scored on (hashed), the settings of the call, and the
-xhap source code itself (a hash of every ``.py`` file of the package, so a code change never
-reads a stale score). Files live in ``$XHAP_CACHE/scores/`` (:func:`xhap.io.cache_home`), one
-JSON per score, written atomically; a file that does not parse is ignored and rewritten.
-Latency is a measurement of the machine, never cached. ``[compute] cache = false`` or
-``--no-cache`` turns it off.
+xhap source code itself (a hash of every ``.py``, ``.c`` and ``.h`` file of the package, so a
+code change never reads a stale score). Files live in ``$XHAP_CACHE/scores/``
+(:func:`xhap.io.cache_home`), one JSON per score, written atomically; a file that does not
+parse is ignored and rewritten. Latency is a measurement of the machine, never cached.
+``[compute] cache = false`` or ``--no-cache`` turns it off.
 """
 
 from __future__ import annotations
@@ -26,10 +26,11 @@ VERSION = 1
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """sha256 of every ``.py`` file of the installed package (path and bytes, sorted)."""
+    """sha256 of every source file of the installed package (``.py``, and the native kernel's
+    ``.c`` / ``.h``; path and bytes, sorted)."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
+    for p in sorted(q for ext in ("*.py", "*.c", "*.h") for q in root.rglob(ext)):
         h.update(str(p.relative_to(root)).encode())
         h.update(p.read_bytes())
     return h.hexdigest()

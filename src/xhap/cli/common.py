@@ -125,8 +125,9 @@ def config_from(args, **overrides) -> Config:
 
 def add_no_cache_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-cache", action="store_true",
-                   help="score every receiver afresh (compute.cache = false): no score is read "
-                        "from or written to the score cache (xhap.score_cache)")
+                   help="compute everything afresh (compute.cache = false): no score or "
+                        "experiment point is read from or written to the caches "
+                        "(xhap.score_cache, xhap.experiments.point_cache)")
 
 
 def add_device_arg(p: argparse.ArgumentParser) -> None:

@@ -20,9 +20,12 @@ from ..metrics import TABLE_THRESHOLDS
 
 def outside_jnd(shown: np.ndarray, true: np.ndarray, k_jnd: float = 0.1,
                 a: float = 0.02) -> np.ndarray:
-    """[..., T] bool: the displayed force is noticeably off the true one."""
-    return (np.linalg.norm(shown - true, axis=-1)
-            > k_jnd * np.linalg.norm(true, axis=-1) + a)
+    """[..., T] bool: the displayed force is noticeably off the true one. A display that an
+    unstable restorer drove beyond float32's square root (~1.8e19 N) overflows to an infinite
+    norm, which is outside the JND as it should be (numpy's overflow warning is silenced)."""
+    with np.errstate(over="ignore"):
+        return (np.linalg.norm(shown - true, axis=-1)
+                > k_jnd * np.linalg.norm(true, axis=-1) + a)
 
 
 def runs(mask: np.ndarray) -> np.ndarray:

@@ -109,6 +109,24 @@ def capacity_point(rt: Runtime, req, radius: float, sends: list, drop: int) -> d
             "delayed": cc.delayed_share(cost[:coded], users[:coded], cm.band_res(band))}
 
 
+KINDS = {"point": point, "search": search_point, "capacity": capacity_point}
+
+
+def task(rt: Runtime, kind: str, *args):
+    """One task of the experiment: a coded row (:func:`point`), a search row
+    (:func:`search_point`) or a capacity drop (:func:`capacity_point`)."""
+    return KINDS[kind](rt, *args)
+
+
+def _cost_rank(work: tuple) -> int:
+    """0 for a learned predictor coding sample by sample (lossless over the k grid, then
+    under loss), 2 for a search row, 3 for the rest (restoration only in outages; drops)."""
+    kind, *args = work
+    if kind == "point" and args[0] == "predictive" and get(args[1]).kind == "learned":
+        return 1 if args[2] else 0
+    return 2 if kind == "search" else 3
+
+
 def _label(model: str, p: str) -> str:
     return "deadband" if model == "deadband" and p == "zoh" else (
         f"deadband + {p}" if model == "deadband" else f"predictive {p}")
@@ -125,25 +143,37 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
     tasks = [("deadband", "zoh", False)] + [("predictive", p, False) for p in preds if pred]
     tasks += [("deadband", "zoh", True)] + [("deadband", p, True) for p in preds if dead]
     tasks += [("predictive", p, True) for p in preds if pred]
-    vals = ex.map(point, rt.spec, tasks)
     # the minimum SNR, for the receivers that are not learned (a learned predictor sample by
     # sample is minutes per trial SNR): deadband with the hold and with each as restorer, and
     # predictive coding with each
     quick = [p for p in preds if get(p).kind != "learned"]
     rows = [("deadband", "zoh")] + [("deadband", p) for p in quick if dead]
     rows += [("predictive", p) for p in quick if pred]
-    snr = {}
-    if loss_model(rt.cfg.link).snr_driven:
-        got = ex.map(search_point, rt.spec, rows)
-        snr = {_label(m, p): [float(x) for x in v] for (m, p), v in zip(rows, got)}
-    capacity = {}
+    if not loss_model(rt.cfg.link).snr_driven:
+        rows = []
     cap = (done or {}).get("capacity")
+    drops = []
     if cap is not None and BASELINE in cap.models:
         radius = cap.headline_radius_m or cap.radii_m[-1]
         req = cap.models[BASELINE].min_snr_per_copies_db
         sends = deadband_sends(rt)                      # one schedule for every drop
-        got = ex.map(capacity_point, rt.spec,
-                     [(req, radius, sends, k) for k in range(E.capacity_drops)])
+        drops = [(req, radius, sends, k) for k in range(E.capacity_drops)]
+    # one map for the three kinds (no worker waits at a barrier between them), the costly
+    # ones first (a learned predictor codes sample by sample) so that the pool ends on cheap
+    # tasks; each result goes back to its place
+    work = ([("point", *t) for t in tasks] + [("search", *r) for r in rows]
+            + [("capacity", *d) for d in drops])
+    slow = sorted(range(len(work)), key=lambda i: _cost_rank(work[i]))
+    got = ex.map(task, rt.spec, [work[i] for i in slow])
+    out = [None] * len(work)
+    for i, v in zip(slow, got):
+        out[i] = v
+    vals = out[:len(tasks)]
+    snr = {_label(m, p): [float(x) for x in v]
+           for (m, p), v in zip(rows, out[len(tasks):len(tasks) + len(rows)])}
+    capacity = {}
+    if drops:
+        got = out[len(tasks) + len(rows):]
         capacity = {k: [g[k] for g in got] for k in got[0]} if got else {}
         capacity.update(radius_m=radius,
                         bandwidth_mhz=rt.cfg.coverage.bandwidth_hz / 1e6,

@@ -34,6 +34,11 @@ def point(rt: Runtime, name: str, mcs_item: str, fec: str, seed_index: int) -> f
                       seed_index)
 
 
+def points(rt: Runtime, name: str, seed_index: int, pairs: tuple) -> list[float]:
+    """:func:`point` for each ``(mcs, fec)`` of ``pairs``, in one process."""
+    return [point(rt, name, m, f, seed_index) for m, f in pairs]
+
+
 def _has_table(mcs_item: str, k: int) -> bool:
     try:
         nr_ldpc.table_for(*parse_mcs(mcs_item), k)
@@ -52,12 +57,15 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> FecModelsRe
     ms = done["min_snr"]
     items = [m for m in E.min_snr_mcs if _has_table(m, cfg.link.packet_bits)]
     names = [BASELINE, *rt.names]
-    tasks = [(n, m, f, s) for f in search for m in items for n in names
-             for s in range(E.seeds)]
-    vals = ex.map(point, rt.spec, tasks)
+    # one task per receiver and seed (the costly ones first): its searches under every MCS
+    # and FEC model meet the same chained losses, which the restorer keeps (min_snr.points)
+    pairs = tuple((m, f) for f in search for m in items)
+    tasks = [(n, s, pairs) for n in [*rt.names, BASELINE] for s in range(E.seeds)]
+    vals = ex.map(points, rt.spec, tasks)
     got: dict = {}
-    for (n, m, f, _s), v in zip(tasks, vals):
-        got.setdefault((f, m, n), []).append(v)
+    for (n, _s, _p), vs in zip(tasks, vals):
+        for (m, f), v in zip(pairs, vs):
+            got.setdefault((f, m, n), []).append(v)
     rows = {}
     for m in items:
         for n in names:

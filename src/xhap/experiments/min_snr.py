@@ -99,23 +99,39 @@ def point(rt: Runtime, name: str, mcs_item: str, mode: str, seed_index: int,
     return [search_one(rt, name, link, T, mode, seed_index) for T in thresholds]
 
 
+def points(rt: Runtime, name: str, seed_index: int, curves: tuple) -> list[list[float]]:
+    """:func:`point` for each ``(mcs, mode, thresholds)`` of ``curves``, in one process: one
+    task per receiver and seed, because the searches of every MCS, mode and threshold on the
+    same channel realisation meet the same chained losses, whose estimates the restorer keeps
+    (:class:`xhap.restoration.engine.ChainMemo`): for xhap on one seed, the deployable search
+    after the paper-mode ones costs 0.6 s instead of 3.9 s, 16-QAM after QPSK 2.6 s instead of
+    4.6 s (docs/benchmarks.md)."""
+    return [point(rt, name, m, mode, seed_index, ths) for m, mode, ths in curves]
+
+
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResult:
     E = rt.cfg.experiments
     R = rt.cfg.restoration
     ex = executor or Executor(1)
     modes = ["paper"] + (["deployable"] if E.deployable else [])
+    specs = [(m, mode, tuple(R.min_snr) if mode == "paper" else tuple(R.deployable))
+             for m in E.min_snr_mcs for mode in modes]
     tasks, keys = [], []
-    for m in E.min_snr_mcs:
-        for mode in modes:
-            ths = tuple(R.min_snr) if mode == "paper" else tuple(R.deployable)
-            for n in [BASELINE, *rt.names] if mode == "paper" else rt.names:
-                for s in range(E.seeds):
-                    tasks.append((n, m, mode, s, ths))
-                    keys.append((m, mode, n, ths))
-    vals = ex.map(point, rt.spec, tasks)
+    for n in [*rt.names, BASELINE]:        # the costly ones first: the pool ends on cheap tasks
+        mine = tuple(c for c in specs if n != BASELINE or c[1] == "paper")
+        for s in range(E.seeds):
+            tasks.append((n, s, mine))
+            keys.append([(m, mode, n, ths) for m, mode, ths in mine])
+    vals = ex.map(points, rt.spec, tasks)
     groups: dict = {}
-    for k, v in zip(keys, vals):
-        groups.setdefault(k, []).append(v)
+    for ks, vs in zip(keys, vals):
+        for k, v in zip(ks, vs):
+            groups.setdefault(k, []).append(v)
+    # the curves in the order of before: per MCS and mode, the baseline then every receiver
+    order = {(m, mode, n): i for i, (m, mode, n) in enumerate(
+        (m, mode, n) for m, mode, _ in specs
+        for n in ([BASELINE, *rt.names] if mode == "paper" else rt.names))}
+    groups = dict(sorted(groups.items(), key=lambda kv: order[kv[0][:3]]))
     curves = []
     search = rt.cfg.search
     for (m, mode, n, ths), per_seed in groups.items():

@@ -23,6 +23,7 @@ from ..estimators import resolve, window_of
 from ..estimators.loading import load_for, not_trained
 from ..executor import Executor as BaseExecutor
 from ..restoration import Stream, StreamRestorer
+from .point_cache import MISSING
 
 
 @dataclass(frozen=True)
@@ -107,10 +108,24 @@ def call(fn, spec: RuntimeSpec, args: tuple):
 
 class Executor(BaseExecutor):
     """The experiments' executor: ``map(fn, spec, tasks)`` runs ``fn(runtime, *task)`` with
-    the runtime of ``spec`` rebuilt once per worker process."""
+    the runtime of ``spec`` rebuilt once per worker process. With ``points`` (a
+    :class:`~xhap.experiments.point_cache.PointCache` of that runtime) the tasks it holds are
+    read from it and only the others run (and are stored)."""
+
+    def __init__(self, workers: int = 0, scheduler: str | None = None, points=None):
+        super().__init__(workers, scheduler)
+        self.points = points
 
     def map(self, fn, spec: RuntimeSpec, tasks: list[tuple]) -> list:
-        return self.starmap(call, [(fn, spec, t) for t in tasks])
+        pc = self.points
+        if pc is None or pc.spec != spec:
+            return self.starmap(call, [(fn, spec, t) for t in tasks])
+        out = [pc.get(fn, t) for t in tasks]
+        todo = [i for i, v in enumerate(out) if v is MISSING]
+        for i, v in zip(todo, self.starmap(call, [(fn, spec, tasks[i]) for i in todo])):
+            pc.put(fn, tasks[i], v)
+            out[i] = v
+        return out
 
 
 def link_for(cfg: Config, mcs: str, rate: float):
