@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -26,8 +27,8 @@ def _same(a, b) -> bool:
         return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
     if isinstance(a, np.generic):
         return a.dtype == b.dtype and a.tobytes() == b.tobytes()
-    if isinstance(a, float):
-        return (math.isnan(a) and math.isnan(b)) or a == b
+    if isinstance(a, float):                 # bit for bit (-0.0 is not 0.0)
+        return (math.isnan(a) and math.isnan(b)) or struct.pack("<d", a) == struct.pack("<d", b)
     if isinstance(a, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, dict):
@@ -39,7 +40,9 @@ VALUES = [None, True, 3, -2.5, math.inf, -math.inf, math.nan, 0.1 + 0.2, "a",
           [1, (2.0, "x"), {"k": (None,)}], (), {"by_k": {"0.1": [1e-300, 5e-324]}},
           np.float32(0.1), np.float64(1 / 3), np.int64(-7), np.bool_(True),
           np.arange(6, dtype=np.int16).reshape(2, 3), np.array([0.1, np.nan], np.float32),
-          np.zeros((0, 3)), {"__x": 1}]
+          np.zeros((0, 3)), {"__x": 1}, -0.0, np.float64(-0.0), np.array(1.5),
+          np.array([1.0, -2.0], ">f8"), np.array([1e-3, 6e4], np.float16),
+          np.array([2**64 - 1], np.uint64), np.array([True, False]), np.int8(-128)]
 
 
 @pytest.mark.parametrize("v", VALUES, ids=range(len(VALUES)))
@@ -48,8 +51,8 @@ def test_values_read_back_as_the_same_objects(v):
     assert _same(back, v)
 
 
-@pytest.mark.parametrize("v", [{1: 2}, {"__tuple__": 1}, object(), np.array([1j]), {1.5},
-                               [np.array(["s"])]])
+@pytest.mark.parametrize("v", [{1: 2}, {"__tuple__": 1}, {"__numpy__": "<f8"}, object(),
+                               np.array([1j]), {1.5}, [np.array(["s"])]])
 def test_values_json_cannot_carry_are_refused(v):
     with pytest.raises(pc.Uncacheable):
         pc.encode(v)
@@ -160,3 +163,60 @@ def test_weights_and_source_are_in_the_key(toy, monkeypatch):
     assert pc.context_hash(rt) == before
     monkeypatch.setattr(pc, "code_hash", lambda: "another source")
     assert pc.context_hash(rt) != before
+
+
+def test_nested_values_never_hash_alike():
+    """The key's hash is unambiguous: neighbours that a plain concatenation of reprs would
+    merge (a config with burst lengths [1, 3] against [13]) hash apart."""
+    import hashlib
+
+    from xhap.score_cache import _update
+
+    def h(obj):
+        d = hashlib.sha256()
+        _update(d, obj)
+        return d.hexdigest()
+
+    pairs = [([1, 3], [13]), ({"a": {"b": 1}}, {"ab": 1}), ((1, 2), [1, [2]]), ([1, 2], (1, 2)),
+             ([[1.0, 10.0]], [[1.01, 0.0]]), ("1", 1), (np.zeros(2), np.zeros((1, 2)))]
+    for a, b in pairs:
+        assert h(a) != h(b), (a, b)
+    c = Config()
+    assert h(c.replace(**{"experiments.burst_lengths": [1, 3]}).__dict__) != h(
+        c.replace(**{"experiments.burst_lengths": [13]}).__dict__)
+
+
+def test_the_data_and_the_codecs_receivers_are_in_the_key(toy):
+    from xhap.experiments import Runtime
+
+    cfg = Config().replace(**{"experiments.estimators": ["zoh"], "codec.predictors": ["ridge"]})
+    rt = Runtime.create(cfg)
+    before = pc.context_hash(rt)
+    ridge = rt.estimator("ridge")                  # not a runtime receiver: the codec's
+    assert "ridge" not in rt.names
+    ridge.W_ = ridge.W_ + 1e-12
+    assert pc.context_hash(rt) != before
+    ridge.W_ = ridge.W_ - 1e-12
+    t = rt.dataset.split.test[0]
+    keep = t.force.copy()
+    t.force[7, 1] += 1e-6                          # one reported sample
+    changed = pc.context_hash(rt)
+    t.force[:] = keep
+    assert changed != pc.context_hash(rt)
+
+
+def test_a_damaged_point_is_computed_again(toy):
+    from xhap.experiments import Executor, Runtime
+
+    rt = Runtime.create(Config().replace(**{"experiments.estimators": ["zoh"]}))
+    ex = Executor(1, points=pc.PointCache(rt))
+    first = ex.map(toy_point, rt.spec, [(1, 0.25)])
+    (path,) = (toy / "cache" / "points").glob("*.json")
+    path.write_text(path.read_text()[:40])         # truncated
+    again = ex.map(toy_point, rt.spec, [(1, 0.25)])
+    assert len(CALLS) == 2 and _same(first, again)
+    stored = json.loads(path.read_text())
+    stored["key"] = "0" * 64                       # another key under this file's name
+    path.write_text(json.dumps(stored))
+    ex.map(toy_point, rt.spec, [(1, 0.25)])
+    assert len(CALLS) == 3

@@ -3,8 +3,8 @@
 A score (``xhap evaluate``'s Table II metrics or burst horizon of one receiver) is stored under
 a key made of everything it depends on: the receiver (its name, class, window and every weight,
 hashed), the exact input arrays it was scored on (hashed), the settings of the call, and the
-xhap source code itself (a hash of every ``.py``, ``.c`` and ``.h`` file of the package, so a
-code change never reads a stale score). Files live in ``$XHAP_CACHE/scores/``
+xhap source code itself (a hash of every source and data file of the package, so a code
+change never reads a stale score). Files live in ``$XHAP_CACHE/scores/``
 (:func:`xhap.io.cache_home`), one JSON per score, written atomically; a file that does not
 parse is ignored and rewritten. Latency is a measurement of the machine, never cached.
 ``[compute] cache = false`` or ``--no-cache`` turns it off.
@@ -22,34 +22,44 @@ import numpy as np
 from .io import cache_home, write_json
 
 VERSION = 1
+BUILT = {".pyc", ".pyo", ".so", ".o", ".a", ".dylib", ".dll"}   # not part of code_hash
 
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """sha256 of every source file of the installed package (``.py``, and the native kernel's
-    ``.c`` / ``.h``; path and bytes, sorted)."""
+    """sha256 of every file of the installed package that is not a build product: the
+    sources (``.py``, the native kernel's ``.c`` / ``.h``) and the package data (the FEC
+    tables, the shipped weights and their manifests, ...); path and bytes, sorted."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for p in sorted(q for ext in ("*.py", "*.c", "*.h") for q in root.rglob(ext)):
+    for p in sorted(q for q in root.rglob("*") if q.is_file() and "__pycache__" not in q.parts
+                    and q.suffix not in BUILT):
         h.update(str(p.relative_to(root)).encode())
         h.update(p.read_bytes())
     return h.hexdigest()
 
 
 def _update(h, obj) -> None:
+    """Feed ``obj`` to the hash ``h`` unambiguously: every item carries its type and, for
+    containers, its length, so that ``[1, 3]`` and ``[13]``, or ``{"a": {"b": 1}}`` and
+    ``{"ab": 1}``, never hash alike."""
     if isinstance(obj, np.ndarray):
         a = np.ascontiguousarray(obj)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(f"A{a.dtype.str}{a.shape}:{a.nbytes}:".encode())
         h.update(a.tobytes())
     elif isinstance(obj, dict):
+        h.update(f"D{len(obj)}:".encode())
         for k in sorted(obj, key=str):
-            h.update(str(k).encode())
+            _update(h, k)
             _update(h, obj[k])
     elif isinstance(obj, (list, tuple)):
+        h.update(f"{'L' if isinstance(obj, list) else 'T'}{len(obj)}:".encode())
         for v in obj:
             _update(h, v)
     else:
-        h.update(repr(obj).encode())
+        r = repr(obj).encode()
+        h.update(f"{type(obj).__name__}{len(r)}:".encode())
+        h.update(r)
 
 
 def receiver_hash(est) -> str:

@@ -115,7 +115,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
     ex = executor or Executor(1)
     modes = ["paper"] + (["deployable"] if E.deployable else [])
     specs = [(m, mode, tuple(R.min_snr) if mode == "paper" else tuple(R.deployable))
-             for m in E.min_snr_mcs for mode in modes]
+             for m in dict.fromkeys(E.min_snr_mcs) for mode in modes]
     tasks, keys = [], []
     for n in [*rt.names, BASELINE]:        # the costly ones first: the pool ends on cheap tasks
         mine = tuple(c for c in specs if n != BASELINE or c[1] == "paper")

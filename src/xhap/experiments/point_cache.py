@@ -10,18 +10,21 @@ a key made of everything it can depend on:
 * the whole configuration (the runtime's config: a change of any key misses, but for the
   number of worker processes and torch's CPU threads, which decide where a point runs, not
   what it computes);
-* every receiver of the runtime, by name, class, window and weights
-  (:func:`xhap.score_cache.receiver_hash`), and the dataset's sessions (every split's times,
-  positions, velocities, forces, contact flags and metadata);
-* the xhap source (:func:`xhap.score_cache.code_hash`: every ``.py``, ``.c`` and ``.h`` file
-  of the package), numpy's, scipy's and torch's versions, the machine's architecture and
-  torch's CPU kernels (float rounding may differ across them), and the device torch runs on.
+* every receiver of the runtime and every one the codec's settings name, by name, class,
+  window and weights (:func:`xhap.score_cache.receiver_hash`), and the dataset's sessions
+  (which split each is in, and its times, positions, velocities, forces, contact flags and
+  metadata);
+* the xhap package (:func:`xhap.score_cache.code_hash`: every source and data file: the
+  FEC tables, the shipped weights), numpy's, scipy's and torch's versions, the Python, the
+  CPU (model and flags) and torch's CPU kernels (float rounding may differ across them), the
+  device torch runs on and, on CUDA, its CUDA and cuDNN versions and the GPU's name.
 
 Values are JSON with tagged tuples and numpy values, so a stored point reads back as the
-very object the task returned (same types, same bits); a value that cannot be written so is
-not stored (computed every time). Files live in ``$XHAP_CACHE/points/``, one per point,
-written atomically; one that does not parse is ignored and rewritten. ``[compute] cache =
-false`` or ``--no-cache`` turns it off. Nothing here measures the machine: latency and memory
+very object the task returned (same types, same bits; a NaN's sign bit is not kept); a
+value that cannot be written so is not stored (computed every time). Files live in
+``$XHAP_CACHE/points/``, one per point with its whole key, written atomically; one that does
+not parse or holds another key is ignored and rewritten. ``[compute] cache = false`` or
+``--no-cache`` turns it off. Nothing here measures the machine: latency and memory
 are never experiment points.
 """
 
@@ -35,7 +38,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import compute
+from ..errors import XhapError
 from ..io import cache_home, write_json
+from ..realtime.native import _cpu_id
 from ..score_cache import _update, code_hash, receiver_hash
 
 VERSION = 1
@@ -85,8 +90,31 @@ def decode(v):
 
 def _traces(ds):
     split = ds.split
+    yield [len(split.train), len(split.val), len(split.test)]        # where each session is
     for t in (*split.train, *split.val, *split.test):
         yield t.t, t.pos, t.vel, t.force, t.contact, t.meta
+
+
+def _receivers(rt) -> list[str]:
+    """Every receiver a point may load: the runtime's and those the codec's settings name."""
+    c = rt.cfg.codec
+    extra = {*c.predictors, c.predictor, c.restorer} - {"", None}
+    return sorted({*rt.names, *extra})
+
+
+def _machine() -> list:
+    """What float rounding may depend on beyond the libraries: the CPU (model and flags, as
+    the native kernel's build cache keys it), the Python, and an accelerator's stack."""
+    import torch
+
+    out = [platform.machine(), platform.python_version(), _cpu_id(),
+           torch.backends.cpu.get_cpu_capability()]
+    dev = compute.device()
+    out.append(dev)
+    if dev.startswith("cuda"):
+        out += [torch.version.cuda, torch.backends.cudnn.version(),
+                torch.cuda.get_device_name()]
+    return out
 
 
 def context_hash(rt) -> str:
@@ -99,10 +127,13 @@ def context_hash(rt) -> str:
         cfg.get(section, {}).pop(key, None)
     h = hashlib.sha256()
     _update(h, [VERSION, code_hash(), cfg, np.__version__, scipy.__version__,
-                torch.__version__, platform.machine(), torch.backends.cpu.get_cpu_capability(),
-                compute.device()])
-    for name in rt.names:
-        _update(h, [name, receiver_hash(rt.estimator(name))])
+                torch.__version__, _machine()])
+    for name in _receivers(rt):
+        try:
+            what = receiver_hash(rt.estimator(name))
+        except XhapError as exc:            # not trained here: the reason is the state
+            what = f"unavailable: {exc}"
+        _update(h, [name, what])
     for item in _traces(rt.dataset):
         _update(h, list(item))
     return h.hexdigest()
@@ -118,23 +149,31 @@ class PointCache:
         self.context = context_hash(rt)
         self.hits = self.points = 0
 
-    def _path(self, fn, args: tuple) -> Path:
+    def _key(self, fn, args: tuple) -> str:
         h = hashlib.sha256()
         _update(h, [self.context, fn.__module__, fn.__qualname__, list(args)])
-        return self.root / f"{fn.__module__.rsplit('.', 1)[-1]}-{h.hexdigest()[:32]}.json"
+        return h.hexdigest()
+
+    def _path(self, fn, key: str) -> Path:
+        return self.root / f"{fn.__module__.rsplit('.', 1)[-1]}-{key[:32]}.json"
 
     def get(self, fn, args: tuple):
         self.points += 1
+        key = self._key(fn, args)
         try:
-            value = decode(json.loads(self._path(fn, args).read_text())["value"])
+            stored = json.loads(self._path(fn, key).read_text())
+            if stored["key"] != key:            # the whole digest, not only the file name's
+                return MISSING
+            value = decode(stored["value"])
         except (OSError, ValueError, KeyError, TypeError):
             return MISSING
         self.hits += 1
         return value
 
     def put(self, fn, args: tuple, value) -> None:
+        key = self._key(fn, args)
         try:
-            write_json(self._path(fn, args), {"function": f"{fn.__module__}.{fn.__qualname__}",
-                                              "value": encode(value)})
+            write_json(self._path(fn, key), {"function": f"{fn.__module__}.{fn.__qualname__}",
+                                             "key": key, "value": encode(value)})
         except (Uncacheable, OSError):
             pass                # not storable, or a read-only cache: computed next time too
