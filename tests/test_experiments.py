@@ -27,6 +27,24 @@ def rt():
     return Runtime.create(Config().replace(**SMALL))
 
 
+def test_one_task_per_receiver_and_seed_equals_one_per_search():
+    """The min-SNR experiment's grouped task (every MCS, mode and threshold of one receiver and
+    seed in one process, sharing the restorer's chained estimates) gives each value that a
+    fresh runtime gives for that one search alone, in the curves' order of before (per MCS and
+    mode: the baseline, then each receiver)."""
+    cfg = Config().replace(**{**SMALL, "experiments.estimators": ["linear"],
+                              "experiments.seeds": 1})
+    res = min_snr.run(Runtime.create(cfg), Executor(1))
+    assert [(c.mcs, c.mode, c.model) for c in res.curves] == [
+        (m, mode, n) for m in cfg.experiments.min_snr_mcs for mode in ("paper", "deployable")
+        for n in (["baseline", "linear"] if mode == "paper" else ["linear"])]
+    for c in res.curves:
+        if c.model == "baseline":
+            continue
+        alone = min_snr.point(Runtime.create(cfg), c.model, c.mcs, c.mode, 0, c.thresholds)
+        assert [p[0] for p in c.per_seed_db] == alone
+
+
 @pytest.mark.slow
 def test_pool_equals_serial(rt):
     serial = min_snr.run(rt, Executor(1))
