@@ -62,7 +62,11 @@ def main() -> None:
     for path in sys.argv[1:]:
         res = json.loads(open(path).read())
         world = res["config"]["data"]["world"]
-        print(f"### {world} world ({res['dataset']['name']}; {res['seconds'] / 60:.1f} min)\n")
+        pc = res.get("point_cache") or {}
+        cached = (f", {pc['hits']} of {pc['points']} experiment points read from the cache"
+                  if pc.get("hits") else "")
+        print(f"### {world} world ({res['dataset']['name']}; {res['seconds'] / 60:.1f} min"
+              f"{cached})\n")
         print(table(res))
         print()
 

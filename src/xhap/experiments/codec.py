@@ -119,8 +119,9 @@ def task(rt: Runtime, kind: str, *args):
 
 
 def _cost_rank(work: tuple) -> int:
-    """0 for a learned predictor coding sample by sample (lossless over the k grid, then
-    under loss), 2 for a search row, 3 for the rest (restoration only in outages; drops)."""
+    """The order of the codec's tasks, costliest first: a learned predictor coding sample by
+    sample over the k grid (0), then under loss (1); a search row (2); the rest (3: coded rows
+    that restore only in outages, capacity drops)."""
     kind, *args = work
     if kind == "point" and args[0] == "predictive" and get(args[1]).kind == "learned":
         return 1 if args[2] else 0
@@ -174,7 +175,7 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> CodecResult
     capacity = {}
     if drops:
         got = out[len(tasks) + len(rows):]
-        capacity = {k: [g[k] for g in got] for k in got[0]} if got else {}
+        capacity = {k: [g[k] for g in got] for k in got[0]}
         capacity.update(radius_m=radius,
                         bandwidth_mhz=rt.cfg.coverage.bandwidth_hz / 1e6,
                         users=c.capacity_users, delay_target=c.delay_target)

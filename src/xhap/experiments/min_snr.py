@@ -128,10 +128,8 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> MinSnrResul
         for k, v in zip(ks, vs):
             groups.setdefault(k, []).append(v)
     # the curves in the order of before: per MCS and mode, the baseline then every receiver
-    order = {(m, mode, n): i for i, (m, mode, n) in enumerate(
-        (m, mode, n) for m, mode, _ in specs
-        for n in ([BASELINE, *rt.names] if mode == "paper" else rt.names))}
-    groups = dict(sorted(groups.items(), key=lambda kv: order[kv[0][:3]]))
+    groups = {(m, mode, n, ths): groups[(m, mode, n, ths)] for m, mode, ths in specs
+              for n in ([BASELINE, *rt.names] if mode == "paper" else rt.names)}
     curves = []
     search = rt.cfg.search
     for (m, mode, n, ths), per_seed in groups.items():

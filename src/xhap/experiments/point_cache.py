@@ -40,7 +40,7 @@ import numpy as np
 from .. import compute
 from ..errors import XhapError
 from ..io import cache_home, write_json
-from ..realtime.native import _cpu_id
+from ..realtime.native import cpu_id
 from ..score_cache import _update, code_hash, receiver_hash
 
 VERSION = 1
@@ -107,7 +107,7 @@ def _machine() -> list:
     the native kernel's build cache keys it), the Python, and an accelerator's stack."""
     import torch
 
-    out = [platform.machine(), platform.python_version(), _cpu_id(),
+    out = [platform.machine(), platform.python_version(), cpu_id(),
            torch.backends.cpu.get_cpu_capability()]
     dev = compute.device()
     out.append(dev)

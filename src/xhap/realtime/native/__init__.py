@@ -46,7 +46,7 @@ def native_flags() -> list[str]:
     return [*PORTABLE_FLAGS[:1], *tune, *PORTABLE_FLAGS[1:]]
 
 
-def _cpu_id() -> str:
+def cpu_id() -> str:
     """What a -march=native build depends on: a cache shared by two machines (an NFS home)
     must not hand one's AVX-512 build to the other."""
     try:
@@ -119,7 +119,7 @@ def compile_cached(cc: str, ident: str, sources: list[Path], flags: list[str], s
     for p in [*sources, *(x for x in headers if x.exists())]:
         raw = p.read_bytes()
         h.update(f"{p.name}\0{len(raw)}\0".encode() + raw)
-    for part in (*flags, cc, ident, platform.machine(), _cpu_id()):
+    for part in (*flags, cc, ident, platform.machine(), cpu_id()):
         h.update(part.encode() + b"\0")
     key = h.hexdigest()[:16]
     out = cache_dir() / f"{stem}-{key}{suffix}"
