@@ -2,10 +2,13 @@
 weights did, on the built-in world they were trained on.
 
     python benchmarks/bench_training.py [--models xhap,tcn] [--budget-min 4] [--threads 0]
-        [--batch 128] [--world virtual]
+        [--batch 128] [--world virtual] [--recipe shipped|fast] [--lr-step N] [--lr-scale X]
+        [--base zoh|ridge] [--seed N]
 
 Each model trains from scratch with the recipe its shipped weights were trained with (the
 ``shipped`` recipe and scripts/train_shipped.py's per-model overrides, the seed of the config),
+or with ``--recipe`` and the other changes given (``fast``: the rate halved every 5 epochs, the
+weights' moving average scored and kept),
 on the same dataset, for at most ``--budget-min`` minutes; the selection MSE is measured after
 every epoch (as in training: the seeded selection windows), and the figure is the wall time of
 the first epoch whose selection MSE is at or below the shipped manifest's best. The shipped
@@ -51,22 +54,40 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=0, help="0: every core")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--world", default="virtual")
+    ap.add_argument("--recipe", default="shipped",
+                    help="train with this recipe (default: shipped, the weights' own; fast: "
+                         "its rate halved every 5 epochs and the weights' moving average)")
+    ap.add_argument("--seed", type=int, default=None, help="the config's seed (default 0)")
+    ap.add_argument("--base", default=None, help="train.base instead of the recipe's (zoh)")
+    ap.add_argument("--lr-step", type=int, default=None,
+                    help="halve the rate every N epochs (train.lr_step; the recipe's: 10)")
+    ap.add_argument("--lr-scale", type=float, default=1.0,
+                    help="learning rate x this (on top of the batch rule)")
     a = ap.parse_args(argv)
     rows = []
     for name in a.models.split(","):
         target, t_ship, th_ship = shipped_target(a.world, name)
         lr = OVERRIDES.get(name, {}).get("lr", Config().replace(
-            **{"train.recipe": "shipped"}).train.lr)
-        ch = {"data.world": a.world, "train.recipe": "shipped", **{f"train.{k}": v for k, v in
+            **{"train.recipe": a.recipe}).train.lr)
+        ch = {"data.world": a.world, "train.recipe": a.recipe, **{f"train.{k}": v for k, v in
               OVERRIDES.get(name, {}).items()}, "train.threads": a.threads,
               "train.budget_min": a.budget_min, "train.batch_size": a.batch,
-              "train.lr": lr * math.sqrt(a.batch / 128)}
+              "train.lr": lr * math.sqrt(a.batch / 128) * a.lr_scale}
+        if a.base:
+            ch["train.base"] = a.base
+        if a.seed is not None:
+            ch["seed"] = a.seed
+        if a.lr_step:
+            ch["train.lr_step"] = a.lr_step
         cfg = Config().replace(**ch)
         ds = open_dataset(cfg)
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             r = train(name, ds.split, cfg, tmp, progress=False)
             wall = time.perf_counter() - t0
+        for h in r.history:
+            print(f"  epoch {h['epoch'] + 1}: selection MSE {h['val_mse']:.3e} at "
+                  f"{h['seconds']:.0f} s", flush=True)
         hit = next((h for h in r.history if h["val_mse"] <= target), None)
         best = min(h["val_mse"] for h in r.history)
         rows.append((name, target, t_ship, th_ship, hit["seconds"] if hit else None,
@@ -74,7 +95,8 @@ def main(argv=None) -> int:
         print(f"{name}: target {target:.3e}, reached "
               + (f"at {hit['seconds']:.0f} s (epoch {hit['epoch'] + 1})" if hit else
                  f"never in {wall:.0f} s (best {best:.3e})"), flush=True)
-    print(f"\n`--threads {a.threads} --batch {a.batch} --budget-min {a.budget_min:g}`\n")
+    print(f"\n`--recipe {a.recipe} --threads {a.threads} --batch {a.batch} --budget-min "
+          f"{a.budget_min:g}`\n")
     print("| model | shipped selection MSE | shipped: time to it | now: time to it | ratio | "
           "best in budget | epochs |")
     print("|---|---|---|---|---|---|---|")

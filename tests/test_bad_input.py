@@ -113,7 +113,7 @@ def cases(f: Path) -> dict[str, list[tuple[list[str], str]]]:
                       (["--model", "zip"], "invalid choice")],
         "train": [(["--model", "nope", "--out", out], "unknown model"),
                   (["--model", "zoh", "--out", out], "nothing to train"),
-                  (["--model", "xhap", "--recipe", "fast", "--out", out], "invalid choice"),
+                  (["--model", "xhap", "--recipe", "fastest", "--out", out], "invalid choice"),
                   (["--model", "xhap", "--output", "ratio", "--out", out], "invalid choice"),
                   (["--model", "ridge", "--epochs", "0", "--out", out], "must be positive"),
                   (["--model", "ridge", "--budget-min", "-5", "--out", out], "must be positive"),

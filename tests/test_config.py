@@ -66,6 +66,12 @@ def test_recipes_expand_under_explicit_keys(tmp_path):
     assert (c.recipe, c.horizon, c.lambda_mse, c.output) == ("paper", 5, 0.5, "absolute")
     back = Config().replace(**{"train.recipe": "paper"}).replace(**{"train.recipe": "tuned"})
     assert back.train == TrainConfig()
-    f.write_text('[train]\nrecipe = "fast"\n')
+    # every recipe states every key any recipe sets: switching never keeps another's value
+    assert len({frozenset(r) for r in RECIPES.values()}) == 1
+    fast = Config().replace(**{"train.recipe": "fast"}).train
+    assert (fast.ema, fast.lr_step) == (0.998, 5)
+    assert Config().replace(**{"train.recipe": "fast"}).replace(
+        **{"train.recipe": "shipped"}).train.ema == 0.0
+    f.write_text('[train]\nrecipe = "fastest"\n')
     with pytest.raises(ConfigError, match="train.recipe"):
         load(f)

@@ -342,3 +342,55 @@ def test_a_swapped_prepared_cache_entry_is_rebuilt(dataset, tmp_path, monkeypatc
     assert "rebuilding it" in capsys.readouterr().err
     for x, y in zip(first.traces, again.traces):
         assert np.array_equal(x.force, y.force)
+
+
+def test_evaluate_on_the_executor_gives_the_serial_numbers(dataset, tmp_path, capsys,
+                                                           monkeypatch):
+    """``evaluate --workers 2``: the receivers' parts (rows and bursts in chunks of whole
+    inference batches, the last, partial batch in this process) scored in two one-thread
+    processes give every number of a one-thread serial run bit for bit, and those of a serial
+    run on every core to float rounding; ``--data`` twice gives one run per dataset, each the
+    same."""
+    import torch
+
+    from xhap.experiments import scoring
+
+    monkeypatch.setattr(scoring, "ROWS_PER_PART", 1000)     # rounded down to 512
+    monkeypatch.setattr(scoring, "BURSTS_PER_PART", 512)
+    one = tmp_path / "one-thread.toml"
+    one.write_text("[compute]\nthreads = 1\n")
+    base = ["evaluate", "--data", str(dataset), "--models", "xhap,tcn,ridge,kalman,linear",
+            "--json", "--no-cache", "--latency-calls", "5", "--horizon-stride", "40"]
+    threads = torch.get_num_threads()
+    runs = []
+    try:
+        for extra in (["--config", str(one)], ["--config", str(one), "--workers", "2"],
+                      ["--config", str(one), "--data", str(dataset), "--workers", "2"], []):
+            torch.set_num_threads(threads)
+            rc, out, _ = _cli(capsys, *base, *extra)
+            assert rc == 0
+            runs.append(json.loads(out))
+    finally:
+        torch.set_num_threads(threads)
+
+    def scores(o):
+        return {n: {k: v for k, v in m.items() if not k.startswith(("latency", "gpu"))}
+                for n, m in o["models"].items()}
+
+    serial, pool, both, every_core = runs
+    assert scores(pool) == scores(serial) and pool["best"] == serial["best"]
+    assert [r["dataset"] for r in both["runs"]] == [dataset.name] * 2
+    assert all(scores(r) == scores(serial) for r in both["runs"])
+    assert serial["models"]["xhap"]["horizon"]["windows"] > 512    # a burst part and a tail
+    for n, m in scores(every_core).items():
+        assert m["mse"] == pytest.approx(serial["models"][n]["mse"], rel=1e-6)
+        assert m["horizon"]["mse"] == pytest.approx(serial["models"][n]["horizon"]["mse"],
+                                                    rel=1e-5)
+
+
+def test_evaluate_refuses_several_datasets_and_several_worlds(dataset, capsys):
+    for argv, msg in ((["--data", str(dataset), "--data", str(dataset), "--world",
+                        "virtual,robot"], "several of one"),
+                      (["--world", "mars"], "choose virtual or robot")):
+        rc, _, err = _cli(capsys, "evaluate", "--models", "zoh", *argv)
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and msg in err

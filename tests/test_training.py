@@ -130,3 +130,61 @@ def test_resume_refuses_a_checkpoint_interrupted_between_its_files(tmp_path):
                                                       if k not in ("format", "sha256")})
     with pytest.raises(XhapError, match="optimiser state"):
         train("xhap", split, cfg, tmp_path, progress=False, resume=True)
+
+
+def test_weight_average_is_the_naive_moving_average_and_leaves_training_alone(tmp_path,
+                                                                              monkeypatch):
+    """``train.ema = a``: the weights trained are those of a run without it (bit for bit),
+    and the kept (best) weights are a * avg + (1 - a) * w over every step, the first step
+    copied, computed here by a plain loop over the parameters after each Adam step."""
+    split = _toy_split()
+    after = []
+    real = torch.optim.Adam.step
+
+    def step(self, *a, **kw):
+        out = real(self, *a, **kw)
+        after.append([p.detach().clone() for p in self.param_groups[0]["params"]])
+        return out
+
+    monkeypatch.setattr(torch.optim.Adam, "step", step)
+    plain = _cfg(**{"train.epochs": 1, "train.horizon": 1})
+    train("tcn", split, plain, tmp_path / "plain", progress=False)
+    steps, after[:] = list(after), []
+    a = 0.9
+    train("tcn", split, plain.replace(**{"train.ema": a}), tmp_path / "ema", progress=False)
+    assert len(after) == len(steps) > 2
+    assert all(torch.equal(x, y) for s, t in zip(steps, after) for x, y in zip(s, t))
+    avg = [p.clone() for p in steps[0]]
+    for ws in steps[1:]:
+        avg = [a * m + (1 - a) * w for m, w in zip(avg, ws)]
+    m, _ = get("tcn").module(8, "delta", "zoh")
+    names = [n for n, _ in m.named_parameters()]
+    last, _ = W.read(tmp_path / "plain" / "last.safetensors")
+    ema, man = W.read(tmp_path / "ema" / "last.ema.safetensors")
+    assert man["epoch"] == 0
+    for n, ref in zip(names, avg):
+        assert torch.allclose(ema[f"module.{n}"], ref, rtol=1e-5, atol=1e-7), n
+        assert torch.equal(last[n], steps[-1][names.index(n)])
+    best, bm = W.read(tmp_path / "ema" / "best.safetensors")
+    assert bm["epoch"] == 0                      # the average is what was kept
+    assert all(torch.equal(best[n], ema[f"module.{n}"]) for n in names)
+
+
+def test_resume_with_a_weight_average_equals_straight_run(tmp_path):
+    split, cfg = _toy_split(), _cfg(**{"train.ema": 0.95})
+    train("xhap", split, cfg, tmp_path / "a", progress=False)
+    train("xhap", split, cfg, tmp_path / "b", progress=False, stop_after=1)
+    train("xhap", split, cfg, tmp_path / "b", progress=False, resume=True)
+    for f in ("last.safetensors", "last.ema.safetensors", "best.safetensors"):
+        ta, _ = W.read(tmp_path / "a" / f)
+        tb, _ = W.read(tmp_path / "b" / f)
+        assert all(torch.equal(ta[k], tb[k]) for k in ta), f
+    (tmp_path / "b" / "last.ema.safetensors").unlink()
+    from xhap.errors import XhapError
+
+    with pytest.raises(XhapError, match="no weight average"):
+        train("xhap", split, cfg.replace(**{"train.epochs": 3}), tmp_path / "b",
+              progress=False, resume=True)
+    with pytest.raises(XhapError, match="train.ema"):       # the recipe must be the same
+        train("xhap", split, cfg.replace(**{"train.epochs": 3, "train.ema": 0.0}),
+              tmp_path / "b", progress=False, resume=True)

@@ -129,6 +129,9 @@ class TrainConfig:
     # burst lasts h samples when bursts end with probability 1 - decay each step; 1: equal
     horizon_decay: float = field(default=0.7, metadata=_range(0.0, 1.0, lo_open=True))
     grad_clip: float = field(default=1.0, metadata=_range(0.0, 1e6))
+    # an exponential moving average of the weights, updated after every step with this decay
+    # (0: none); selection scores, and training keeps, the average (Polyak averaging)
+    ema: float = field(default=0.0, metadata=_range(0.0, 1.0, hi_open=True))
     threads: int = field(default=0, metadata=_range(0, 1024))
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
     # wall-time cap per model (minutes; 0: none): whichever of the epochs and this ends first
@@ -250,7 +253,8 @@ class ExperimentsConfig:
 @dataclass(frozen=True)
 class ExecutorConfig:
     """Where ``xhap link plr`` and ``xhap link min-snr`` run the segments of a long run and
-    the seeds of a search: ``workers`` local processes (1: in this process; 0: one per core)
+    the seeds of a search, and ``xhap evaluate`` the parts of its receivers' scores:
+    ``workers`` local processes (1: in this process; 0: one per core)
     or a Dask scheduler (``tcp://HOST:PORT``; needs the ``cluster`` extra). Any choice gives
     the same numbers. ``xhap reproduce`` uses ``experiments.workers`` and ``--scheduler``."""
 

@@ -94,11 +94,29 @@ def horizon(est, traces, default_window: int, steps=HORIZON_STEPS, stride: int =
     ``stride``-th window a burst of ``max(steps)`` losses is restored autoregressively and the
     h-th lost sample scored. ``{"steps", "mse", "restoration_005", "restoration_01",
     "per_activity": {activity: {...}}}``."""
-    L = window_of(est, default_window)
-    H = max(steps)
-    ws = WindowSet(traces, L, H, stride=stride)
-    xt, xo, y = ws.gather(np.arange(len(ws)))
-    pred = rollout(est, xt, xo, H)
+    ws = horizon_windows(traces, window_of(est, default_window), steps, stride)
+    pred = horizon_rollouts(est, ws, steps)
+    return horizon_score(pred, ws, steps)
+
+
+def horizon_windows(traces, L: int, steps=HORIZON_STEPS, stride: int = 100) -> WindowSet:
+    """The bursts :func:`horizon` restores: every ``stride``-th window of ``L`` steps with the
+    ``max(steps)`` samples after it."""
+    return WindowSet(traces, L, max(steps), stride=stride)
+
+
+def horizon_rollouts(est, ws: WindowSet, steps=HORIZON_STEPS, rows=None) -> np.ndarray:
+    """The rollouts of the bursts ``rows`` of ``ws`` (default: all) -> [n, max(steps), 3].
+    Each burst is restored alone (every row of a batch is), so the rows of a part equal those
+    of the whole."""
+    idx = np.arange(len(ws)) if rows is None else np.asarray(rows)
+    xt, xo, _ = ws.gather(idx)
+    return rollout(est, xt, xo, max(steps))
+
+
+def horizon_score(pred: np.ndarray, ws: WindowSet, steps=HORIZON_STEPS) -> dict:
+    """:func:`horizon`'s scores of the rollouts ``pred`` [len(ws), max(steps), 3]."""
+    _, _, y = ws.gather(np.arange(len(ws)))
     acts = ws.activity[ws.session]
     idx = [h - 1 for h in steps]
 

@@ -24,14 +24,21 @@ RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
               "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
               "lambda_rel": 0.5, "tau": 0.01, "output": "absolute", "base": "auto",
-              "horizon_decay": 1.0, "init": "scratch"},
+              "horizon_decay": 1.0, "init": "scratch", "ema": 0.0},
     # the shipped weights' recipe: the best one-step model measured on the selection split at
     # equal CPU time (row H of the ablation in docs/estimators.md): the paper's optimiser and
     # schedule, MSE loss, the change from the last force as the output, one-step targets
     "shipped": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
                 "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
                 "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
-                "base": "zoh", "init": "scratch"},
+                "base": "zoh", "init": "scratch", "ema": 0.0},
+    # "shipped" to the same selection MSE in about half the time (docs/benchmarks.md,
+    # "Training"): the rate halved every 5 epochs instead of 10, and the weights' moving
+    # average (decay 0.998 per step, about two epochs of 470 steps) scored and kept
+    "fast": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 5, "lr_gamma": 0.5,
+             "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
+             "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
+             "base": "zoh", "init": "scratch", "ema": 0.998},
     # the default (docs/estimators.md, "A user's few recordings"): "shipped" as a correction
     # on the better classical receiver, started from the pretrained weights on small data, and
     # trained on free-running rollouts of 10 steps weighted 0.7^(h-1): the tail of the link's
@@ -39,7 +46,7 @@ RECIPES: dict[str, dict[str, Any]] = {
     "tuned": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
               "horizon": 10, "horizon_decay": 0.7, "windows_per_epoch": 20_000,
               "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
-              "base": "auto", "init": "auto"},
+              "base": "auto", "init": "auto", "ema": 0.0},
 }
 
 

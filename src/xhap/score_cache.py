@@ -96,19 +96,32 @@ class ScoreCache:
         _update(h, [VERSION, kind, code_hash(), receiver_hash(est), data, settings])
         return h.hexdigest()[:32]
 
-    def get_or(self, kind: str, est, data: str, settings: dict, compute):
+    def _path(self, kind: str, est, data: str, settings: dict) -> Path:
+        return self.root / f"{kind}-{self.key(kind, est, data, settings)}.json"
+
+    def get(self, kind: str, est, data: str, settings: dict):
+        """The stored score, or None (also when disabled)."""
         if not self.enabled:
-            return compute()
-        path = self.root / f"{kind}-{self.key(kind, est, data, settings)}.json"
+            return None
         try:
-            value = json.loads(path.read_text())["value"]
-            self.hits += 1
-            return value
+            value = json.loads(self._path(kind, est, data, settings).read_text())["value"]
         except (OSError, ValueError, KeyError, TypeError):
-            pass
-        value = compute()
+            return None
+        self.hits += 1
+        return value
+
+    def put(self, kind: str, est, data: str, settings: dict, value) -> None:
+        """Store ``value`` (nothing when disabled)."""
+        if not self.enabled:
+            return
         try:
-            write_json(path, {"kind": kind, "value": value})
+            write_json(self._path(kind, est, data, settings), {"kind": kind, "value": value})
         except OSError:
             pass                      # a read-only cache costs the reuse, not the result
+
+    def get_or(self, kind: str, est, data: str, settings: dict, compute):
+        value = self.get(kind, est, data, settings)
+        if value is None:
+            value = compute()
+            self.put(kind, est, data, settings, value)
         return value

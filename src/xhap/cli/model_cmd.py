@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from ..config import BASES, INITS, OUTPUTS, RECIPES
@@ -84,8 +85,20 @@ def register(sub) -> None:
                    help="also code the test sessions (codec.model; docs/codec.md) with each "
                         "model as the predictor (predictive) or the restorer (deadband, under "
                         "loss at codec.snr_db): its packets/s and perceptual error")
+    p.add_argument("--data", action="append", metavar="PATH",
+                   help="a dataset folder or dataset.toml (default: data.source, else the "
+                        "built-in simulated dataset; docs/data.md); repeat it to evaluate "
+                        "several datasets in one run")
+    p.add_argument("--world", metavar="NAME[,NAME]",
+                   help="the built-in world(s): virtual, robot, or virtual,robot for both "
+                        "(data.world; default virtual)")
+    p.add_argument("--workers", type=positive_int("--workers", allow_zero=True),
+                   help="score the receivers' parts in N local processes (executor.workers; "
+                        "0: one per core; default 1: in this process); the same numbers")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="score them on a Dask cluster (executor.scheduler; the workers must "
+                        "see the datasets and weights at the same paths)")
     add_no_cache_arg(p)
-    add_data_arg(p)
     add_json_arg(p)
     add_config_arg(p)
     add_device_arg(p)
@@ -137,105 +150,105 @@ def run_train(args) -> int:
     return 0
 
 
-MIN_WINDOWS = 100      # fewer and a restoration share is a handful of windows, not a rate
+def _evaluate_configs(args) -> list:
+    """One config per dataset to evaluate: each ``--data``, else each ``--world`` (a comma
+    list), else the configured dataset; several of both are refused (which with which?)."""
+    datas = args.data or []
+    worlds = [w.strip() for w in (args.world or "").split(",") if w.strip()]
+    for w in worlds:
+        if w not in ("virtual", "robot"):
+            raise XhapError(f"--world {w!r}: choose virtual or robot")
+    if len(datas) > 1 and len(worlds) > 1:
+        raise XhapError("several --data and several --world: give several of one of them")
+    over = {"codec.model": args.codec, "executor.workers": args.workers,
+            "executor.scheduler": args.scheduler}
+    if len(datas) <= 1 and len(worlds) <= 1:
+        a = argparse.Namespace(data=datas[0] if datas else None,
+                               world=worlds[0] if worlds else None)
+        return [config_from(args, **data_override(a), **over)]
+    if len(datas) > 1:
+        return [config_from(args, **data_override(argparse.Namespace(
+            data=d, world=worlds[0] if worlds else None)), **over) for d in datas]
+    return [config_from(args, **data_override(argparse.Namespace(data=datas[0] if datas
+                                                                  else None, world=w)), **over)
+            for w in worlds]
 
 
 def run_evaluate(args) -> int:
-    from ..datasets import open_dataset
     from ..estimators import get, resolve
-    from ..estimators.loading import load_for
-    from ..evaluation import best_receivers, evaluate, windows_for
-    from ..experiments.model_table import horizon_scores, row
+    from ..evaluation import best_receivers
+    from ..experiments.scoring import Scoring, score_datasets
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
     from ..outputs import check_run_folder, run_folder, seal
-    from ..resources import require_memory
-    from ..score_cache import ScoreCache, data_hash
 
     if args.models is not None and not args.models.replace(",", "").strip():
         raise XhapError("--models names no model")
     names = resolve(args.models.split(",") if args.models is not None else None, "--models")
-    cfg = config_from(args, **data_override(args), **{"codec.model": args.codec})
+    cfgs = _evaluate_configs(args)
     if args.out:
         check_run_folder(args.out, args.force)     # refused before the work, not after it
-    ds = open_dataset(cfg)
-    ests = {}
-    for n in names:
-        ests[n], notes = load_for(n, args.weights_dir, ds, cfg.data.world)
-        for w in notes:
-            warn(w)
-    L = cfg.data.window            # for the receivers that take any window
-    n_win = sum(max(0, len(t) - L) // args.stride + 1 for t in ds.split.test)
-    # the windows (force, operator, target; float64 at worst) and each receiver's estimates
-    require_memory(n_win * ((9 * L + 3) * 8 + 24 * len(ests)),
-                   f"evaluating {n_win:,} test windows (--stride {args.stride})",
-                   "a larger --stride")
-    val = windows_for(ests.values(), ds.split.test, L, stride=args.stride)
-    if val.target.shape[0] < MIN_WINDOWS:
-        raise XhapError(f"--stride {args.stride} leaves {val.target.shape[0]} test windows; "
-                        f"the metrics need at least {MIN_WINDOWS} (a smaller --stride)")
-    if args.horizon_stride < 0:
-        raise XhapError(f"--horizon-stride must be >= 0, got {args.horizon_stride}")
-    cache = ScoreCache(cfg.compute.cache)
-    on_val = data_hash(val.force, val.operator, val.target, val.activity) if cache.enabled else ""
-    on_test = (data_hash(*[a for t in ds.split.test for a in (t.force, t.operator)],
-                         [t.activity for t in ds.split.test]) if cache.enabled else "")
-    models = {}
-    for n, e in ests.items():          # each row as Table II builds it (model_table.row)
-        acc = cache.get_or("table2", e, on_val, {"window": L},
-                           lambda e=e: evaluate(e, val, default_window=L))
-        m = row(e, acc, acc["windows"], L, args.latency_calls)
-        if args.horizon_stride:
-            m["horizon"] = horizon_scores(cache, e, ds.split.test, on_test, L,
-                                          args.horizon_stride)
-        models[n] = m
-    if cfg.codec.model != "none":
-        _codec_columns(models, cfg, ds, args.weights_dir)
-    best = best_receivers(models, {n: get(n).kind for n in models})
-    out = {"dataset": ds.name, "split": "test", "models": models, "best": best}
+    s = Scoring(args.stride, args.horizon_stride, args.latency_calls)
+    ex = cfgs[0].executor
+    runs = score_datasets(cfgs, names, args.weights_dir, s, ex.workers, ex.scheduler or None,
+                          warn=warn)
+    outs = []
+    for cfg, r in zip(cfgs, runs):
+        if cfg.codec.model != "none":
+            _codec_columns(r.models, cfg, r.ds, args.weights_dir)
+        best = best_receivers(r.models, {n: get(n).kind for n in r.models})
+        outs.append({"dataset": r.ds.name, "split": "test", "models": r.models, "best": best})
+    out = outs[0] if len(outs) == 1 else {"runs": outs}
     if args.out:
+        cols = ["model", *TABLE_KEYS, "params", "window", "latency_p50_us"]
+        lead = [] if len(outs) == 1 else ["dataset"]
         with run_folder(Path(args.out), args.force) as d:    # complete or absent
             write_json(d / "evaluate.json", out)
-            write_csv(d / "table.csv", ["model", *TABLE_KEYS, "params", "window",
-                                        "latency_p50_us"],
-                      [[n, *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
-                        m["latency_p50_us"]] for n, m in models.items()])
-            seal(d, {"command": "xhap evaluate", "dataset": ds.name})
+            write_csv(d / "table.csv", lead + cols,
+                      [[*([o["dataset"]] if lead else []), n, *(m[k] for k in TABLE_KEYS),
+                        m["params"], m["window"], m["latency_p50_us"]]
+                       for o in outs for n, m in o["models"].items()])
+            seal(d, {"command": "xhap evaluate", "dataset": ", ".join(o["dataset"]
+                                                                       for o in outs)})
     if args.json:
         emit(args, out)
-    else:
-        out = models
-        print(f"{'model':<13} {'MSE (N^2)':>10} {'@0.05N':>7} {'@0.1N':>7} {'rel10%':>7} "
-              f"{'rel20%':>7} {'params':>9} {'L':>4} {'p50 us':>8} {'p99 us':>8}")
-        for n, m in out.items():
-            print(f"{n:<13} {m['mse']:>10.3e} {m['restoration_005']:>7.1%} "
-                  f"{m['restoration_01']:>7.1%} {m['rel_restoration_10']:>7.1%} "
-                  f"{m['rel_restoration_20']:>7.1%} {m['params']:>9,} {m['window']:>4} "
-                  f"{m['latency_p50_us']:>8.0f} {m['latency_p99_us']:>8.0f}")
-        if args.horizon_stride:
-            h0 = next(iter(models.values()))["horizon"]["steps"]
-            print("restored at 0.05 N after k steps without a packet, k = "
-                  + ", ".join(map(str, h0)))
-            for n, m in models.items():
-                print(f"  {n:<13} " + " ".join(f"{v:6.1%}" for v in
-                                              m["horizon"]["restoration_005"]))
-        if cfg.codec.model != "none":
-            c0 = next(iter(models.values()))["codec"]
-            how = ("as the predictor, no loss" if c0["model"] == "predictive" else
-                   f"restoring deadband under loss at {c0['snr_db']:g} dB")
-            print(f"{c0['model']} coding, k = {c0['k']:g}, each model {how}: packets/s, "
-                  f"perceptual error")
-            for n, m in models.items():
-                print(f"  {n:<13} {m['codec']['rate_hz']:6.0f} "
-                      f"{m['codec']['perceptual_error']:7.2%}")
-        print(f"best receiver (restoration at 0.05 N, then MSE): {best['overall']}; per "
-              f"activity: " + ", ".join(f"{a} {n}" for a, n in best["per_activity"].items()))
-        if "best_learned" in best:
-            verdict = "beats" if best["learned_beats_classical"] else "does not beat"
-            print(f"best learned ({best['best_learned']}) {verdict} the best classical "
-                  f"({best['best_classical']}) by more than the sampling spread: "
-                  f"{100 * best['margin']:+.2f} points (spread {100 * best['spread']:.2f})")
+        return 0
+    for cfg, o in zip(cfgs, outs):
+        if len(outs) > 1:
+            print(f"dataset: {o['dataset']}")
+        _print_evaluation(o, cfg, args.horizon_stride)
     return 0
+
+
+def _print_evaluation(o: dict, cfg, horizon_stride: int) -> None:
+    models, best = o["models"], o["best"]
+    print(f"{'model':<13} {'MSE (N^2)':>10} {'@0.05N':>7} {'@0.1N':>7} {'rel10%':>7} "
+          f"{'rel20%':>7} {'params':>9} {'L':>4} {'p50 us':>8} {'p99 us':>8}")
+    for n, m in models.items():
+        print(f"{n:<13} {m['mse']:>10.3e} {m['restoration_005']:>7.1%} "
+              f"{m['restoration_01']:>7.1%} {m['rel_restoration_10']:>7.1%} "
+              f"{m['rel_restoration_20']:>7.1%} {m['params']:>9,} {m['window']:>4} "
+              f"{m['latency_p50_us']:>8.0f} {m['latency_p99_us']:>8.0f}")
+    if horizon_stride:
+        h0 = next(iter(models.values()))["horizon"]["steps"]
+        print("restored at 0.05 N after k steps without a packet, k = " + ", ".join(map(str, h0)))
+        for n, m in models.items():
+            print(f"  {n:<13} " + " ".join(f"{v:6.1%}" for v in m["horizon"]["restoration_005"]))
+    if cfg.codec.model != "none":
+        c0 = next(iter(models.values()))["codec"]
+        how = ("as the predictor, no loss" if c0["model"] == "predictive" else
+               f"restoring deadband under loss at {c0['snr_db']:g} dB")
+        print(f"{c0['model']} coding, k = {c0['k']:g}, each model {how}: packets/s, "
+              f"perceptual error")
+        for n, m in models.items():
+            print(f"  {n:<13} {m['codec']['rate_hz']:6.0f} {m['codec']['perceptual_error']:7.2%}")
+    print(f"best receiver (restoration at 0.05 N, then MSE): {best['overall']}; per "
+          f"activity: " + ", ".join(f"{a} {n}" for a, n in best["per_activity"].items()))
+    if "best_learned" in best:
+        verdict = "beats" if best["learned_beats_classical"] else "does not beat"
+        print(f"best learned ({best['best_learned']}) {verdict} the best classical "
+              f"({best['best_classical']}) by more than the sampling spread: "
+              f"{100 * best['margin']:+.2f} points (spread {100 * best['spread']:.2f})")
 
 
 def _codec_columns(models: dict, cfg, ds, weights_dir) -> None:

@@ -5,8 +5,10 @@ each batch roll the model out over H steps; at step h the next input force is th
 probability eps_e = 1 - e/E, else the model's own (detached) estimate. The loss is the paper's
 composite loss over the H estimates (step h weighted ``horizon_decay^(h-1)``). The model
 starts as its base receiver (.start); Adam, StepLR(lr_step, lr_gamma), gradient clipping,
-selection each epoch by the rollout score of .selection (the one-step MSE for H = 1; the
-start is a candidate, "epoch -1"), early stopping on it, and a checkpoint each epoch:
+optionally the weights' moving average (``train.ema``: then the average is what selection
+scores and training keeps, and ``last.ema.safetensors`` holds it for a resume), selection
+each epoch by the rollout score of .selection (the one-step MSE for H = 1; the start is a
+candidate, "epoch -1"), early stopping on it, and a checkpoint each epoch:
 ``last.safetensors`` (+ ``last.json`` manifest, ``last.optim.safetensors`` with the Adam state)
 and ``best.safetensors``. ``resume=True`` continues exactly where ``last`` stopped: every random
 draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 epoch + resume.
@@ -94,8 +96,10 @@ def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
 
 def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
            gen: torch.Generator, desc: str | None,
-           deadline: float | None = None, t_start: float = 0.0) -> tuple[float, int]:
-    """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step.
+           deadline: float | None = None, t_start: float = 0.0,
+           avg=None) -> tuple[float, int]:
+    """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step
+    (and the weights' moving average ``avg``, when training keeps one).
     Returns (summed batch loss, batches); ``desc`` shows a progress bar; past ``deadline``
     (``time.perf_counter()``) the epoch ends early, and before it the teacher-forcing
     probability falls with the budget spent, batch by batch (``min(eps, 1 - spent)``), so a
@@ -126,6 +130,8 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
         if tc.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(module.parameters(), tc.grad_clip)
         opt.step()
+        if avg is not None:
+            avg.update_parameters(module)
         run_loss += float(loss.detach())
         nb += 1
         if bar is not None and nb % 20 == 0:
@@ -153,6 +159,17 @@ def _selection(split: Split, cfg: Config, L: int, H: int):
     return val_ws, val_idx, weights, select
 
 
+def _averaged(module, decay: float):
+    """The moving average of ``module``'s weights (``train.ema``; None for 0): a copy whose
+    parameters follow ``decay * avg + (1 - decay) * w`` after every step (the first step
+    copies), buffers (normaliser, base) as the module's."""
+    if not decay:
+        return None
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    return AveragedModel(module, multi_avg_fn=get_ema_multi_avg_fn(decay), use_buffers=False)
+
+
 def _writer(out: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter
@@ -172,7 +189,7 @@ def _checkpoint(last: Path, name: str, L: int, tc=None):
     if man.get("window") != L:
         raise XhapError(f"{last}: checkpoint window {man.get('window')} != data.window {L}")
     was = man.get("train", {})
-    for k in ("output", "base", "horizon", "horizon_decay"):
+    for k in ("output", "base", "horizon", "horizon_decay", "ema"):
         if tc is not None and k in was and was[k] != getattr(tc, k):
             raise XhapError(f"{last}: checkpoint trained with train.{k} = {was[k]!r}, this run "
                             f"has {getattr(tc, k)!r} (resume with the same recipe)")
@@ -255,6 +272,10 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         if progress:
             print(f"{name}: starts from {chosen.init} on base {chosen.base}: selection "
                   f"score {best:.3e} N^2", flush=True)
+    avg = _averaged(module, tc.ema)            # after the start is settled
+    if resume and avg is not None:
+        _resume_average(avg, last.parent / "last.ema.safetensors", man["epoch"])
+    kept = module if avg is None else avg.module       # what is scored and kept
     writer = _writer(out) if tensorboard else None
 
     done_this_call = 0
@@ -273,10 +294,10 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         order = rng.choice(len(train_ws), n, replace=False)
         run_loss, nb = _epoch(module, opt, train_ws, order, tc, eps, gen,
                               f"{name} epoch {epoch + 1}/{E}" if progress else None, deadline,
-                              t_start)
+                              t_start, avg)
         lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
-        val, one = select(module)
+        val, one = select(kept)
         rec = {"epoch": epoch, "train_loss": run_loss / max(nb, 1), "val_mse": one,
                "val_score": val, "teacher_forcing": eps, "lr": lr,   # eps: the epoch's cap
                "seconds": time.perf_counter() - t_start}
@@ -290,12 +311,14 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
                 writer.add_scalar(k, rec[k], epoch)
         if val < best:
             best, best_epoch, bad = val, epoch, 0
-            W.save(out / "best.safetensors", module.state_dict(),
+            W.save(out / "best.safetensors", kept.state_dict(),
                    {**manifest_base, "epoch": epoch, "metrics": {"val_mse": one,
                                                                  "val_score": val}})
         else:
             bad += 1
         _save_optim(out / "last.optim.safetensors", opt)
+        if avg is not None:       # the average to resume (n_averaged with it)
+            W.save(out / "last.ema.safetensors", avg.state_dict(), {"epoch": epoch})
         optim_sha = W.read(out / "last.optim.safetensors")[1]["sha256"]
         W.save(last, module.state_dict(),
                {**manifest_base, "epoch": epoch, "history": history, "best_score": best,
@@ -313,6 +336,15 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     if writer is not None:
         writer.close()
     return TrainResult(out, best_epoch, best, history, time.perf_counter() - t_start)
+
+
+def _resume_average(avg, path: Path, epoch: int) -> None:
+    """The weights' average saved with the checkpoint of ``epoch``, into ``avg``."""
+    t, m = W.read(path) if path.exists() else (None, {})
+    if m.get("epoch") != epoch:
+        raise XhapError(f"{path}: no weight average of epoch {epoch} (train.ema); nothing "
+                        f"to resume safely")
+    avg.load_state_dict(t)
 
 
 def _resume(module, opt, sched, tensors, man: dict, last: Path) -> tuple:

@@ -1,0 +1,242 @@
+"""``xhap evaluate`` as a function: every receiver's Table II row and burst horizon on one or
+more datasets, their independent parts through one executor.
+
+    from xhap.experiments.scoring import Scoring, score_datasets
+    runs = score_datasets([cfg_a, cfg_b], ["xhap", "ridge"], workers=2)   # one dict each
+
+A receiver's work is cut into parts that give the same numbers wherever they run: its
+one-step estimates on the test windows in chunks of rows, and its burst rollouts in chunks of
+bursts. Every row of an inference batch is computed alone (``estimators.base``; chunks are
+whole batches), so a chunk's rows equal the whole run's. The parts of every (dataset,
+receiver) go through one :class:`xhap.executor.Executor`: in this process (``workers = 1``),
+side by side in local processes, or on a Dask cluster. The latency columns are measured
+afterwards in this process, one receiver at a time, with nothing running beside them; the
+scores are kept in the score cache under the same keys as a serial run's.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .. import compute
+from ..config import Config, from_dict, to_dict
+from ..errors import XhapError
+from ..estimators import window_of
+from ..estimators.base import INFERENCE_BATCH
+from ..estimators.loading import load_for
+from ..evaluation import (
+    Windows,
+    evaluate,
+    horizon_rollouts,
+    horizon_score,
+    horizon_windows,
+    predict,
+    windows_for,
+)
+from ..executor import Executor
+from ..metrics import by_activity
+from ..resources import require_memory
+from ..score_cache import ScoreCache, data_hash
+from .model_table import row
+
+MIN_WINDOWS = 100      # fewer and a restoration share is a handful of windows, not a rate
+ROWS_PER_PART = 16 * INFERENCE_BATCH       # one-step windows per part (whole batches)
+BURSTS_PER_PART = 2 * INFERENCE_BATCH      # bursts of 50 steps per part
+
+
+@dataclass(frozen=True)
+class Scoring:
+    """What ``xhap evaluate`` scores: every ``stride``-th test window one step ahead, bursts
+    from every ``horizon_stride``-th one (0: none), ``latency_calls`` batch-1 calls."""
+
+    stride: int = 10
+    horizon_stride: int = 100
+    latency_calls: int = 500
+
+
+@dataclass
+class Scored:
+    """One dataset's rows: ``models[name]`` is Table II's row (+ ``"horizon"``)."""
+
+    ds: object                  # the opened dataset (xhap.datasets.Dataset)
+    models: dict
+
+
+class _Dataset:
+    """One dataset's test windows, estimators and data hashes (built once per process)."""
+
+    def __init__(self, cfg: Config, names, weights_dir: str | None, s: Scoring):
+        from ..datasets import open_dataset
+
+        self.cfg, self.s, self.weights_dir = cfg, s, weights_dir
+        self.ds = open_dataset(cfg)
+        self.L = cfg.data.window          # for the receivers that take any window
+        self.notes: list[str] = []
+        self.ests = {}
+        for n in names:
+            self.ests[n], notes = load_for(n, weights_dir, self.ds, cfg.data.world)
+            self.notes.extend(notes)
+        self.test = self.ds.split.test
+        self.L_all = max(window_of(e, self.L) for e in self.ests.values())
+        self._val, self._bursts = None, {}
+
+    def check(self) -> None:
+        """Refuse, before any work, a run that would not fit in memory or that leaves too
+        few windows for a rate."""
+        n_win = sum(max(0, len(t) - self.L_all) // self.s.stride + 1 for t in self.test)
+        # the windows (force, operator, target; float64 at worst) and each receiver's estimates
+        require_memory(n_win * ((9 * self.L_all + 3) * 8 + 24 * len(self.ests)),
+                       f"evaluating {n_win:,} test windows (--stride {self.s.stride})",
+                       "a larger --stride")
+        if self.s.horizon_stride < 0:
+            raise XhapError(f"--horizon-stride must be >= 0, got {self.s.horizon_stride}")
+        if self.val.target.shape[0] < MIN_WINDOWS:
+            raise XhapError(f"--stride {self.s.stride} leaves {self.val.target.shape[0]} test "
+                            f"windows; the metrics need at least {MIN_WINDOWS} (a smaller "
+                            f"--stride)")
+
+    @property
+    def val(self):
+        if self._val is None:
+            self._val = windows_for(self.ests.values(), self.test, self.L, stride=self.s.stride)
+        return self._val
+
+    def bursts(self, name: str):
+        """The bursts of the horizon for ``name`` (its own window)."""
+        L = window_of(self.ests[name], self.L)
+        if L not in self._bursts:
+            self._bursts[L] = horizon_windows(self.test, L, stride=self.s.horizon_stride)
+        return self._bursts[L]
+
+    def hashes(self, cache: ScoreCache) -> tuple[str, str]:
+        """(the one-step windows' hash, the test sessions' hash): the score cache's keys."""
+        if not cache.enabled:
+            return "", ""
+        v = self.val
+        on_test = data_hash(*[a for t in self.test for a in (t.force, t.operator)],
+                            [t.activity for t in self.test])
+        return data_hash(v.force, v.operator, v.target, v.activity), on_test
+
+
+@lru_cache(maxsize=4)
+def _worker_dataset(config_json: str, names: tuple, weights_dir: str, s: Scoring) -> _Dataset:
+    compute.use("cpu", 1)             # one process per core; parts run on the CPU only
+    return _Dataset(from_dict(json.loads(config_json)), names, weights_dir or None, s)
+
+
+def part(config_json: str, names: tuple, weights_dir: str, s: Scoring, name: str, kind: str,
+         lo: int, hi: int) -> np.ndarray:
+    """One part of a receiver's work (top-level, so it pickles): its one-step estimates of
+    windows ``lo:hi`` (``kind = "table2"``) or its rollouts of bursts ``lo:hi`` ("horizon")."""
+    return _rows(_worker_dataset(config_json, names, weights_dir, s), name, kind, lo, hi)
+
+
+def _rows(d: _Dataset, name: str, kind: str, lo: int, hi: int) -> np.ndarray:
+    e = d.ests[name]
+    if kind == "table2":
+        v = d.val
+        return predict(e, Windows(v.force[lo:hi], v.operator[lo:hi], v.target[lo:hi],
+                                  v.activity[lo:hi]), d.L)
+    return horizon_rollouts(e, d.bursts(name), rows=np.arange(lo, hi))
+
+
+def _chunks(n: int, size: int) -> list[tuple[int, int]]:
+    return [(lo, min(n, lo + size)) for lo in range(0, n, size)]
+
+
+def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
+                   s: Scoring = Scoring(), workers: int = 1, scheduler: str | None = None,
+                   warn=None) -> list[Scored]:
+    """Each dataset's rows: ``Scored(dataset, {name: row})``, rows as ``model_table.row``
+    builds them, with ``"horizon"`` when ``s.horizon_stride``. ``workers = 1`` and no
+    ``scheduler``: every receiver whole, in this process (the registry of this process, so a
+    receiver registered at run time works); otherwise the parts of every (dataset, receiver)
+    through one executor (each worker loads the dataset and the weights itself; on the CPU
+    only), the same numbers (tested)."""
+    sets = [_Dataset(c, tuple(names), weights_dir, s) for c in cfgs]
+    for d in sets:
+        d.check()
+        for w in d.notes:
+            (warn or (lambda m: None))(w)
+    cache = ScoreCache(cfgs[0].compute.cache)
+    keys = [d.hashes(cache) for d in sets]
+    parallel = bool(scheduler) or workers != 1
+    if parallel and compute.device() != "cpu":
+        # an accelerator's batches are larger than a part; one process drives it best
+        (warn or (lambda m: None))(f"scoring on {compute.device()} runs in this process "
+                                   f"(--workers / --scheduler apply to the CPU)")
+        parallel = False
+    done = [{} for _ in sets]           # (name, kind) -> score read from the cache
+    tasks, where, tails = [], [], []
+    for i, d in enumerate(sets):
+        on_val, on_test = keys[i]
+        for n, e in d.ests.items():
+            for kind, on, st, n_rows, size in (
+                    ("table2", on_val, {"window": d.L}, d.val.target.shape[0], ROWS_PER_PART),
+                    ("horizon", on_test, {"window": d.L, "stride": s.horizon_stride},
+                     len(d.bursts(n)) if s.horizon_stride else 0, BURSTS_PER_PART)):
+                if kind == "horizon" and not s.horizon_stride:
+                    continue
+                hit = cache.get(kind, e, on, st)
+                if hit is not None:
+                    done[i][n, kind] = hit
+                elif not parallel:
+                    done[i][n, kind] = _whole(d, n, kind)
+                    cache.put(kind, e, on, st, done[i][n, kind])
+                else:
+                    # whole inference batches to the workers; the last, partial one here: a
+                    # batch of a few rows can take another kernel, whose rounding depends on
+                    # the thread count (docs/benchmarks.md)
+                    b = int(getattr(e, "batch", INFERENCE_BATCH))
+                    full = n_rows - n_rows % b
+                    cj = json.dumps(to_dict(d.cfg))
+                    for lo, hi in _chunks(full, max(b, size // b * b)):
+                        tasks.append((cj, tuple(names), weights_dir or "", s, n, kind, lo, hi))
+                        where.append((i, n, kind))
+                    tails.append((i, n, kind, full, n_rows, on, st))
+    parts = []
+    if tasks:
+        with Executor(workers, scheduler) as ex:
+            parts = ex.starmap(part, tasks, progress="evaluate")
+    for i, n, kind, full, n_rows, on, st in tails:
+        d = sets[i]
+        got = [p for p, w in zip(parts, where) if w == (i, n, kind)]
+        got.append(_rows(d, n, kind, full, n_rows))
+        done[i][n, kind] = _assemble(d, n, kind, np.concatenate(got))
+        cache.put(kind, d.ests[n], on, st, done[i][n, kind])
+    runs = []
+    for i, d in enumerate(sets):       # latency last, alone, in this process
+        models = {}
+        for n, e in d.ests.items():
+            m = row(e, done[i][n, "table2"], done[i][n, "table2"]["windows"], d.L,
+                    s.latency_calls)
+            if s.horizon_stride:
+                m["horizon"] = done[i][n, "horizon"]
+            models[n] = m
+        runs.append(Scored(d.ds, models))
+    return runs
+
+
+def _whole(d: _Dataset, name: str, kind: str) -> dict:
+    """A receiver's scores computed whole, in this process (the serial run)."""
+    e = d.ests[name]
+    if kind == "table2":
+        return evaluate(e, d.val, default_window=d.L)
+    ws = d.bursts(name)
+    return horizon_score(horizon_rollouts(e, ws), ws)
+
+
+def _assemble(d: _Dataset, name: str, kind: str, pred: np.ndarray) -> dict:
+    """The scores of a receiver's parts put back in order (as :func:`_whole` scores them)."""
+    e = d.ests[name]
+    if kind == "horizon":
+        return horizon_score(pred, d.bursts(name))
+    v = d.val
+    out = by_activity(pred, v.target, v.activity)
+    out.update(windows=int(v.target.shape[0]), params=e.num_params(),
+               window=window_of(e, d.L))
+    return out
