@@ -2,7 +2,7 @@
 classical ones on data unlike the built-in worlds?
 
     python benchmarks/bench_user_data.py [--dir /tmp/xhap-user] [--budgets 1,2,5]
-        [--models xhap,tcn,convlstmtran] [--ablation]
+        [--models xhap,tcn,convlstmtran] [--ablation] [--config FILE]
 
 The recordings: 5 activities x 3 repetitions x 120 s of the virtual world with another device
 (the Novint Falcon profile: 3 kN/m on every axis, 8 N peak, not the Omni of the built-in world)
@@ -80,6 +80,8 @@ def main() -> None:
     ap.add_argument("--budgets", default="1,2,5")
     ap.add_argument("--models", default="xhap,tcn,convlstmtran")
     ap.add_argument("--ablation", action="store_true")
+    ap.add_argument("--config", help="a config file every training also reads (e.g. [train] "
+                                     "ema = 0.998); its name tags the output folders")
     a = ap.parse_args()
     root = Path(a.dir)
     data = root / "recordings"
@@ -102,6 +104,8 @@ def main() -> None:
                  for out, base in pairs]
     for budget, opts in runs:
         tag = "-".join(f"{k}-{v}" for k, v in opts.items()) or "default"
+        if a.config:
+            tag += f"-{Path(a.config).stem}"
         out = root / f"b{budget:g}-{tag}"
         names = learned if not opts else ["xhap"]
         for m in ("ridge", "kalman"):
@@ -116,6 +120,7 @@ def main() -> None:
                 secs[m] = json.loads(done.read_text())["train_seconds"]
                 continue
             flags = [x for k, v in opts.items() for x in (f"--{k}", v)]
+            flags += ["--config", str(Path(a.config).resolve())] if a.config else []
             t = time.perf_counter()
             xhap("train", "--data", str(data), "--model", m, "--budget-min", f"{budget:g}",
                  "--out", str(out), *flags)
