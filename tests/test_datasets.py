@@ -386,6 +386,20 @@ def test_evaluate_on_the_executor_gives_the_serial_numbers(dataset, tmp_path, ca
         assert m["mse"] == pytest.approx(serial["models"][n]["mse"], rel=1e-6)
         assert m["horizon"]["mse"] == pytest.approx(serial["models"][n]["horizon"]["mse"],
                                                     rel=1e-5)
+    # bursts an exact multiple of the batch (no partial batch), through the score cache
+    monkeypatch.setenv("XHAP_CACHE", str(tmp_path / "cache"))
+    exact = [*base[:4], "ridge,zoh", "--json", "--latency-calls", "5", "--horizon-stride",
+             "70", "--config", str(one)]
+    got = []
+    for extra in (["--workers", "2"], []):
+        torch.set_num_threads(threads)
+        rc, out, _ = _cli(capsys, *exact, *extra)
+        torch.set_num_threads(threads)
+        assert rc == 0
+        got.append(json.loads(out))
+        assert len(list((tmp_path / "cache" / "scores").glob("*.json"))) == 4
+    assert got[0]["models"]["ridge"]["horizon"]["windows"] % 512 == 0
+    assert scores(got[0]) == scores(got[1])
 
 
 def test_evaluate_refuses_several_datasets_and_several_worlds(dataset, capsys):
@@ -394,3 +408,10 @@ def test_evaluate_refuses_several_datasets_and_several_worlds(dataset, capsys):
                       (["--world", "mars"], "choose virtual or robot")):
         rc, _, err = _cli(capsys, "evaluate", "--models", "zoh", *argv)
         assert rc == 2 and len(err.strip().splitlines()) == 1 and msg in err
+    # one dataset with each world's shipped weights: the runs say which world
+    rc, out, _ = _cli(capsys, "evaluate", "--data", str(dataset), "--world", "virtual,robot",
+                      "--models", "zoh", "--json", "--horizon-stride", "0",
+                      "--latency-calls", "5")
+    assert rc == 0
+    assert [(r["dataset"], r["world"]) for r in json.loads(out)["runs"]] == [
+        (dataset.name, "virtual"), (dataset.name, "robot")]

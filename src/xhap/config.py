@@ -256,7 +256,8 @@ class ExecutorConfig:
     the seeds of a search, and ``xhap evaluate`` the parts of its receivers' scores:
     ``workers`` local processes (1: in this process; 0: one per core)
     or a Dask scheduler (``tcp://HOST:PORT``; needs the ``cluster`` extra). Any choice gives
-    the same numbers. ``xhap reproduce`` uses ``experiments.workers`` and ``--scheduler``."""
+    the same numbers (for ``evaluate``: those of a one-thread serial run; docs/benchmarks.md,
+    "Scale-out"). ``xhap reproduce`` uses ``experiments.workers`` and ``--scheduler``."""
 
     workers: int = field(default=1, metadata=_range(0, 4096))
     scheduler: str = ""

@@ -32,9 +32,11 @@ RECIPES: dict[str, dict[str, Any]] = {
                 "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
                 "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
                 "base": "zoh", "init": "scratch", "ema": 0.0},
-    # "shipped" to the same selection MSE in about half the time (docs/benchmarks.md,
+    # "shipped" reaching its weights' selection MSE sooner on the virtual world (xhap 145 s
+    # against 199 s on the same two threads; not on the robot world; docs/benchmarks.md,
     # "Training"): the rate halved every 5 epochs instead of 10, and the weights' moving
-    # average (decay 0.998 per step, about two epochs of 470 steps) scored and kept
+    # average (decay 0.998 per step: a time constant of 500 steps, about one epoch of 469)
+    # scored and kept
     "fast": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 5, "lr_gamma": 0.5,
              "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
              "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",

@@ -94,7 +94,8 @@ def register(sub) -> None:
                         "(data.world; default virtual)")
     p.add_argument("--workers", type=positive_int("--workers", allow_zero=True),
                    help="score the receivers' parts in N local processes (executor.workers; "
-                        "0: one per core; default 1: in this process); the same numbers")
+                        "0: one per core; default 1: in this process); the numbers of a "
+                        "one-thread serial run (docs/benchmarks.md, 'Scale-out')")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="score them on a Dask cluster (executor.scheduler; the workers must "
                         "see the datasets and weights at the same paths)")
@@ -197,16 +198,20 @@ def run_evaluate(args) -> int:
         if cfg.codec.model != "none":
             _codec_columns(r.models, cfg, r.ds, args.weights_dir)
         best = best_receivers(r.models, {n: get(n).kind for n in r.models})
-        outs.append({"dataset": r.ds.name, "split": "test", "models": r.models, "best": best})
+        o = {"dataset": r.ds.name, "split": "test", "models": r.models, "best": best}
+        if len(cfgs) > 1:      # the world picks the shipped weights, also for a user's data
+            o = {"dataset": r.ds.name, "world": cfg.data.world, **o}
+        outs.append(o)
     out = outs[0] if len(outs) == 1 else {"runs": outs}
     if args.out:
         cols = ["model", *TABLE_KEYS, "params", "window", "latency_p50_us"]
-        lead = [] if len(outs) == 1 else ["dataset"]
+        lead = [] if len(outs) == 1 else ["dataset", "world"]
         with run_folder(Path(args.out), args.force) as d:    # complete or absent
             write_json(d / "evaluate.json", out)
             write_csv(d / "table.csv", lead + cols,
-                      [[*([o["dataset"]] if lead else []), n, *(m[k] for k in TABLE_KEYS),
-                        m["params"], m["window"], m["latency_p50_us"]]
+                      [[*([o["dataset"], o["world"]] if lead else []), n,
+                        *(m[k] for k in TABLE_KEYS), m["params"], m["window"],
+                        m["latency_p50_us"]]
                        for o in outs for n, m in o["models"].items()])
             seal(d, {"command": "xhap evaluate", "dataset": ", ".join(o["dataset"]
                                                                        for o in outs)})
@@ -215,7 +220,7 @@ def run_evaluate(args) -> int:
         return 0
     for cfg, o in zip(cfgs, outs):
         if len(outs) > 1:
-            print(f"dataset: {o['dataset']}")
+            print(f"dataset: {o['dataset']} (world {o['world']}: its shipped weights)")
         _print_evaluation(o, cfg, args.horizon_stride)
     return 0
 

@@ -54,7 +54,9 @@ class Ridge(FittedReceiver):
         f = np.asarray(force, dtype=np.float64)
         o = np.asarray(operator, dtype=np.float64)
         rel = f - f[:, -1:, :]                 # history relative to the last force
-        return np.concatenate([rel.reshape(len(f), -1), f[:, -1], o.reshape(len(o), -1)], axis=1)
+        n = f.shape[0]                         # explicit sizes: 0 windows give 0 rows
+        return np.concatenate([rel.reshape(n, f.shape[1] * f.shape[2]), f[:, -1],
+                               o.reshape(n, o.shape[1] * o.shape[2])], axis=1)
 
     def fit_arrays(self, force, operator, y) -> Ridge:
         X = self._features(force, operator)

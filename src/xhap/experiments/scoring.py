@@ -84,14 +84,17 @@ class _Dataset:
         self.L_all = max(window_of(e, self.L) for e in self.ests.values())
         self._val, self._bursts = None, {}
 
+    @property
+    def n_windows(self) -> int:
+        return sum(max(0, len(t) - self.L_all) // self.s.stride + 1 for t in self.test)
+
+    def need(self) -> int:
+        """Bytes this dataset's scoring holds: its windows (force, operator, target; float64 at
+        worst) and each receiver's estimates."""
+        return self.n_windows * ((9 * self.L_all + 3) * 8 + 24 * len(self.ests))
+
     def check(self) -> None:
-        """Refuse, before any work, a run that would not fit in memory or that leaves too
-        few windows for a rate."""
-        n_win = sum(max(0, len(t) - self.L_all) // self.s.stride + 1 for t in self.test)
-        # the windows (force, operator, target; float64 at worst) and each receiver's estimates
-        require_memory(n_win * ((9 * self.L_all + 3) * 8 + 24 * len(self.ests)),
-                       f"evaluating {n_win:,} test windows (--stride {self.s.stride})",
-                       "a larger --stride")
+        """Refuse, before any work, a run that leaves too few windows for a rate."""
         if self.s.horizon_stride < 0:
             raise XhapError(f"--horizon-stride must be >= 0, got {self.s.horizon_stride}")
         if self.val.target.shape[0] < MIN_WINDOWS:
@@ -122,7 +125,7 @@ class _Dataset:
         return data_hash(v.force, v.operator, v.target, v.activity), on_test
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=1)      # the parts come dataset by dataset: one held per worker
 def _worker_dataset(config_json: str, names: tuple, weights_dir: str, s: Scoring) -> _Dataset:
     compute.use("cpu", 1)             # one process per core; parts run on the CPU only
     return _Dataset(from_dict(json.loads(config_json)), names, weights_dir or None, s)
@@ -159,17 +162,26 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
     only), the same numbers (tested)."""
     sets = [_Dataset(c, tuple(names), weights_dir, s) for c in cfgs]
     for d in sets:
-        d.check()
         for w in d.notes:
             (warn or (lambda m: None))(w)
-    cache = ScoreCache(cfgs[0].compute.cache)
-    keys = [d.hashes(cache) for d in sets]
-    parallel = bool(scheduler) or workers != 1
+    ex = Executor(workers, scheduler)
+    parallel = ex.parallel
     if parallel and compute.device() != "cpu":
         # an accelerator's batches are larger than a part; one process drives it best
         (warn or (lambda m: None))(f"scoring on {compute.device()} runs in this process "
                                    f"(--workers / --scheduler apply to the CPU)")
         parallel = False
+    # every dataset's windows stay here until the report; each local worker holds one more
+    local = ex.workers if parallel and not scheduler else 0
+    n_win = sum(d.n_windows for d in sets)
+    require_memory(sum(d.need() for d in sets) + local * max(d.need() for d in sets),
+                   f"evaluating {n_win:,} test windows (--stride {s.stride}"
+                   + (f", {local} workers" if local else "") + ")",
+                   "a larger --stride" + (" or fewer --workers" if local else ""))
+    for d in sets:
+        d.check()
+    cache = ScoreCache(cfgs[0].compute.cache)
+    keys = [d.hashes(cache) for d in sets]
     done = [{} for _ in sets]           # (name, kind) -> score read from the cache
     tasks, where, tails = [], [], []
     for i, d in enumerate(sets):
@@ -198,14 +210,13 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
                         tasks.append((cj, tuple(names), weights_dir or "", s, n, kind, lo, hi))
                         where.append((i, n, kind))
                     tails.append((i, n, kind, full, n_rows, on, st))
-    parts = []
-    if tasks:
-        with Executor(workers, scheduler) as ex:
-            parts = ex.starmap(part, tasks, progress="evaluate")
+    with ex:
+        parts = ex.starmap(part, tasks, progress="evaluate") if tasks else []
     for i, n, kind, full, n_rows, on, st in tails:
         d = sets[i]
         got = [p for p, w in zip(parts, where) if w == (i, n, kind)]
-        got.append(_rows(d, n, kind, full, n_rows))
+        if full < n_rows or not got:           # the partial batch (or no rows at all)
+            got.append(_rows(d, n, kind, full, n_rows))
         done[i][n, kind] = _assemble(d, n, kind, np.concatenate(got))
         cache.put(kind, d.ests[n], on, st, done[i][n, kind])
     runs = []

@@ -274,7 +274,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
                   f"score {best:.3e} N^2", flush=True)
     avg = _averaged(module, tc.ema)            # after the start is settled
     if resume and avg is not None:
-        _resume_average(avg, last.parent / "last.ema.safetensors", man["epoch"])
+        _resume_average(avg, last.parent / "last.ema.safetensors", man)
     kept = module if avg is None else avg.module       # what is scored and kept
     writer = _writer(out) if tensorboard else None
 
@@ -317,14 +317,15 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         else:
             bad += 1
         _save_optim(out / "last.optim.safetensors", opt)
-        if avg is not None:       # the average to resume (n_averaged with it)
-            W.save(out / "last.ema.safetensors", avg.state_dict(), {"epoch": epoch})
+        ema_sha = _save_average(avg, out / "last.ema.safetensors", epoch)
         optim_sha = W.read(out / "last.optim.safetensors")[1]["sha256"]
         W.save(last, module.state_dict(),
                {**manifest_base, "epoch": epoch, "history": history, "best_score": best,
                 "best_val_mse": best,
                 "best_epoch": best_epoch, "bad_epochs": bad, "scheduler": sched.state_dict(),
                 "torch_rng": torch.get_rng_state().tolist(), "optim_sha256": optim_sha,
+                "ema_sha256": ema_sha,
+                # the scores of the kept weights (with train.ema, the average's)
                 "metrics": {"val_mse": one, "val_score": val}})
         done_this_call += 1
         if deadline is not None and time.perf_counter() > deadline:
@@ -338,12 +339,21 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     return TrainResult(out, best_epoch, best, history, time.perf_counter() - t_start)
 
 
-def _resume_average(avg, path: Path, epoch: int) -> None:
-    """The weights' average saved with the checkpoint of ``epoch``, into ``avg``."""
+def _save_average(avg, path: Path, epoch: int) -> str | None:
+    """Save the weights' average (n_averaged with it) for a resume; its sha256 (None: none)."""
+    if avg is None:
+        return None
+    W.save(path, avg.state_dict(), {"epoch": epoch})
+    return W.read(path)[1]["sha256"]
+
+
+def _resume_average(avg, path: Path, man: dict) -> None:
+    """The weights' average saved with the checkpoint ``man`` (its epoch and sha256), into
+    ``avg``."""
     t, m = W.read(path) if path.exists() else (None, {})
-    if m.get("epoch") != epoch:
-        raise XhapError(f"{path}: no weight average of epoch {epoch} (train.ema); nothing "
-                        f"to resume safely")
+    if m.get("epoch") != man["epoch"] or man.get("ema_sha256") not in (None, m.get("sha256")):
+        raise XhapError(f"{path}: no weight average of epoch {man['epoch']} (train.ema) that "
+                        f"matches last.safetensors; nothing to resume safely")
     avg.load_state_dict(t)
 
 
