@@ -64,7 +64,12 @@ def predict(est, w: Windows, default_window: int | None = None) -> np.ndarray:
 
 
 def evaluate(est, w: Windows, tau: float = 0.01, default_window: int | None = None) -> dict:
-    pred = predict(est, w, default_window)
+    return score(est, predict(est, w, default_window), w, tau, default_window)
+
+
+def score(est, pred: np.ndarray, w: Windows, tau: float = 0.01,
+          default_window: int | None = None) -> dict:
+    """:func:`evaluate`'s result for ``est``'s estimates ``pred`` [N, 3] of ``w``."""
     out = by_activity(pred, w.target, w.activity, tau)
     out["windows"] = int(w.target.shape[0])
     out["params"] = est.num_params()

@@ -163,16 +163,8 @@ def _evaluate_configs(args) -> list:
         raise XhapError("several --data and several --world: give several of one of them")
     over = {"codec.model": args.codec, "executor.workers": args.workers,
             "executor.scheduler": args.scheduler}
-    if len(datas) <= 1 and len(worlds) <= 1:
-        a = argparse.Namespace(data=datas[0] if datas else None,
-                               world=worlds[0] if worlds else None)
-        return [config_from(args, **data_override(a), **over)]
-    if len(datas) > 1:
-        return [config_from(args, **data_override(argparse.Namespace(
-            data=d, world=worlds[0] if worlds else None)), **over) for d in datas]
-    return [config_from(args, **data_override(argparse.Namespace(data=datas[0] if datas
-                                                                  else None, world=w)), **over)
-            for w in worlds]
+    return [config_from(args, **data_override(argparse.Namespace(data=d, world=w)), **over)
+            for d in datas or [None] for w in worlds or [None]]
 
 
 def run_evaluate(args) -> int:

@@ -30,15 +30,14 @@ from ..estimators.base import INFERENCE_BATCH
 from ..estimators.loading import load_for
 from ..evaluation import (
     Windows,
-    evaluate,
     horizon_rollouts,
     horizon_score,
     horizon_windows,
     predict,
+    score,
     windows_for,
 )
 from ..executor import Executor
-from ..metrics import by_activity
 from ..resources import require_memory
 from ..score_cache import ScoreCache, data_hash
 from .model_table import row
@@ -115,6 +114,19 @@ class _Dataset:
             self._bursts[L] = horizon_windows(self.test, L, stride=self.s.horizon_stride)
         return self._bursts[L]
 
+    def jobs(self, cache: ScoreCache):
+        """(name, estimator, kind, data hash, settings, rows, rows per part) of every score
+        to compute: each receiver's Table II and, with a horizon stride, its bursts; the
+        hash and settings are the score cache's key."""
+        on_val, on_test = self.hashes(cache)
+        for n, e in self.ests.items():
+            yield n, e, "table2", on_val, {"window": self.L}, self.val.target.shape[0], \
+                ROWS_PER_PART
+            if self.s.horizon_stride:
+                yield (n, e, "horizon", on_test, {"window": self.L,
+                                                  "stride": self.s.horizon_stride},
+                       len(self.bursts(n)), BURSTS_PER_PART)
+
     def hashes(self, cache: ScoreCache) -> tuple[str, str]:
         """(the one-step windows' hash, the test sessions' hash): the score cache's keys."""
         if not cache.enabled:
@@ -160,16 +172,17 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
     receiver registered at run time works); otherwise the parts of every (dataset, receiver)
     through one executor (each worker loads the dataset and the weights itself; on the CPU
     only), the same numbers (tested)."""
+    warn = warn or (lambda m: None)
     sets = [_Dataset(c, tuple(names), weights_dir, s) for c in cfgs]
     for d in sets:
         for w in d.notes:
-            (warn or (lambda m: None))(w)
+            warn(w)
     ex = Executor(workers, scheduler)
     parallel = ex.parallel
     if parallel and compute.device() != "cpu":
         # an accelerator's batches are larger than a part; one process drives it best
-        (warn or (lambda m: None))(f"scoring on {compute.device()} runs in this process "
-                                   f"(--workers / --scheduler apply to the CPU)")
+        warn(f"scoring on {compute.device()} runs in this process (--workers / --scheduler "
+             f"apply to the CPU)")
         parallel = False
     # every dataset's windows stay here until the report; each local worker holds one more
     local = ex.workers if parallel and not scheduler else 0
@@ -181,35 +194,24 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
     for d in sets:
         d.check()
     cache = ScoreCache(cfgs[0].compute.cache)
-    keys = [d.hashes(cache) for d in sets]
-    done = [{} for _ in sets]           # (name, kind) -> score read from the cache
+    done = [{} for _ in sets]           # (name, kind) -> its scores
     tasks, where, tails = [], [], []
     for i, d in enumerate(sets):
-        on_val, on_test = keys[i]
-        for n, e in d.ests.items():
-            for kind, on, st, n_rows, size in (
-                    ("table2", on_val, {"window": d.L}, d.val.target.shape[0], ROWS_PER_PART),
-                    ("horizon", on_test, {"window": d.L, "stride": s.horizon_stride},
-                     len(d.bursts(n)) if s.horizon_stride else 0, BURSTS_PER_PART)):
-                if kind == "horizon" and not s.horizon_stride:
-                    continue
-                hit = cache.get(kind, e, on, st)
-                if hit is not None:
-                    done[i][n, kind] = hit
-                elif not parallel:
-                    done[i][n, kind] = _whole(d, n, kind)
-                    cache.put(kind, e, on, st, done[i][n, kind])
-                else:
-                    # whole inference batches to the workers; the last, partial one here: a
-                    # batch of a few rows can take another kernel, whose rounding depends on
-                    # the thread count (docs/benchmarks.md)
-                    b = int(getattr(e, "batch", INFERENCE_BATCH))
-                    full = n_rows - n_rows % b
-                    cj = json.dumps(to_dict(d.cfg))
-                    for lo, hi in _chunks(full, max(b, size // b * b)):
-                        tasks.append((cj, tuple(names), weights_dir or "", s, n, kind, lo, hi))
-                        where.append((i, n, kind))
-                    tails.append((i, n, kind, full, n_rows, on, st))
+        cj = json.dumps(to_dict(d.cfg))
+        for n, e, kind, on, st, n_rows, size in d.jobs(cache):
+            hit = cache.get(kind, e, on, st)
+            if hit is not None:
+                done[i][n, kind] = hit
+                continue
+            # whole inference batches as parts; the last, partial one here: a batch of a
+            # few rows can take another kernel, whose rounding depends on the thread count
+            # (docs/benchmarks.md). Serially (full = 0) every row is computed here at once.
+            b = int(getattr(e, "batch", INFERENCE_BATCH))
+            full = n_rows - n_rows % b if parallel else 0
+            for lo, hi in _chunks(full, max(b, size // b * b)):
+                tasks.append((cj, tuple(names), weights_dir or "", s, n, kind, lo, hi))
+                where.append((i, n, kind))
+            tails.append((i, n, kind, full, n_rows, on, st))
     with ex:
         parts = ex.starmap(part, tasks, progress="evaluate") if tasks else []
     for i, n, kind, full, n_rows, on, st in tails:
@@ -232,22 +234,8 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
     return runs
 
 
-def _whole(d: _Dataset, name: str, kind: str) -> dict:
-    """A receiver's scores computed whole, in this process (the serial run)."""
-    e = d.ests[name]
-    if kind == "table2":
-        return evaluate(e, d.val, default_window=d.L)
-    ws = d.bursts(name)
-    return horizon_score(horizon_rollouts(e, ws), ws)
-
-
 def _assemble(d: _Dataset, name: str, kind: str, pred: np.ndarray) -> dict:
-    """The scores of a receiver's parts put back in order (as :func:`_whole` scores them)."""
-    e = d.ests[name]
+    """The scores of a receiver's estimates of every row, in order (a serial run's too)."""
     if kind == "horizon":
         return horizon_score(pred, d.bursts(name))
-    v = d.val
-    out = by_activity(pred, v.target, v.activity)
-    out.update(windows=int(v.target.shape[0]), params=e.num_params(),
-               window=window_of(e, d.L))
-    return out
+    return score(d.ests[name], pred, d.val, default_window=d.L)
