@@ -41,6 +41,25 @@ def test_deadband_sends_what_a_hand_computation_says():
     assert np.array_equal(c.arrived, c.sent) and not c.detected.any()
 
 
+def test_without_loss_deadband_leaves_the_jnd_only_where_the_force_falls():
+    """With k = k_jnd and the same floor: if |F - F_sent| <= k |F_sent| + a and |F| >= |F_sent|
+    then |F - F_sent| <= k |F| + a, so a held sample can only be outside the JND when the true
+    force is smaller than the one displayed (docs/codec.md)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(4000)
+    mag = 1.5 + np.sin(2 * np.pi * t / 97.0) + 0.3 * np.sin(2 * np.pi * t / 13.0)
+    dirs = np.cumsum(rng.normal(0, 0.02, (t.size, 3)), axis=0) + [1.0, 0.3, -0.2]
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    f = (mag[:, None] * dirs + rng.normal(0, 0.005, (t.size, 3))).astype(np.float32)[None]
+    o = np.zeros((1, t.size, 6), np.float32)
+    c = code(f, o, ZeroOrderHold(), 2, 0.1, 0.02, heartbeat=20)
+    out = outside_jnd(c.displayed[0], f[0], 0.1, 0.02)
+    assert 20 < out.sum() < 0.2 * t.size                # the property is not vacuous
+    held, true = c.displayed[0][out], f[0][out]
+    assert (np.linalg.norm(true, axis=1) < np.linalg.norm(held, axis=1)).all()
+    assert not c.sent[0][out].any()                     # a sent sample is shown exactly
+
+
 def test_predictive_with_the_hold_is_deadband_exactly():
     """The codec experiment's deadband row is predictive coding with the hold; equal on the
     built-in sessions, with and without loss, for every k of the grid."""
