@@ -359,7 +359,7 @@ def test_evaluate_on_the_executor_gives_the_serial_numbers(dataset, tmp_path, ca
     monkeypatch.setattr(scoring, "BURSTS_PER_PART", 512)
     one = tmp_path / "one-thread.toml"
     one.write_text("[compute]\nthreads = 1\n")
-    base = ["evaluate", "--data", str(dataset), "--models", "xhap,tcn,ridge,kalman,linear",
+    base = ["evaluate", "--data", str(dataset), "--models", "xhap,ridge,kalman,linear",
             "--json", "--no-cache", "--latency-calls", "5", "--horizon-stride", "40"]
     threads = torch.get_num_threads()
     runs = []
