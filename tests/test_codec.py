@@ -238,6 +238,29 @@ def test_coded_admission_reduces_to_the_uncoded_one_when_everyone_always_sends()
         snrs, req, band, per_copy)
 
 
+def test_the_coded_ceiling_is_the_uncoded_one_when_everyone_always_sends_and_bounds_any_cell():
+    """Every user sending every slot, no delay allowed: the dense-cell limit of coded traffic
+    is the uncoded ceiling floor(B x 1 ms / per copy). With sparse traffic it is the admission
+    of one-copy users, which no drop of costlier users exceeds on the same traffic."""
+    from xhap.codec.capacity import admitted_coded, coded_ceiling, user_sends
+    from xhap.experiments.capacity_model import band_res, ceiling
+
+    per_copy, band = 213, 20e6
+    C = band_res(band)
+    T = 60
+    always = coded_ceiling(lambda n: np.ones((n, T), bool), per_copy, C, 0.0, 1.0)
+    assert always == ceiling(10**9, band, per_copy) == int(C // per_copy)
+    rng = np.random.default_rng(5)
+    masks = [rng.random(T) < 0.15 for _ in range(4)]
+    rate = float(np.mean([m.mean() for m in masks]))
+    ceil = coded_ceiling(lambda n: user_sends(masks, n, np.random.default_rng(9)), per_copy, C,
+                         1e-2, rate)
+    assert ceil > 3 * always                          # a sparse stream packs more users
+    n = 3 * ceil
+    cost = np.sort(rng.integers(1, 4, n)).astype(float) * per_copy
+    assert admitted_coded(cost, user_sends(masks, n, np.random.default_rng(9)), C, 1e-2) <= ceil
+
+
 def test_evaluate_codec_columns_match_the_coder(capsys):
     """``xhap evaluate --codec predictive``: the hold as predictor is deadband coding, so its
     row equals ``run_codec(..., "deadband")`` on the same sessions."""

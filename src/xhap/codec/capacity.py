@@ -70,3 +70,15 @@ def admitted_coded(cost_sorted: np.ndarray, sends: np.ndarray, capacity: float,
         else:
             hi = mid
     return lo
+
+
+def coded_ceiling(sends_of, per_copy: float, capacity: float, delay_target: float,
+                  rate: float) -> int:
+    """The most coded users a band carries when every user needs a single copy: the dense-cell
+    limit that the uncoded model's ceiling, floor(capacity / per_copy), is for uncoded traffic
+    (it does not depend on how many users are dropped). ``sends_of(n)`` gives [n, T] send masks
+    (:func:`user_sends`); ``rate`` their mean send share. The search runs up to 1.5x the count
+    whose mean load fills the band, which the delay target never admits."""
+    n = int(np.ceil(1.5 * capacity / per_copy / max(rate, 1e-6))) + 1
+    return admitted_coded(np.full(n, float(per_copy)), sends_of(n), capacity, delay_target)
+

@@ -104,9 +104,17 @@ def capacity_point(rt: Runtime, req, radius: float, sends: list, drop: int) -> d
     cost = np.sort(copies[copies > 0]).astype(np.float64) * per_copy
     users = cc.user_sends(sends, cost.size, rng_for(cfg.seed, "codec-capacity", drop))
     coded = cc.admitted_coded(cost, users, cm.band_res(band), c.delay_target)
+    # the dense-cell limits, which do not depend on codec.capacity_users: every user on one
+    # copy, on the drop's own traffic (user u's offset is the u-th draw of the same stream):
+    # the queue grows with the users' costs, so the drop's admission stays below it
+    rate = float(np.mean([m.mean() for m in sends]))
+    ceil = cc.coded_ceiling(
+        lambda n: cc.user_sends(sends, n, rng_for(cfg.seed, "codec-capacity", drop)),
+        per_copy, cm.band_res(band), c.delay_target, rate)
     return {"uncoded": cm.admitted(snrs, req, band, per_copy), "coded": coded,
             "served": int(cost.size), "rate": float(users.mean()),
-            "delayed": cc.delayed_share(cost[:coded], users[:coded], cm.band_res(band))}
+            "delayed": cc.delayed_share(cost[:coded], users[:coded], cm.band_res(band)),
+            "uncoded_ceiling": cm.ceiling(10**9, band, per_copy), "coded_ceiling": ceil}
 
 
 KINDS = {"point": point, "search": search_point, "capacity": capacity_point}
@@ -316,6 +324,12 @@ class CodecResult:
         if full:
             s += (f" In {full} of the drops every served user was admitted: there the coded "
                   f"capacity is set by the users dropped, a lower bound.")
+        if "coded_ceiling" in c:
+            uc, cc_ = np.mean(c["uncoded_ceiling"]), np.mean(c["coded_ceiling"])
+            s += (f" These counts depend on the users dropped (the cheapest are admitted "
+                  f"first); in a cell dense enough that every admitted user needs one copy the "
+                  f"band carries {cc_:.0f} coded users against {uc:.0f} uncoded "
+                  f"({cc_ / uc:.1f}x), whatever the number dropped.")
         return s
 
     def _snr_summary(self) -> str:
