@@ -240,25 +240,36 @@ def test_coded_admission_reduces_to_the_uncoded_one_when_everyone_always_sends()
 
 def test_the_coded_ceiling_is_the_uncoded_one_when_everyone_always_sends_and_bounds_any_cell():
     """Every user sending every slot, no delay allowed: the dense-cell limit of coded traffic
-    is the uncoded ceiling floor(B x 1 ms / per copy). With sparse traffic it is the admission
-    of one-copy users, which no drop of costlier users exceeds on the same traffic."""
-    from xhap.codec.capacity import admitted_coded, coded_ceiling, user_sends
+    is the uncoded ceiling floor(B x 1 ms / per copy). With sparse traffic it is a boundary of
+    the delay target for one-copy users (met at the limit, missed one user above), it grows
+    with the target, and no drop of costlier users on the same traffic admits more."""
+    from xhap.codec.capacity import admitted_coded, coded_ceiling, delayed_share, user_sends
     from xhap.experiments.capacity_model import band_res, ceiling
 
     per_copy, band = 213, 20e6
     C = band_res(band)
     T = 60
-    always = coded_ceiling(lambda n: np.ones((n, T), bool), per_copy, C, 0.0, 1.0)
+    always = coded_ceiling([np.ones(T, bool)], lambda: np.random.default_rng(0), per_copy, C,
+                           0.0)
     assert always == ceiling(10**9, band, per_copy) == int(C // per_copy)
     rng = np.random.default_rng(5)
     masks = [rng.random(T) < 0.15 for _ in range(4)]
-    rate = float(np.mean([m.mean() for m in masks]))
-    ceil = coded_ceiling(lambda n: user_sends(masks, n, np.random.default_rng(9)), per_copy, C,
-                         1e-2, rate)
+
+    def rng_of():
+        return np.random.default_rng(9)
+
+    ceil = coded_ceiling(masks, rng_of, per_copy, C, 1e-2)
     assert ceil > 3 * always                          # a sparse stream packs more users
+    traffic = user_sends(masks, ceil + 1, rng_of())
+    one = np.full(ceil + 1, float(per_copy))
+    assert delayed_share(one[:ceil], traffic[:ceil], C) <= 1e-2 < delayed_share(one, traffic, C)
+    assert coded_ceiling(masks, rng_of, per_copy, C, 0.0) < ceil
     n = 3 * ceil
     cost = np.sort(rng.integers(1, 4, n)).astype(float) * per_copy
-    assert admitted_coded(cost, user_sends(masks, n, np.random.default_rng(9)), C, 1e-2) <= ceil
+    assert admitted_coded(cost, user_sends(masks, n, rng_of()), C, 1e-2) <= ceil
+    # nothing sent, or no miss below the cap: no limit
+    assert coded_ceiling([np.zeros(T, bool)], rng_of, per_copy, C, 1e-2) is None
+    assert coded_ceiling(masks, rng_of, per_copy, C, 1.0, most=500) is None
 
 
 def test_evaluate_codec_columns_match_the_coder(capsys):

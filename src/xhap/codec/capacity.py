@@ -72,13 +72,24 @@ def admitted_coded(cost_sorted: np.ndarray, sends: np.ndarray, capacity: float,
     return lo
 
 
-def coded_ceiling(sends_of, per_copy: float, capacity: float, delay_target: float,
-                  rate: float) -> int:
+def coded_ceiling(masks: list[np.ndarray], rng_of, per_copy: float, capacity: float,
+                  delay_target: float, most: int = 100_000) -> int | None:
     """The most coded users a band carries when every user needs a single copy: the dense-cell
     limit that the uncoded model's ceiling, floor(capacity / per_copy), is for uncoded traffic
-    (it does not depend on how many users are dropped). ``sends_of(n)`` gives [n, T] send masks
-    (:func:`user_sends`); ``rate`` their mean send share. The search runs up to 1.5x the count
-    whose mean load fills the band, which the delay target never admits."""
-    n = int(np.ceil(1.5 * capacity / per_copy / max(rate, 1e-6))) + 1
-    return admitted_coded(np.full(n, float(per_copy)), sends_of(n), capacity, delay_target)
-
+    (it does not depend on how many users are dropped). The users send ``masks`` as in
+    :func:`user_sends` with the generator ``rng_of()`` (a fresh one per call, so that user u's
+    offset is the same however many users are drawn). The search starts where the mean load
+    fills the band and doubles until the delay target is missed; None when the streams send
+    nothing or ``most`` users still meet it (no limit below ``most``)."""
+    rate = float(np.mean([m.mean() for m in masks])) if masks else 0.0
+    if rate <= 0:
+        return None
+    n = min(int(np.ceil(capacity / per_copy / rate)) + 1, most)
+    while True:
+        sends = user_sends(masks, n, rng_of())
+        cost = np.full(n, float(per_copy))
+        if delayed_share(cost, sends, capacity) > delay_target:
+            return admitted_coded(cost, sends, capacity, delay_target)
+        if n >= most:
+            return None
+        n = min(2 * n, most)

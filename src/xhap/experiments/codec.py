@@ -107,10 +107,8 @@ def capacity_point(rt: Runtime, req, radius: float, sends: list, drop: int) -> d
     # the dense-cell limits, which do not depend on codec.capacity_users: every user on one
     # copy, on the drop's own traffic (user u's offset is the u-th draw of the same stream):
     # the queue grows with the users' costs, so the drop's admission stays below it
-    rate = float(np.mean([m.mean() for m in sends]))
-    ceil = cc.coded_ceiling(
-        lambda n: cc.user_sends(sends, n, rng_for(cfg.seed, "codec-capacity", drop)),
-        per_copy, cm.band_res(band), c.delay_target, rate)
+    ceil = cc.coded_ceiling(sends, lambda: rng_for(cfg.seed, "codec-capacity", drop), per_copy,
+                            cm.band_res(band), c.delay_target)
     return {"uncoded": cm.admitted(snrs, req, band, per_copy), "coded": coded,
             "served": int(cost.size), "rate": float(users.mean()),
             "delayed": cc.delayed_share(cost[:coded], users[:coded], cm.band_res(band)),
@@ -324,12 +322,19 @@ class CodecResult:
         if full:
             s += (f" In {full} of the drops every served user was admitted: there the coded "
                   f"capacity is set by the users dropped, a lower bound.")
-        if "coded_ceiling" in c:
-            uc, cc_ = np.mean(c["uncoded_ceiling"]), np.mean(c["coded_ceiling"])
-            s += (f" These counts depend on the users dropped (the cheapest are admitted "
-                  f"first); in a cell dense enough that every admitted user needs one copy the "
-                  f"band carries {cc_:.0f} coded users against {uc:.0f} uncoded "
-                  f"({cc_ / uc:.1f}x), whatever the number dropped.")
+        lims = [x for x in c.get("coded_ceiling", []) if x is not None]
+        if lims and len(lims) == len(c["coded"]) and np.mean(c["uncoded_ceiling"]) > 0:
+            uc, cl = float(np.mean(c["uncoded_ceiling"])), float(np.mean(lims))
+            at = sum(a >= b for a, b in zip(c["coded"], lims))
+            uat = sum(a >= b for a, b in zip(c["uncoded"], c["uncoded_ceiling"]))
+            s += (f" In a cell dense enough that every admitted user needs one copy the band "
+                  f"carries {cl:.0f} coded users ({min(lims)}-{max(lims)} over the drops) "
+                  f"against {uc:.0f} uncoded ({cl / uc:.1f}x), however many are dropped; the "
+                  f"admissions above reach these limits in {at} (coded) and {uat} (uncoded) of "
+                  f"the {len(lims)} drops"
+                  + ("; where an admission is below its limit it depends on how many users "
+                     "were dropped (the cheapest are admitted first)."
+                     if at < len(lims) or uat < len(lims) else "."))
         return s
 
     def _snr_summary(self) -> str:
