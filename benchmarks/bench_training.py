@@ -57,7 +57,9 @@ def main(argv=None) -> int:
     ap.add_argument("--recipe", default="shipped",
                     help="train with this recipe (default: shipped, the weights' own; fast: "
                          "its rate halved every 5 epochs and the weights' moving average)")
-    ap.add_argument("--seed", type=int, default=None, help="the config's seed (default 0)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="the config's seed (default: the config's, 2025); it also draws the "
+                         "built-in dataset")
     ap.add_argument("--base", default=None, help="train.base instead of the recipe's (zoh)")
     ap.add_argument("--lr-step", type=int, default=None,
                     help="halve the rate every N epochs (train.lr_step; the recipe's: 10)")

@@ -39,6 +39,11 @@ def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], manife
     return path
 
 
+def saved_sha256(path: str | Path) -> str:
+    """The sha256 that :func:`save` wrote into ``path``'s manifest (no tensors read)."""
+    return json.loads(manifest_path(path).read_text())["sha256"]
+
+
 def read(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
     from safetensors import SafetensorError
     from safetensors.torch import load_file

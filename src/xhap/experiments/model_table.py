@@ -110,10 +110,21 @@ def row(est, metrics: dict, windows: int, L: int, calls: int) -> dict:
     return m
 
 
+def sessions_hash(traces) -> str:
+    """The score cache's data key of whole sessions (the horizon's bursts are cut from them)."""
+    return data_hash(*[a for t in traces for a in (t.force, t.operator)],
+                     [t.activity for t in traces])
+
+
+def horizon_settings(L: int, stride: int) -> dict:
+    """The score cache's settings key of a burst horizon (``reproduce`` and ``evaluate``)."""
+    return {"window": L, "stride": stride}
+
+
 def horizon_scores(cache: ScoreCache, est, traces, on: str, L: int, stride: int) -> dict:
     """The burst horizon of ``est`` on ``traces`` (``on``: their data hash), from the score
     cache when it has them."""
-    return cache.get_or("horizon", est, on, {"window": L, "stride": stride},
+    return cache.get_or("horizon", est, on, horizon_settings(L, stride),
                         lambda: horizon(est, traces, L, stride=stride))
 
 
@@ -126,8 +137,7 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
     pos = _stream_positions(rt, w.L, stride)
     hs = rt.cfg.experiments.horizon_stride
     cache = ScoreCache(rt.cfg.compute.cache)
-    on_val = (data_hash(*[a for t in rt.reported for a in (t.force, t.operator)],
-                        [t.activity for t in rt.reported]) if cache.enabled and hs else "")
+    on_val = sessions_hash(rt.reported) if cache.enabled and hs else ""
     rows, figs = {}, {}
     for name, est in ests.items():
         # the one-step predictions through the restorer's cache: the same windows as

@@ -40,7 +40,7 @@ from ..evaluation import (
 from ..executor import Executor
 from ..resources import require_memory
 from ..score_cache import ScoreCache, data_hash
-from .model_table import row
+from .model_table import horizon_settings, row, sessions_hash
 
 MIN_WINDOWS = 100      # fewer and a restoration share is a handful of windows, not a rate
 ROWS_PER_PART = 16 * INFERENCE_BATCH       # one-step windows per part (whole batches)
@@ -123,8 +123,7 @@ class _Dataset:
             yield n, e, "table2", on_val, {"window": self.L}, self.val.target.shape[0], \
                 ROWS_PER_PART
             if self.s.horizon_stride:
-                yield (n, e, "horizon", on_test, {"window": self.L,
-                                                  "stride": self.s.horizon_stride},
+                yield (n, e, "horizon", on_test, horizon_settings(self.L, self.s.horizon_stride),
                        len(self.bursts(n)), BURSTS_PER_PART)
 
     def hashes(self, cache: ScoreCache) -> tuple[str, str]:
@@ -132,9 +131,7 @@ class _Dataset:
         if not cache.enabled:
             return "", ""
         v = self.val
-        on_test = data_hash(*[a for t in self.test for a in (t.force, t.operator)],
-                            [t.activity for t in self.test])
-        return data_hash(v.force, v.operator, v.target, v.activity), on_test
+        return data_hash(v.force, v.operator, v.target, v.activity), sessions_hash(self.test)
 
 
 @lru_cache(maxsize=1)      # the parts come dataset by dataset: one held per worker

@@ -318,7 +318,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
             bad += 1
         _save_optim(out / "last.optim.safetensors", opt)
         ema_sha = _save_average(avg, out / "last.ema.safetensors", epoch)
-        optim_sha = W.read(out / "last.optim.safetensors")[1]["sha256"]
+        optim_sha = W.saved_sha256(out / "last.optim.safetensors")
         W.save(last, module.state_dict(),
                {**manifest_base, "epoch": epoch, "history": history, "best_score": best,
                 "best_val_mse": best,
@@ -344,7 +344,7 @@ def _save_average(avg, path: Path, epoch: int) -> str | None:
     if avg is None:
         return None
     W.save(path, avg.state_dict(), {"epoch": epoch})
-    return W.read(path)[1]["sha256"]
+    return W.saved_sha256(path)
 
 
 def _resume_average(avg, path: Path, man: dict) -> None:
