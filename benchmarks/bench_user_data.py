@@ -8,16 +8,15 @@ The recordings: 5 activities x 3 repetitions x 120 s of the virtual world with a
 (the Novint Falcon profile: 3 kN/m on every axis, 8 N peak, not the Omni of the built-in world)
 and a viscous field over the whole workspace (F = -4 N s/m x v, CHAI3D's cEffectViscosity, so
 free space is not 0 N), seed 77, written as Kinaesthetic Client/Server CSV pairs, one folder per
-activity: the user's path (docs/data.md). Neither the device profile with this field nor the
-seed is in the pretraining family (scripts/pretrain.py). Each budget trains every learned model
-with the defaults (``train.base = auto``, ``train.init = auto``) through the CLI; ridge and
-kalman are fitted once; ``xhap evaluate`` scores every receiver on the reported (test)
-repetition; the learned receiver to use is chosen on the selection repetition
-(:func:`xhap.evaluation.select_best`) and its reported row printed. ``--ablation`` adds xhap at
-the largest budget from scratch with each output parametrisation: the absolute force (the
-paper's), a correction on the hold, on ridge (the defaults' row is the fourth: their base and
-init as chosen on the selection split). Prints one Markdown table per budget
-(docs/benchmarks.md, "A user's few recordings").
+activity: the user's path (docs/data.md). Each budget trains every learned model with the
+defaults (``train.base = auto``) through the CLI; ridge and kalman are fitted once; ``xhap
+evaluate`` scores every receiver on the reported (test) repetition; the learned receiver to use
+is chosen on the selection repetition (:func:`xhap.evaluation.select_best`) and its reported
+row printed. ``--ablation`` adds xhap at the largest budget with the other output
+parametrisations: the absolute force (the paper's) and a correction on the hold (a correction
+on ridge is the defaults' row when ``auto`` chose ridge on the selection split, as on these
+recordings). Prints one Markdown table per budget (docs/benchmarks.md, "A user's few
+recordings").
 """
 
 from __future__ import annotations
@@ -36,7 +35,6 @@ from xhap.traces.dataset import base_params
 from xhap.traces.export import write_kinaesthetic
 from xhap.traces.params import sample_params
 from xhap.traces.virtual import SCENE_PROFILES, simulate_virtual
-from xhap.training.start import pretrained_path
 
 SEED, DEVICE, VISCOUS_NSM, REPS, DURATION_S = 77, "falcon", 4.0, 3, 120.0
 
@@ -112,12 +110,8 @@ def main() -> None:
     budgets = [float(b) for b in a.budgets.split(",")]
     runs = [(b, {}) for b in budgets]
     if a.ablation:
-        pairs = [("absolute", "none"), ("delta", "zoh")]
-        if pretrained_path("xhap").exists():     # else the defaults' row is scratch on the
-            # base auto chose (ridge on this set)
-            pairs.append(("delta", "ridge"))
-        runs += [(max(budgets), {"output": out, "base": base, "init": "scratch"})
-                 for out, base in pairs]
+        runs += [(max(budgets), {"output": out, "base": base})
+                 for out, base in (("absolute", "none"), ("delta", "zoh"))]
     for budget, opts in runs:
         tag = "-".join(f"{k}-{v}" for k, v in opts.items()) or "default"
         if a.config:
@@ -149,9 +143,8 @@ def main() -> None:
             extra = ""
             if n in secs:
                 man = json.loads((out / f"{n}.json").read_text())
-                st = man.get("start", {})
-                extra = (f" ({st.get('init', '?')}, base {man.get('base', '?')}, "
-                         f"{secs[n] / 60:.1f} min, best epoch {man.get('epoch', '?')})")
+                extra = (f" (base {man.get('base', '?')}, {secs[n] / 60:.1f} min, "
+                         f"best epoch {man.get('epoch', '?')})")
             print(row(n + extra, m))
         chosen = choose(data, out, names, a.config)
         print(f"\nchosen on the selection split among {', '.join(names)} (restoration at "

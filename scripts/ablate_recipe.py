@@ -41,7 +41,7 @@ ROWS = {
     "T": ("the shipped weights' recipe (its own epochs and windows; the tuned default before "
           "2026-12-16)", {"train.recipe": "shipped"}),
     "U": ("the tuned default: T as a correction on the better classical receiver, 10-step "
-          "rollouts weighted 0.7^(h-1), pretrained start on small data",
+          "rollouts weighted 0.7^(h-1)",
           {"train.recipe": "tuned"}),
 }
 

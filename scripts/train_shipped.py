@@ -4,7 +4,7 @@
                                     [--budget-min 10] [--threads 1] [--runs runs]
 
 The learned models train with the ``shipped`` recipe (one-step targets on the hold, from
-scratch; the default ``tuned`` adds rollouts, a ridge base and pretrained weights), each
+scratch; the default ``tuned`` adds rollouts and a ridge base), each
 within ``--budget-min`` on the 2-core reference machine; where that departs from the paper
 the manifest's ``departures`` says so. Selection (early stopping, the best epoch) uses the
 selection split, never the reported one. ``--ablation`` first trains xhap briefly at several

@@ -1,6 +1,6 @@
-"""A learned receiver as a correction on a classical one (train.base), its start (train.init),
-rollout-step weights, and the selection guard: a zeroed correction *is* the base receiver,
-and training never keeps a model worse on the selection split than where it started."""
+"""A learned receiver as a correction on a classical one (train.base), rollout-step weights,
+and the selection guard: a zeroed correction *is* the base receiver, and training never keeps a
+model worse on the selection split than where it started."""
 
 import numpy as np
 import pytest
@@ -34,8 +34,7 @@ def _traces(n=2500, reps=3, seed=0):
 
 def _cfg(**kw):
     base = {"data.window": 8, "train.windows_per_epoch": 512, "train.batch_size": 64,
-            "train.val_windows": 400, "train.horizon": 3, "train.epochs": 1,
-            "train.init": "scratch"}
+            "train.val_windows": 400, "train.horizon": 3, "train.epochs": 1}
     base.update(kw)
     return Config().replace(**base)
 
@@ -120,31 +119,6 @@ def test_a_wrecked_run_keeps_the_base_receiver(tmp_path):
     xt, xo, y = val.gather(np.arange(len(val)))
     ridge, _ = _ridge(split.train, 8)
     np.testing.assert_allclose(est.predict(xt, xo), ridge.predict(xt, xo), atol=2e-6)
-
-
-def test_pretrained_start_takes_the_core_and_keeps_this_datasets_base(tmp_path, monkeypatch):
-    tr = _traces()
-    split = Split(tr[:2], tr[2:])
-    spec = get("xhap")
-    torch.manual_seed(3)
-    pre, _ = spec.module(8, "delta", "ridge")              # "pretrained" on something else
-    est = spec.build(8)
-    est.module = pre
-    monkeypatch.setattr(S, "PRETRAINED_DIR", tmp_path / "pre")
-    spec.save(est, tmp_path / "pre" / "xhap.safetensors", {"dataset": "family"})
-    cfg = _cfg(**{"train.base": "ridge", "train.init": "auto"})
-    chosen = S.choose_init("xhap", cfg, split, "ridge")
-    assert chosen[0] == "pretrained"                       # 5 s of data: under the threshold
-    assert S.choose_init("xhap", cfg, split, "zoh")[0] == "scratch"     # another base
-    with pytest.raises(XhapError, match="base"):
-        S.choose_init("xhap", _cfg(**{"train.init": "pretrained"}), split, "zoh")
-    m, _ = spec.module(8, "delta", "ridge")
-    ridge, _ = _ridge(split.train, 8)
-    m.anchor.set_ridge(ridge)
-    S.load_core(m, chosen[1])
-    for k, v in pre.core.state_dict().items():
-        assert torch.equal(m.core.state_dict()[k], v)
-    assert torch.equal(m.anchor.W, torch.from_numpy(ridge.W_))     # the base stays this data's
 
 
 def test_horizon_weights_and_weighted_loss():

@@ -75,3 +75,20 @@ def test_recipes_expand_under_explicit_keys(tmp_path):
     f.write_text('[train]\nrecipe = "fastest"\n')
     with pytest.raises(ConfigError, match="train.recipe"):
         load(f)
+
+
+@pytest.mark.parametrize("text", ['[train]\ninit = "auto"\n',
+                                  '[train]\nrecipe = "paper"\ninit = "scratch"\n'])
+def test_a_removed_train_key_is_one_clear_error(tmp_path, text):
+    """``train.init`` (the pretrained start) is gone: an old file that sets it is refused with
+    one line naming the key and saying why, not as an unknown key."""
+    f = tmp_path / "old.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load(f)
+    assert e.value.key == "train.init"
+    msg = str(e.value)
+    assert "\n" not in msg and "removed" in msg and "pretrained start was dropped" in msg
+    assert "random weights" in msg
+    with pytest.raises(ConfigError, match="removed"):
+        Config().replace(**{"train.init": "pretrained"})

@@ -72,7 +72,7 @@ def _toy_split(n=3000):
 def _cfg(**kw):
     base = {"data.window": 8, "train.windows_per_epoch": 512, "train.batch_size": 64,
             "train.val_windows": 500, "train.horizon": 2, "train.epochs": 2,
-            "train.base": "zoh", "train.init": "scratch"}
+            "train.base": "zoh"}
     base.update(kw)
     return Config().replace(**base)
 

@@ -33,7 +33,7 @@ from .configschema import choice as _choice
 from .configschema import merge as _merge
 from .configschema import to_dict, to_toml, undot
 from .errors import ConfigError, XhapError
-from .recipes import BASES, INITS, OUTPUTS, PRETRAINED_BELOW_MIN, QUICK, RECIPES  # noqa: F401
+from .recipes import BASES, OUTPUTS, QUICK, RECIPES  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -121,10 +121,6 @@ class TrainConfig:
     # starts as that receiver (a zero correction) and is kept only where it beats it on the
     # selection split
     base: str = field(default="auto", metadata=_choice(*BASES))
-    # where training starts (INITS): "auto" is "pretrained" when the training split is under
-    # PRETRAINED_BELOW_MIN minutes of recordings and shipped pretrained weights fit, else scratch
-    # (none ship today: docs/estimators.md, "Pretrained start")
-    init: str = field(default="auto", metadata=_choice(*INITS))
     # weight of rollout step h in the loss, decay^(h-1) (normalised): the probability that a
     # burst lasts h samples when bursts end with probability 1 - decay each step; 1: equal
     horizon_decay: float = field(default=0.7, metadata=_range(0.0, 1.0, lo_open=True))
@@ -195,6 +191,9 @@ class RestorationConfig:
                                   f"min-SNR curve: it must be one of {prefix}.min_snr = "
                                   f"{list(self.min_snr)}")
 
+
+# [train] keys that no longer exist, and why (a config file that sets one is refused)
+REMOVED = {"init": "the pretrained start was dropped; training starts from random weights"}
 
 # the threshold keys of [experiments] before [restoration] existed, and where they went
 MOVED = {"thresholds": "min_snr", "deployable_thresholds": "deployable",
@@ -362,6 +361,10 @@ def from_dict(raw: dict[str, Any], cls: type = Config, prefix: str = "") -> Any:
             if key in MOVED:
                 raise ConfigError(f"experiments.{key}", f"moved to restoration.{MOVED[key]} "
                                   f"(one [restoration] section holds every threshold)")
+        train = raw.get("train")
+        for key in (train if isinstance(train, dict) else {}):
+            if key in REMOVED:
+                raise ConfigError(f"train.{key}", f"removed ({REMOVED[key]}); delete the key")
     return configschema.from_dict(raw, cls, prefix)
 
 

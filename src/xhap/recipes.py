@@ -1,4 +1,4 @@
-"""Training recipes and the choices a training run makes (output, base, init): the values
+"""Training recipes and the choices a training run makes (output, base): the values
 ``TrainConfig`` draws on (docs/estimators.md, "Training")."""
 
 from __future__ import annotations
@@ -10,10 +10,6 @@ OUTPUTS = ("absolute", "delta")
 # what a delta output is added to: the last force ("zoh"), a fitted ridge ("ridge"), nothing
 # (an absolute output, "none"); "auto": the better of ridge and zoh on the selection split
 BASES = ("auto", "none", "zoh", "ridge")
-# where a learned model's training starts: random init ("scratch"), the shipped weights
-# pretrained on a broad family of simulated sessions ("pretrained"), or "auto"
-INITS = ("auto", "scratch", "pretrained")
-PRETRAINED_BELOW_MIN = 60.0
 
 # Named training recipes (docs/estimators.md has the ablation behind "tuned"). A recipe sets
 # these TrainConfig keys; keys given beside it in a config file (or a --set) override it.
@@ -24,14 +20,14 @@ RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
               "horizon": 2, "windows_per_epoch": 50_000, "lambda_mse": 0.5,
               "lambda_rel": 0.5, "tau": 0.01, "output": "absolute", "base": "auto",
-              "horizon_decay": 1.0, "init": "scratch", "ema": 0.0},
+              "horizon_decay": 1.0, "ema": 0.0},
     # the shipped weights' recipe: the best one-step model measured on the selection split at
     # equal CPU time (row H of the ablation in docs/estimators.md): the paper's optimiser and
     # schedule, MSE loss, the change from the last force as the output, one-step targets
     "shipped": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
                 "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
                 "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
-                "base": "zoh", "init": "scratch", "ema": 0.0},
+                "base": "zoh", "ema": 0.0},
     # "shipped" reaching its weights' selection MSE sooner on the virtual world (xhap 145 s
     # against 199 s on the same two threads; not on the robot world; docs/benchmarks.md,
     # "Training"): the rate halved every 5 epochs instead of 10, and the weights' moving
@@ -40,15 +36,15 @@ RECIPES: dict[str, dict[str, Any]] = {
     "fast": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 5, "lr_gamma": 0.5,
              "horizon": 1, "horizon_decay": 1.0, "windows_per_epoch": 60_000,
              "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
-             "base": "zoh", "init": "scratch", "ema": 0.998},
+             "base": "zoh", "ema": 0.998},
     # the default (docs/estimators.md, "A user's few recordings"): "shipped" as a correction
-    # on the better classical receiver, started from the pretrained weights on small data, and
-    # trained on free-running rollouts of 10 steps weighted 0.7^(h-1): the tail of the link's
-    # bursts (at 15 dB mean SNR, P(B >= 10) / P(B >= 5) = 0.15 = 0.68^5)
+    # on the better classical receiver, trained on free-running rollouts of 10 steps weighted
+    # 0.7^(h-1): the tail of the link's bursts (at 15 dB mean SNR, P(B >= 10) / P(B >= 5) =
+    # 0.15 = 0.68^5)
     "tuned": {"epochs": 20, "batch_size": 128, "lr": 3e-3, "lr_step": 10, "lr_gamma": 0.5,
               "horizon": 10, "horizon_decay": 0.7, "windows_per_epoch": 20_000,
               "lambda_mse": 1.0, "lambda_rel": 0.0, "tau": 0.01, "output": "delta",
-              "base": "auto", "init": "auto", "ema": 0.0},
+              "base": "auto", "ema": 0.0},
 }
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..config import BASES, INITS, OUTPUTS, RECIPES
+from ..config import BASES, OUTPUTS, RECIPES
 from ..errors import XhapError
 from .common import (
     add_config_arg,
@@ -57,10 +57,6 @@ def register(sub) -> None:
     p.add_argument("--base", choices=BASES,
                    help="the receiver a delta output is added to (train.base; default auto: "
                         "the better of ridge and zoh on the selection split)")
-    p.add_argument("--init", choices=INITS,
-                   help="start from random weights or the shipped pretrained ones (train.init; "
-                        "default auto: pretrained for under an hour of training recordings, "
-                        "when pretrained weights exist; none ship today)")
     add_data_arg(p)
     add_config_arg(p)
     add_device_arg(p)
@@ -130,8 +126,7 @@ def run_train(args) -> int:
     cfg = config_from(args, **data_override(args), **{"train.budget_min": args.budget_min,
                                                       "train.recipe": args.recipe,
                                                       "train.output": args.output,
-                                                      "train.base": args.base,
-                                                      "train.init": args.init})
+                                                      "train.base": args.base})
     check_out(args.out, names, args.force, args.resume)    # before the dataset is opened
     ds = open_dataset(cfg, progress=print)
     print(f"dataset: {ds.describe()}")

@@ -1,47 +1,31 @@
-"""Where a learned model's training starts: the receiver its output is added to (``train.base``)
-and its first weights (``train.init``). Both are chosen from the training and selection splits
-only; the reported (test) split is never read here.
+"""Where a learned model's training starts: the receiver its output is added to
+(``train.base``), chosen from the training and selection splits only; the reported (test)
+split is never read here. The learned weights always start from random init, the output
+layer zeroed for a delta output, so the model starts as its base receiver.
 
 * base ``auto``: fit ridge on the training windows and keep whichever of ridge and the
   zero-order hold has the lower selection score (.selection) on the selection windows; the
   model then starts as that receiver (a zero correction,
   :func:`~xhap.estimators.base.zero_correction`).
-* init ``auto``: the shipped pretrained weights (``xhap/weights/pretrained/NAME``, made by
-  ``scripts/pretrain.py``) when the training split holds under
-  :data:`~xhap.config.PRETRAINED_BELOW_MIN` minutes of recordings and the weights fit (same
-  window, output and base), else random init ("scratch"). Only the core is taken over: the
-  normaliser and a ridge base are always this dataset's own. (No pretrained weights ship
-  today, so ``auto`` trains from scratch and says why in the manifest.)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..config import PRETRAINED_BELOW_MIN, Config
+from ..config import Config
 from ..errors import XhapError
-from ..estimators import weights as W
-from ..estimators.spec import WEIGHTS_DIR
 from ..windows import Split, WindowSet
 from .fit import fit
-
-PRETRAINED_DIR = WEIGHTS_DIR / "pretrained"
 
 
 @dataclass
 class Start:
     base: str                      # "none" | "zoh" | "ridge"
     ridge: object | None           # the fitted ridge of a ridge base
-    init: str                      # "scratch" | "pretrained"
-    pretrained: Path | None = None
     record: dict = field(default_factory=dict)   # what was chosen and why (manifest "start")
-
-
-def pretrained_path(name: str) -> Path:
-    return PRETRAINED_DIR / f"{name}.safetensors"
 
 
 def choose_base(split: Split, cfg: Config, val_ws: WindowSet, val_idx: np.ndarray,
@@ -69,46 +53,3 @@ def choose_base(split: Split, cfg: Config, val_ws: WindowSet, val_idx: np.ndarra
     base = min(scores, key=scores.get)
     return base, (ridge if base == "ridge" else None), {"base": base, "by": "selection score",
                                                          "selection_score": scores}
-
-
-def training_minutes(split: Split) -> float:
-    return sum(len(t) / float(t.meta.get("rate_hz", 1000.0)) for t in split.train) / 60.0
-
-
-def choose_init(name: str, cfg: Config, split: Split, base: str) -> tuple[str, Path | None, str]:
-    """(init, pretrained weights or None, reason) for ``train.init``."""
-    tc = cfg.train
-    if tc.init == "scratch":
-        return "scratch", None, "train.init = scratch"
-    p = pretrained_path(name)
-    why = fits(p, name, cfg.data.window, tc.output, base)
-    if tc.init == "pretrained":
-        if why:
-            raise XhapError(f"train.init = pretrained: {why}")
-        return "pretrained", p, "train.init = pretrained"
-    minutes = training_minutes(split)
-    if minutes >= PRETRAINED_BELOW_MIN:
-        return "scratch", None, (f"{minutes:.0f} min of training recordings (pretrained "
-                                 f"below {PRETRAINED_BELOW_MIN:g})")
-    if why:
-        return "scratch", None, why
-    return "pretrained", p, f"{minutes:.1f} min of training recordings"
-
-
-def fits(path: Path, name: str, window: int, output: str, base: str) -> str:
-    """'' if the pretrained weights at ``path`` can start this model, else why not."""
-    if not path.exists():
-        return f"no pretrained weights for {name!r} ({path})"
-    _, man = W.read(path)
-    want = {"model": name, "window": window, "output": output, "base": base}
-    for k, v in want.items():
-        if man.get(k) != v:
-            return f"pretrained {name} has {k} {man.get(k)!r}, this training {v!r}"
-    return ""
-
-
-def load_core(module, path: Path) -> None:
-    """The pretrained core's weights into ``module.core`` (normaliser and base stay)."""
-    tensors, _ = W.read(path)
-    core = {k[5:]: v for k, v in tensors.items() if k.startswith("core.")}
-    W.load_state(module.core, core, path)

@@ -16,7 +16,6 @@ draw of epoch e comes from ``(seed, model, e)``, so 2 epochs straight equal 1 ep
 
 from __future__ import annotations
 
-import copy
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -199,21 +198,10 @@ def _checkpoint(last: Path, name: str, L: int, tc=None):
 def _first_best(module, chosen: S.Start, select, path: Path, manifest_base: dict) -> float:
     """Epoch -1: the starting point is a selection candidate like every epoch, so the kept
     model is never worse on the selection split than where it started (the base receiver, from
-    a zero correction). From pretrained weights the base alone (output layer zeroed) is one
-    too, and where it scores better training starts from it. Returns the best score."""
+    a zero correction). Returns the best score."""
     best, one = select(module)
     W.save(path, module.state_dict(),
            {**manifest_base, "epoch": -1, "metrics": {"val_mse": one, "val_score": best}})
-    if chosen.init == "pretrained" and chosen.base != "none":
-        alone = zero_correction(copy.deepcopy(module))
-        v, v1 = select(alone)
-        chosen.record.update(base_alone_val_score=v, pretrained_val_score=best)
-        if v < best:
-            best = v
-            module.load_state_dict(alone.state_dict())
-            chosen.record["output_zeroed"] = True
-            W.save(path, alone.state_dict(),
-                   {**manifest_base, "epoch": -1, "metrics": {"val_mse": v1, "val_score": v}})
     chosen.record["start_val_score"] = best
     return best
 
@@ -250,11 +238,11 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     if resume:
         tensors, man = _checkpoint(last, name, L, tc)
         begin = man.get("start") or {"base": "zoh" if man.get("output") == "delta" else "none"}
-        chosen = S.Start(begin["base"], None, begin.get("init", "scratch"), record=begin)
+        chosen = S.Start(begin["base"], None, record=begin)
     else:
-        chosen = _start(name, split, cfg, val_ws, val_idx, weights)
+        chosen = _start(split, cfg, val_ws, val_idx, weights)
 
-    module, arch = _build(name, cfg, chosen, norm, fresh=not resume)
+    module, arch = _build(name, cfg, chosen, norm)
     module.to(dev)
     opt = torch.optim.Adam(module.parameters(), lr=tc.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=tc.lr_step, gamma=tc.lr_gamma)
@@ -270,7 +258,7 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
     else:
         best = _first_best(module, chosen, select, out / "best.safetensors", manifest_base)
         if progress:
-            print(f"{name}: starts from {chosen.init} on base {chosen.base}: selection "
+            print(f"{name}: starts from random weights on base {chosen.base}: selection "
                   f"score {best:.3e} N^2", flush=True)
     avg = _averaged(module, tc.ema)            # after the start is settled
     if resume and avg is not None:
@@ -373,27 +361,21 @@ def _resume(module, opt, sched, tensors, man: dict, last: Path) -> tuple:
             man["best_epoch"], man["bad_epochs"])
 
 
-def _build(name: str, cfg: Config, chosen: S.Start, norm: Normalizer, fresh: bool):
-    """The module to train: this dataset's normaliser and base; the pretrained core, or a
-    zero correction (a fresh model starts as its base receiver)."""
+def _build(name: str, cfg: Config, chosen: S.Start, norm: Normalizer):
+    """The module to train: this dataset's normaliser and base, random weights and, on a
+    base, a zero correction (a fresh model starts as its base receiver)."""
     torch.manual_seed(_torch_seed(cfg.seed, "init", name))
     module, arch = get(name).module(cfg.data.window, cfg.train.output, chosen.base)
     module.set_normalizer(norm)
     if chosen.ridge is not None:
         module.anchor.set_ridge(chosen.ridge)
-    if chosen.init == "pretrained" and fresh:
-        S.load_core(module, chosen.pretrained)
-    elif chosen.base != "none":
+    if chosen.base != "none":
         zero_correction(module)
     return module, arch
 
 
-def _start(name: str, split: Split, cfg: Config, val_ws: WindowSet,
-           val_idx: np.ndarray, weights) -> S.Start:
-    """The base receiver and the first weights of a fresh run (:mod:`.start`)."""
+def _start(split: Split, cfg: Config, val_ws: WindowSet, val_idx: np.ndarray,
+           weights) -> S.Start:
+    """The base receiver of a fresh run (:mod:`.start`)."""
     base, ridge, record = S.choose_base(split, cfg, val_ws, val_idx, weights)
-    init, path, why = S.choose_init(name, cfg, split, base)
-    record.update(init=init, init_reason=why)
-    if path is not None:
-        record["pretrained"] = {"file": path.name, "dataset": W.read(path)[1].get("dataset")}
-    return S.Start(base, ridge, init, path, record)
+    return S.Start(base, ridge, record)
