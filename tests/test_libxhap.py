@@ -105,8 +105,16 @@ def test_ctypes_receiver_counters_reset_and_bad_input(session, tmp_path):
     assert r.info()["received"] == 0
     assert np.array_equal(r.step(None, tr.operator[0]), np.zeros(3))   # empty window: zero
     with pytest.raises(XhapError, match="returned -1"):
-        r.step([np.nan, 0, 0], tr.operator[1])
+        r.step(None, [np.nan, 0, 0, 0, 0, 0])                          # a local state: refused
     assert r.info()["zeros"] == 1                                       # nothing changed
+    # a force from the network that is not physical is taken as lost, never rendered
+    for bad in ([np.nan, 0, 0], [0, np.inf, 0], [0, 0, 100.5], [-1e308, 0, 0]):
+        assert np.array_equal(r.step(bad, tr.operator[1]), np.zeros(3))
+    assert (r.info()["rejected"], r.info()["zeros"]) == (4, 5)
+    r.set_max_force(200.0)
+    assert np.array_equal(r.step([0, 0, 100.5], tr.operator[1]), np.float32([0, 0, 100.5]))
+    with pytest.raises(XhapError, match="max force"):
+        r.set_max_force(float("nan"))
     assert not r.prepare_next()                                         # ridge: no split
 
 
@@ -277,7 +285,7 @@ def _cmake():
 
 CONSUMER = """cmake_minimum_required(VERSION 3.16)
 project(consumer C)
-find_package(xhap 0.1 REQUIRED)
+find_package(xhap 0.2 REQUIRED)
 add_executable(consumer main.c)
 target_link_libraries(consumer PRIVATE xhap::xhap)
 """
@@ -328,7 +336,7 @@ def test_cmake_build_install_consumers_and_examples(tmp_path, session):
         rows = run(nm, "-D", "--defined-only", str(lib)).stdout.splitlines()
         exported = {r.split()[-1] for r in rows if r.split()[-2] in "TDRB"}
         linker = {"_init", "_fini", "_edata", "_end", "__bss_start"}
-        assert len(api) == 14 and exported - linker == api, exported ^ api
+        assert len(api) == 15 and exported - linker == api, exported ^ api
     bundle = write_bundle(load("xhap"), tmp_path / "xhap.bundle")
     # the installed xhap-replay (the library as users build it) equals Restorer.step
     tr, trace, lost, mask = session
@@ -345,7 +353,7 @@ def test_cmake_build_install_consumers_and_examples(tmp_path, session):
     run(cmake, "--build", str(tmp_path / "cb"))
     env = {**os.environ, "LD_LIBRARY_PATH": str(prefix / "lib")}
     out = run(str(tmp_path / "cb" / "consumer"), str(bundle), env=env).stdout.split()
-    assert out[:2] == ["0.1.0", "xhap"] and out[3] == "5"
+    assert out[:2] == ["0.2.0", "xhap"] and out[3] == "5"
     # a pkg-config consumer: the flags of the installed .pc file, from pkg-config itself where
     # it is installed, else by expanding the file's variables as pkg-config does
     pcdir = prefix / "lib" / "pkgconfig"

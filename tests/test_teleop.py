@@ -127,6 +127,8 @@ def test_receiver_accounts_for_every_datagram(items):
             s, _, force = wire.decode(data)
         except wire.BadPacket:
             s = None
+        if s is not None and not all(abs(v) <= 100.0 for v in force):   # the default bound
+            s = None
         if s is not None and s < 300 and s <= tick + rx.window and s not in seen:
             seen.add(s)
             if s >= tick:

@@ -71,6 +71,12 @@ class DataConfig:
     # always runs with the window of its weights manifest
     window: int = field(default=20, metadata=_range(2, 10_000))
     cache_dir: str = ""
+    # physical bounds every loaded recording is checked against, in SI (xhap.traces.bounds,
+    # docs/data.md "Physical bounds": wide margins over the modelled devices, our choice)
+    max_force_n: float = field(default=100.0, metadata=_range(0.0, 1e6, lo_open=True))
+    max_position_m: float = field(default=2.0, metadata=_range(0.0, 1e4, lo_open=True))
+    max_velocity_mps: float = field(default=20.0, metadata=_range(0.0, 1e4, lo_open=True))
+    max_duration_s: float = field(default=86_400.0, metadata=_range(1.0, 1e8))
 
     def validate(self, prefix: str) -> None:
         for a in self.activities:

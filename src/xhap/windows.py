@@ -142,10 +142,13 @@ class WindowSet:
 
 
 def fingerprint(traces) -> str:
-    """A short hash of sessions (activity and every 97th force sample): what weights trained on
-    them saw (a dataset's and a weights manifest's ``dataset`` field)."""
-    h = hashlib.sha256()
+    """A short hash of sessions: what weights trained on them saw (a dataset's and a weights
+    manifest's ``dataset`` field). It covers each session's activity and every sample of its
+    time, position, velocity and force, at float32 precision (so that an edit of any one value
+    shows, while the last-bit differences of float64 maths between machines do not)."""
+    h = hashlib.blake2b(digest_size=16)
     for t in traces:
-        h.update(str(t.meta.get("activity")).encode())
-        h.update(np.ascontiguousarray(t.force[::97], np.float32).tobytes())
+        h.update(str(t.meta.get("activity")).encode() + b"\0")
+        for a in (t.t, t.pos, t.vel, t.force):
+            h.update(np.ascontiguousarray(a, np.float32).tobytes())
     return h.hexdigest()[:16]

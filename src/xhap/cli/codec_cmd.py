@@ -46,9 +46,9 @@ def run_codec_cmd(args) -> int:
     receivers(cfg, model, args.predictor, args.restorer, args.weights_dir)
     ds = None
     if args.path and Path(args.path).is_file() and not args.path.endswith(".toml"):
-        from ..traces.loaders import load_any
+        from ..traces.loaders import Bounds, load_any
 
-        traces = [load_any(args.path)]
+        traces = [load_any(args.path, bounds=Bounds.of(cfg.data))]
     else:
         from ..datasets import open_dataset
 

@@ -148,13 +148,21 @@ def emit(args, obj, table_rows: list[tuple[str, object]] | None = None) -> None:
 def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
-    return str(v)
+    return printable(str(v))
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters escaped (a newline in a file name would otherwise
+    split a table row or an error line in two)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def fail(message: str) -> int:
-    print(f"xhap: error: {message}", file=sys.stderr)
+    print(f"xhap: error: {printable(message)}", file=sys.stderr)
     return 2
 
 
-__all__ = ["Parser", "finite", "positive_int", "add_config_arg", "add_json_arg", "config_from",
-           "emit", "fail", "warn", "add_data_arg", "data_override", "XhapError"]
+__all__ = ["Parser", "printable", "finite", "positive_int", "add_config_arg", "add_json_arg",
+           "config_from", "emit", "fail", "warn", "add_data_arg", "data_override", "XhapError"]

@@ -14,6 +14,7 @@ from .common import (
     emit,
     finite,
     positive_int,
+    printable,
 )
 
 
@@ -47,6 +48,7 @@ def register(sub) -> None:
 
     p = dsub.add_parser("inspect", help="summarise a trace file or Kinaesthetic session")
     p.add_argument("path")
+    add_config_arg(p)
     add_json_arg(p)
     p.set_defaults(func=run_inspect)
 
@@ -56,6 +58,7 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--start-s", type=finite("--start-s", 0.0), default=None)
     p.add_argument("--seconds", type=finite("--seconds", 0.0, lo_open=True), default=None)
+    add_config_arg(p)
     p.set_defaults(func=run_plot)
 
 
@@ -96,28 +99,29 @@ def run_index(args) -> int:
     if args.json:
         emit(args, ix)
         return 0
-    print(f"dataset {ds.describe()}")
+    print(f"dataset {printable(ds.describe())}")
     print(f"{'path':<40} {'activity':<14} {'rep':>3} {'format':<12} {'samples':>8} "
           f"{'rate Hz':>8} {'offset s':>9}")
     for r in ix["sessions"]:
         off = "" if r["clock_offset_s"] is None else f"{r['clock_offset_s']:.3f}"
-        print(f"{r['path']:<40} {r['activity']:<14} {r['repetition']:>3} {r['format']:<12} "
-              f"{r['samples']:>8} {r['rate_hz']:>8.1f} {off:>9}")
+        print(f"{printable(r['path']):<40} {printable(r['activity']):<14} "
+              f"{r['repetition']:>3} {r['format']:<12} {r['samples']:>8} {r['rate_hz']:>8.1f} "
+              f"{off:>9}")
     for part, names in ix["splits"].items():
-        print(f"{part}: {', '.join(names)}")
+        print(f"{part}: {', '.join(printable(n) for n in names)}")
     by = ", ".join(f"{a} by {h}" for a, h in ix["split_by"].items())
     print(f"split: {by}" + ("; selection and test share the held-out sessions"
                             if ix["val_is_test"] else ""))
     if ix["skipped"]:
-        print(f"skipped (not a trace): {', '.join(ix['skipped'])}")
+        print(f"skipped (not a trace): {', '.join(printable(n) for n in ix['skipped'])}")
     return 0
 
 
 def run_inspect(args) -> int:
     from ..features import regime, summary
-    from ..traces.loaders import load_any
+    from ..traces.loaders import Bounds, load_any
 
-    tr = load_any(args.path)
+    tr = load_any(args.path, bounds=Bounds.of(config_from(args).data))
     if len(tr) < 3:
         raise XhapError(f"{args.path}: {len(tr)} samples, too short to summarise (force jerk "
                         f"needs at least 3)")
@@ -146,10 +150,10 @@ def run_plot(args) -> int:
     import numpy as np
 
     from ..plotting import save_figure
-    from ..traces.loaders import load_any
+    from ..traces.loaders import Bounds, load_any
 
     check_file(args.out, inputs=[args.path], force=args.force)
-    tr = load_any(args.path)
+    tr = load_any(args.path, bounds=Bounds.of(config_from(args).data))
     if args.start_s is not None or args.seconds is not None:
         t0 = tr.t[0] + (args.start_s or 0.0)
         t1 = t0 + (args.seconds if args.seconds is not None else tr.duration_s)

@@ -68,10 +68,10 @@ def _dataset(args):
 
 def _trace(args, ds=None):
     """--trace, else a session of the dataset's test split (Dyn. Push where there is one)."""
-    from ..traces.loaders import load_any
+    from ..traces.loaders import Bounds, load_any
 
     if getattr(args, "trace", None):
-        tr = load_any(args.trace)
+        tr = load_any(args.trace, bounds=Bounds.of(config_from(args).data))
     else:
         test = (ds or _dataset(args)).split.test
         tr = next((t for t in test if t.activity == "dyn_push"), test[0])

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from ..config import Config
 from ..errors import XhapError
+from ..traces.bounds import Bounds
 from ..traces.schema import Trace
 from ..windows import Split, fingerprint, prepare
 from .discover import discover
@@ -139,7 +140,8 @@ def open_dataset(cfg: Config, source: str | Path | None = None, progress=None) -
     if progress:
         progress(f"loading {len(entries)} sessions from {path}")
     for i, e in enumerate(entries):
-        tr, hit = load_entry(e, d.rate_hz, Path(d.cache_dir) if d.cache_dir else None)
+        tr, hit = load_entry(e, d.rate_hz, Path(d.cache_dir) if d.cache_dir else None,
+                             bounds=Bounds.of(d))
         cached += hit
         tr.meta.update({"activity": e.activity, "repetition": e.repetition, "session_index": i})
         traces.append(tr)

@@ -24,7 +24,7 @@ from ..traces.tables import TraceFileError
 from .entry import Entry
 
 TEXT = (".csv", ".txt", ".tsv", ".dat")
-_TRAILING = re.compile(r"^(.*?)[\s_\-.]*(?:rep|run|trial|take|session|s)?[\s_\-.]*(\d+)$",
+_TRAILING = re.compile(r"^(.*?)[\s_\-.]*(?:rep|run|trial|take|session|s)?[\s_\-.]*(\d+)\Z",
                        re.IGNORECASE)
 
 

@@ -18,16 +18,39 @@ from ..errors import XhapError
 from ..io import atomic_path, write_json
 
 FORMAT = 1
+# a fitted parameter beyond this magnitude is refused like a NaN: no receiver of forces of a
+# few newtons needs it, and products of such values overflow float32 in the 1 kHz loop
+MAX_PARAMETER = 1e15
+
+
+def check_finite(tensors: dict, path, max_abs: float = MAX_PARAMETER) -> None:
+    """Refuse parameters that are not finite or beyond ``max_abs`` (a diverged fit, or data out
+    of range), naming the first such tensor."""
+    for k, v in tensors.items():
+        a = v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
+        if a.dtype.kind != "f" or a.size == 0:
+            continue
+        a = a.astype(np.float64, copy=False)
+        ok = np.abs(a) <= max_abs                    # NaN compares false
+        if not ok.all():
+            bad = float(a.reshape(-1)[int(np.flatnonzero(~ok.reshape(-1))[0])])
+            raise XhapError(f"{path}: parameter {k!r} holds {bad:g} (not finite, or beyond "
+                            f"{max_abs:g}): the fit diverged or its data is out of range; "
+                            f"nothing written")
 
 
 def manifest_path(path: str | Path) -> Path:
     return Path(path).with_suffix(".json")
 
 
-def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], manifest: dict) -> Path:
+def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], manifest: dict,
+         max_abs: float = MAX_PARAMETER) -> Path:
+    """Write ``tensors`` and the manifest; refused (nothing written) when a value is not finite
+    or beyond ``max_abs`` (an optimiser's moments pass ``inf``: only finiteness applies)."""
     from safetensors.torch import save_file
 
     path = Path(path)
+    check_finite(tensors, path, max_abs)
     t = {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else
              v.detach().contiguous().cpu()) for k, v in tensors.items()}
     with atomic_path(path, suffix=".safetensors") as tmp:
@@ -44,7 +67,8 @@ def saved_sha256(path: str | Path) -> str:
     return json.loads(manifest_path(path).read_text())["sha256"]
 
 
-def read(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
+def read(path: str | Path, max_abs: float = MAX_PARAMETER) -> tuple[dict[str, torch.Tensor],
+                                                                      dict]:
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
@@ -66,6 +90,11 @@ def read(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise XhapError(f"{path}: corrupt weights file: {exc}") from None
+    try:
+        check_finite(tensors, path, max_abs)
+    except XhapError as exc:             # the same check, worded for a file being read
+        raise XhapError(str(exc).replace("; nothing written", "; refusing to load it")) \
+            from None
     return tensors, manifest
 
 

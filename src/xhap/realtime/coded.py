@@ -65,9 +65,13 @@ def _replay(first, T, operator, predictor, restorer, window, heartbeat, arrived,
 
 
 def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: int,
-                  t0: float, slack_s: float = 2e-3) -> dict:
+                  t0: float, slack_s: float = 2e-3, peer=None, max_force_n: float = 100.0,
+                  tolerance_s: float = 0.02) -> dict:
     """The operator's 1 kHz loop over a coded stream: per tick, the packet of this tick if it
-    arrives by t0 + tick ms + slack, else the receiver's own estimate."""
+    arrives by t0 + tick ms + slack, else the receiver's own estimate. The raw stream's rules
+    (:class:`~xhap.realtime.teleop.Receiver`): a force not finite or beyond ``max_force_n`` is
+    malformed; only ``peer`` (default: the source of the first packet that fits the clock) is
+    heard; a packet more than ``tolerance_s`` ahead of its tick's time is inconsistent."""
     T, L = operator.shape[0], window
     arrived = np.zeros(T, bool)
     values = np.zeros((T, 3), np.float32)
@@ -75,7 +79,8 @@ def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: i
     keep = np.zeros(T, bool)
     shown = np.zeros((T, 3), np.float32)
     early: dict = {}
-    counts = {"datagrams": 0, "malformed": 0, "late": 0}
+    counts = {"datagrams": 0, "malformed": 0, "foreign": 0, "duplicate": 0,
+              "inconsistent": 0, "late": 0}
     rx = None
     for tick in range(T):
         deadline = t0 + tick * TICK_S + slack_s
@@ -85,7 +90,7 @@ def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: i
                 break
             sock.settimeout(max(deadline - now, 1e-6))
             try:
-                data, _ = sock.recvfrom(2048)
+                data, src = sock.recvfrom(2048)
             except (BlockingIOError, TimeoutError):
                 continue
             counts["datagrams"] += 1
@@ -94,10 +99,19 @@ def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: i
             except wire.BadPacket:
                 counts["malformed"] += 1
                 continue
-            if i < tick or i >= T:
+            if not all(abs(x) <= max_force_n for x in f):        # NaN compares false
+                counts["malformed"] += 1
+            elif peer is not None and src != peer:
+                counts["foreign"] += 1
+            elif i < tick or i >= T:
                 counts["late"] += 1
-                continue
-            early[i] = (p, ka, f)
+            elif i in early:
+                counts["duplicate"] += 1
+            elif time.monotonic() < t0 + i * TICK_S - tolerance_s:
+                counts["inconsistent"] += 1
+            else:
+                peer = src if peer is None else peer
+                early[i] = (p, ka, f)
         got = early.pop(tick, None)
         if got is not None:
             arrived[tick], packets[tick], keep[tick] = True, got[0], got[1]

@@ -91,7 +91,8 @@ class _Info(ctypes.Structure):
                 ("window", ctypes.c_int), ("n_params", ctypes.c_int64),
                 ("can_prepare", ctypes.c_int), ("bundle_version", ctypes.c_int),
                 ("version", ctypes.c_char_p), ("received", ctypes.c_uint64),
-                ("estimated", ctypes.c_uint64), ("zeros", ctypes.c_uint64)]
+                ("estimated", ctypes.c_uint64), ("zeros", ctypes.c_uint64),
+                ("rejected", ctypes.c_uint64), ("held", ctypes.c_uint64)]
 
 
 _lib = None
@@ -117,6 +118,8 @@ def library() -> ctypes.CDLL:
         lib.xhap_info.argtypes = [P, ctypes.POINTER(_Info)]
         lib.xhap_info.restype = I
         lib.xhap_version.restype = ctypes.c_char_p
+        lib.xhap_set_max_force.argtypes = [P, ctypes.c_double]
+        lib.xhap_set_max_force.restype = I
         _lib = lib
     return _lib
 
@@ -151,6 +154,10 @@ class CReceiver:
 
     def prepare_next(self) -> bool:
         return self._lib.xhap_prepare_next(self._h) == 1
+
+    def set_max_force(self, newtons: float) -> None:
+        if self._lib.xhap_set_max_force(self._h, float(newtons)):
+            raise XhapError(f"libxhap: max force must be > 0 and finite, got {newtons}")
 
     def reset(self) -> None:
         self._lib.xhap_reset(self._h)

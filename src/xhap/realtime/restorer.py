@@ -39,6 +39,9 @@ class Restorer:
         self._no = 0                 # operator states pushed so far
         self.filled = False
         self.received = self.estimated = self.zeros = 0
+        # forces handed in that were not finite (taken as lost), and estimates that were not
+        # finite (the last rendered force shown instead): a rendered force is always finite
+        self.rejected = self.nonfinite = 0
         self.can_speculate = hasattr(estimator, "prepare") and hasattr(estimator, "finish")
         self._prepared_for = -1      # the tick (operator states pushed before it) prepared for
         self._ticket = None          # the estimator's ticket of that prepare
@@ -64,9 +67,13 @@ class Restorer:
         return buf[start:start + self.L]
 
     def step(self, force, operator_state) -> np.ndarray:
-        """Render the force of this tick; ``force`` None means the packet is lost or late."""
+        """Render the force of this tick; ``force`` None means the packet is lost or late (a
+        force that is not finite is taken as lost). The result is always finite."""
         self._push(self._o, self._no, operator_state)
         self._no += 1
+        if force is not None and not np.isfinite(force).all():
+            self.rejected += 1
+            force = None
         if force is not None:
             out = np.array(force, np.float32)
             self._push(self._f, self._nf, out)
@@ -88,6 +95,9 @@ class Restorer:
             # a copy: the result is pushed into the ring buffer that the window views
             out = np.array(self.estimator.predict(win, ops)[0], np.float32)
             self.estimated += 1
+        if self.filled and not np.isfinite(out).all():      # hold the last rendered force
+            self.nonfinite += 1
+            out = self._f[(self._nf - 1) % self.L].copy()
         self._push(self._f, self._nf, out)
         self._nf += 1
         return out

@@ -18,65 +18,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import XhapError
 from ..metrics import restored_share
 from . import wire
+from .receive import TICK_S, Clock, Counters, Receiver
 from .restorer import Restorer
 
-TICK_S = 1e-3
-
-
-@dataclass
-class Counters:
-    datagrams: int = 0
-    malformed: int = 0
-    duplicate: int = 0
-    late: int = 0          # arrived after its tick's deadline
-    stale: int = 0         # sequence beyond the session, or far ahead of the tick
-    accepted: int = 0      # valid, new, in time (used at its tick)
-    pending: int = 0       # valid, early, still waiting for its tick when the run ended
-
-    def accounted(self) -> int:
-        return (self.malformed + self.duplicate + self.late + self.stale + self.accepted
-                + self.pending)
-
-
-class Receiver:
-    """Datagram bookkeeping of the operator side, independent of sockets (fuzz-tested)."""
-
-    def __init__(self, n_ticks: int, window: int = 10_000):
-        self.n, self.window = n_ticks, window
-        self.c = Counters()
-        self.seen = np.zeros(n_ticks, dtype=bool)
-        self.early: dict[int, tuple] = {}
-
-    def handle(self, data: bytes, tick: int) -> None:
-        """Account for one datagram received while the operator is at ``tick``."""
-        self.c.datagrams += 1
-        try:
-            seq, _ts, force = wire.decode(data)
-        except wire.BadPacket:
-            self.c.malformed += 1
-            return
-        if seq >= self.n or seq > tick + self.window:
-            self.c.stale += 1
-            return
-        if self.seen[seq]:
-            self.c.duplicate += 1
-            return
-        self.seen[seq] = True
-        if seq < tick:
-            self.c.late += 1
-            return
-        self.early[seq] = force
-        self.c.pending += 1
-
-    def take(self, tick: int):
-        """The force for ``tick`` if it arrived in time, else None."""
-        f = self.early.pop(tick, None)
-        if f is not None:
-            self.c.pending -= 1
-            self.c.accepted += 1
-        return f
+__all__ = ["TICK_S", "Clock", "Counters", "Receiver", "OperatorLog", "operate", "serve",
+           "emulate", "demo", "summary", "figures", "with_peer"]
 
 
 def _sleep_until(t: float) -> None:
@@ -132,14 +81,27 @@ class OperatorLog:
     rendered: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     latency_us: list = field(default_factory=list)
     counters: Counters = field(default_factory=Counters)
+    # ticks rendered more than LATE_TICK_S after their deadline (the loop fell behind),
+    # estimates that were not finite (the last rendered force held instead: what is rendered
+    # is always finite), and the times the clock followed a shifted stream
+    late_ticks: int = 0
+    nonfinite: int = 0
+    resyncs: int = 0
+
+
+LATE_TICK_S = 1e-3
 
 
 def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
             t0: float | None, slack_s: float = 2e-3, lead_s: float = 5e-4,
-            spin: bool = False) -> OperatorLog:
+            spin: bool = False, peer=None, max_force_n: float = 100.0,
+            sync_packets: int = 4, tolerance_s: float = 0.02, resync_s: float = 0.1,
+            sync_timeout_s: float = 30.0) -> OperatorLog:
     """Run the operator's 1 kHz loop over len(operator) ticks; tick i's deadline is
-    t0 + i ms + slack (the one-way budget). ``t0`` None: synchronise on the first valid
-    packet (its sequence number and arrival time fix the clock).
+    t0 + i ms + slack (the one-way budget). ``t0`` None: synchronise on a run of
+    ``sync_packets`` consistent packets of one source (:class:`Clock`); ``peer`` (HOST, PORT):
+    take packets only from it (default: the source the clock synchronised on, or with a given
+    ``t0`` the first whose timing fits). Forces beyond ``max_force_n`` are malformed.
 
     With a speculating estimator (``Restorer.can_speculate``), a packet still missing
     ``lead_s`` before its deadline triggers ``prepare_next``: a loss then costs only
@@ -147,28 +109,34 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
     which keeps the weights in cache (after a sleep the same call takes several times longer,
     see docs/realtime.md); it wants a core of its own, so it is off by default."""
     n = operator.shape[0]
-    rx = Receiver(n)
+    clock = Clock(t0, peer, sync_packets, tolerance_s, resync_s)
+    rx = Receiver(n, max_force_n=max_force_n, clock=clock)
     r = Restorer(estimator, window)
     lost = np.zeros(n, bool)
     estimated = np.zeros(n, bool)
     rendered = np.zeros((n, 3), np.float32)
     lat = []
-    if t0 is None:
-        sock.settimeout(30.0)
-        while t0 is None:
-            data, _ = sock.recvfrom(2048)
+    late_ticks = nonfinite = 0
+    if not clock.synced:
+        give_up = time.monotonic() + sync_timeout_s
+        while not clock.synced:
+            wait = give_up - time.monotonic()
+            if wait <= 0:
+                raise XhapError(f"no consistent stream of packets within {sync_timeout_s:g} s "
+                                f"({rx.c.datagrams} datagrams, {rx.c.malformed} malformed)")
+            sock.settimeout(wait)
             try:
-                seq = wire.decode(data)[0]
-                t0 = time.monotonic() - seq * TICK_S
-            except wire.BadPacket:
-                pass
-            rx.handle(data, 0)
+                data, src = sock.recvfrom(2048)
+            except TimeoutError:
+                continue
+            rx.handle(data, 0, src, time.monotonic())
     for tick in range(n):
-        deadline = t0 + tick * TICK_S + slack_s
         prepared = not r.can_speculate
-        # block in recv until the packet, the prepare time or the deadline (no polling)
+        # block in recv until the packet, the prepare time or the deadline (no polling); the
+        # deadline follows the clock, which a re-sync may move
         while tick not in rx.early:
             now = time.monotonic()
+            deadline = clock.t0 + tick * TICK_S + slack_s
             if now >= deadline:
                 break
             if not prepared and now >= deadline - lead_s:
@@ -181,29 +149,37 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
             else:
                 sock.settimeout(max(wake - now, 1e-6))
             try:
-                data, _ = sock.recvfrom(2048)
+                data, src = sock.recvfrom(2048)
             except (BlockingIOError, TimeoutError):
                 continue
-            rx.handle(data, tick)
+            rx.handle(data, tick, src, time.monotonic())
         f = rx.take(tick)
         if f is None:
             lost[tick] = True
             estimated[tick] = r.filled      # before the buffer fills a loss renders zero
             t = time.perf_counter_ns()
-            rendered[tick] = r.step(None, operator[tick])
+            out = r.step(None, operator[tick])
             lat.append((time.perf_counter_ns() - t) / 1e3)
         else:
-            rendered[tick] = r.step(f, operator[tick])
+            out = r.step(f, operator[tick])
+        if not np.isfinite(out).all():      # the Restorer guarantees it; counted, never shown
+            nonfinite += 1
+            out = rendered[tick - 1] if tick else np.zeros(3, np.float32)
+        rendered[tick] = out
+        if time.monotonic() > clock.t0 + tick * TICK_S + slack_s + LATE_TICK_S:
+            late_ticks += 1
     # drain what is still in flight so every datagram is accounted for
     sock.setblocking(False)
     end = time.monotonic() + 0.05
     while time.monotonic() < end:
         try:
-            data, _ = sock.recvfrom(2048)
-            rx.handle(data, n)
+            data, src = sock.recvfrom(2048)
+            rx.handle(data, n, src, time.monotonic())
         except BlockingIOError:
             time.sleep(1e-3)
-    return OperatorLog(lost, estimated, rendered, lat, rx.c)
+    rx.finish()
+    return OperatorLog(lost, estimated, rendered, lat, rx.c, late_ticks,
+                       nonfinite + r.nonfinite, clock.resyncs)
 
 
 def with_peer(arrays: dict, estimator, window: int, run):
@@ -296,6 +272,8 @@ def summary(log: OperatorLog, true_force: np.ndarray, threshold: float = 0.1) ->
             "restored": restored, "restoration_rate": restored_share(restored, lost),
             "effective_plr": (lost - restored) / n if n else 0.0,
             "late_packets": int(log.counters.late),
+            "late_ticks": int(log.late_ticks), "nonfinite_estimates": int(log.nonfinite),
+            "clock_resyncs": int(log.resyncs),
             "estimator_latency_p50_us": float(np.percentile(lat, 50)),
             "estimator_latency_p99_us": float(np.percentile(lat, 99)),
             "estimator_latency_p999_us": float(np.percentile(lat, 99.9)),

@@ -42,8 +42,8 @@ def run_operator(exe: Path, bundle: Path, trace_csv: Path, sock, t0: float, tick
         raise XhapError((r.stderr.strip().splitlines() or ["xhap-operator failed"])[-1])
     rows = np.loadtxt(r.stdout.splitlines(), delimiter=",", ndmin=2)
     info = json.loads(r.stderr.strip().splitlines()[-1])
-    c = Counters(**{k: int(info[k]) for k in ("datagrams", "malformed", "duplicate", "late",
-                                              "stale", "accepted")})
+    c = Counters(**{k: int(info[k]) for k in ("datagrams", "malformed", "foreign", "duplicate",
+                                              "inconsistent", "late", "stale", "accepted")})
     return OperatorLog(rows[:, 1].astype(bool), np.zeros(len(rows), bool),
                        rows[:, 2:5].astype(np.float32),
                        [ns / 1e3 for ns in info["lost_step_ns"]], c)

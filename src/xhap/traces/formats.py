@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_path, write_text
+from .bounds import DEFAULT, Bounds
 from .schema import Trace
 from .tables import TraceFileError, check_time, read_table
 
@@ -62,7 +63,7 @@ def _npz_bytes(path: Path) -> int:
         return 0
 
 
-def load_npz(path: str | Path) -> Trace:
+def load_npz(path: str | Path, bounds: Bounds = DEFAULT) -> Trace:
     from ..resources import require_memory
 
     path = Path(path)
@@ -95,12 +96,11 @@ def load_npz(path: str | Path) -> Trace:
         tr = Trace(t, *arrays, meta, contact)
     except ValueError as exc:
         raise TraceFileError(f"{path}: {exc}") from None
-    for name in ("pos", "vel", "force"):
-        a = getattr(tr, name)
-        if not np.isfinite(a).all():
-            row = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
-            raise TraceFileError(f"{path}: array '{name}' row {row}: non-finite value")
+    if not np.isfinite(tr.t).all():
+        row = int(np.flatnonzero(~np.isfinite(tr.t))[0])
+        raise TraceFileError(f"{path}: array 't' row {row}: non-finite value")
     check_time(path, tr.t, list(range(len(tr))), None)
+    bounds.check_trace(path, tr.t, tr.pos, tr.vel, tr.force)
     return tr
 
 
@@ -126,7 +126,8 @@ def is_project_csv(path: Path) -> bool:
         return False
 
 
-def load_csv(path: str | Path, expected_hz: float | None = None) -> Trace:
+def load_csv(path: str | Path, expected_hz: float | None = None,
+             bounds: Bounds = DEFAULT) -> Trace:
     path = Path(path)
     with open(path, encoding="utf-8-sig") as fh:
         first = fh.readline()
@@ -145,6 +146,8 @@ def load_csv(path: str | Path, expected_hz: float | None = None) -> Trace:
     idx = [header.index(c) for c in COLUMNS]
     t = data[:, idx[0]]
     check_time(path, t, lines, expected_hz)
+    bounds.check_trace(path, t, data[:, idx[1:4]], data[:, idx[4:7]], data[:, idx[7:10]], lines,
+                       [f"'{c}'" for c in COLUMNS[1:]])
     contact = data[:, header.index("contact")].astype(np.int8) if "contact" in header else None
     return Trace(t, data[:, idx[1:4]], data[:, idx[4:7]], data[:, idx[7:10]], meta, contact)
 

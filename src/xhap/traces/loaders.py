@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bounds import DEFAULT, Bounds
 from .formats import is_project_csv, load_csv, load_npz
 from .schema import Trace
 from .tables import TraceFileError, check_time, read_table
@@ -57,7 +58,8 @@ class Side:
     force: np.ndarray
 
 
-def read_kinaesthetic_side(path: str | Path, expected_hz: float = 1000.0) -> Side:
+def read_kinaesthetic_side(path: str | Path, expected_hz: float = 1000.0,
+                           bounds: Bounds = DEFAULT) -> Side:
     path = Path(path)
     header, data, lines = read_table(path)
     if header is None:                                  # fall back to the published order
@@ -82,10 +84,12 @@ def read_kinaesthetic_side(path: str | Path, expected_hz: float = 1000.0) -> Sid
     t = t_raw * scale
     check_time(path, t, lines, expected_hz)
 
-    def xyz(q):
-        return data[:, [cols[f"{q}_x"], cols[f"{q}_y"], cols[f"{q}_z"]]]
-
-    return Side(t, xyz("pos"), xyz("vel"), xyz("force"))
+    order = [cols[k] for k in KIN_ORDER[1:]]
+    names = [header[i] if header else k for i, k in zip(order, KIN_ORDER[1:])]
+    d = data[:, order]
+    bounds.check_trace(path, t, d[:, 0:3], d[:, 3:6], d[:, 6:9], lines,
+                       [f"'{n}'" for n in names])
+    return Side(t, d[:, 0:3], d[:, 3:6], d[:, 6:9])
 
 
 def _grid(t0: float, t1: float, rate: float) -> np.ndarray:
@@ -161,16 +165,18 @@ def _existing(p: Path) -> Path:
     return next(q for q in p.parent.iterdir() if q.name.lower() == p.name.lower())
 
 
-def load_kinaesthetic(path: str | Path, rate_hz: float = 1000.0, align: str = "xcorr") -> Trace:
+def load_kinaesthetic(path: str | Path, rate_hz: float = 1000.0, align: str = "xcorr",
+                      bounds: Bounds = DEFAULT) -> Trace:
     """Load a Kinaesthetic session: operator position/velocity from the Client side, force from
     the Server side, both on one ``rate_hz`` grid over the overlap on the client clock.
 
     ``align``: ``xcorr`` (timestamps refined by position cross-correlation, default) or
-    ``timestamps`` (trust the two clocks as they are).
+    ``timestamps`` (trust the two clocks as they are). ``bounds``: the physical bounds each
+    side's arrays are checked against (:mod:`.bounds`).
     """
     cpath, spath = kinaesthetic_pair(path)
-    client = read_kinaesthetic_side(cpath, rate_hz)
-    server = read_kinaesthetic_side(spath, rate_hz)
+    client = read_kinaesthetic_side(cpath, rate_hz, bounds)
+    server = read_kinaesthetic_side(spath, rate_hz, bounds)
     offset = estimate_offset(client, server, rate_hz) if align == "xcorr" else 0.0
     t0 = max(client.t[0], server.t[0] - offset)
     t1 = min(client.t[-1], server.t[-1] - offset)
@@ -201,7 +207,7 @@ def is_tum(path: Path) -> bool:
     return False
 
 
-def load_tum(path: str | Path, rate_hz: float = 1000.0) -> Trace:
+def load_tum(path: str | Path, rate_hz: float = 1000.0, bounds: Bounds = DEFAULT) -> Trace:
     path = Path(path)
     header, data, lines = read_table(path)
     if header is None:
@@ -224,26 +230,29 @@ def load_tum(path: str | Path, rate_hz: float = 1000.0) -> Trace:
         if data.shape[0] < 2:
             raise TraceFileError(f"{path}: fewer than 2 samples")
     d = data[:, idx]
+    bounds.check_trace(path, t, d[:, 0:3], d[:, 3:6], d[:, 6:9], lines,
+                       [f"'{header[i]}'" for i in idx])
     meta = {"source": "tum", "file": str(path), "rate_hz": rate_hz,
             "activity": path.stem}
     return Trace(t, d[:, 0:3], d[:, 3:6], d[:, 6:9], meta)
 
 
-def load_any(path: str | Path, rate_hz: float = 1000.0) -> Trace:
-    """A project NPZ/CSV, a TUM-style file, or a Kinaesthetic session (either CSV or folder)."""
+def load_any(path: str | Path, rate_hz: float = 1000.0, bounds: Bounds = DEFAULT) -> Trace:
+    """A project NPZ/CSV, a TUM-style file, or a Kinaesthetic session (either CSV or folder),
+    its arrays checked against ``bounds``."""
     path = Path(path)
     if not path.exists():
         raise TraceFileError(f"{path}: no such file or folder")
     if path.is_dir():
-        return load_kinaesthetic(path, rate_hz)
+        return load_kinaesthetic(path, rate_hz, bounds=bounds)
     low = path.name.lower()
     if path.suffix.lower() == ".npz":
-        return load_npz(path)
+        return load_npz(path, bounds)
     if low.endswith("client.csv") or low.endswith("server.csv"):
-        return load_kinaesthetic(path, rate_hz)
+        return load_kinaesthetic(path, rate_hz, bounds=bounds)
     if is_project_csv(path):
-        return load_csv(path, rate_hz)
+        return load_csv(path, rate_hz, bounds)
     if is_tum(path):
-        return load_tum(path, rate_hz)
+        return load_tum(path, rate_hz, bounds)
     raise TraceFileError(f"{path}: not a recognised trace (xhap CSV/NPZ, TUM MP/MV/SF columns, "
                          f"or a Kinaesthetic *Client.csv/*Server.csv pair)")

@@ -202,7 +202,8 @@ def check_time(path, t: np.ndarray, lines: list[int], expected_hz: float | None,
     if bad.size:
         k = int(bad[0]) + 1
         what = "duplicate" if dt[bad[0]] == 0 else "decreasing"
-        raise TraceFileError(f"{path}:{lines[k]}: {what} timestamp {t[k]!r} after {t[k - 1]!r}")
+        raise TraceFileError(f"{path}:{lines[k]}: {what} timestamp {float(t[k])!r} after "
+                             f"{float(t[k - 1])!r}")
     rate = 1.0 / float(np.median(dt))
     if expected_hz is not None and abs(rate - expected_hz) > tolerance * expected_hz:
         raise TraceFileError(f"{path}: sample rate {rate:.1f} Hz is far from the expected "

@@ -76,11 +76,11 @@ def _save_optim(path: Path, opt: torch.optim.Optimizer) -> None:
                 tensors[f"{pid}.{k}"] = v
             else:
                 scalars["state"].setdefault(str(pid), {})[k] = float(v)
-    W.save(path, tensors, {"optimizer": scalars})
+    W.save(path, tensors, {"optimizer": scalars}, max_abs=float("inf"))   # Adam's moments
 
 
 def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
-    tensors, manifest = W.read(path)
+    tensors, manifest = W.read(path, max_abs=float("inf"))
     sc = manifest["optimizer"]
     state = {}
     for pid, st in sc["state"].items():

@@ -47,15 +47,20 @@ def check_out(out: str | Path, names, force: bool = False, resume: bool = False)
     for n in names:
         learned = get(n).kind == "learned"
         work, done = out / f"{n}.partial", out / n
+        # a training stopped before its first checkpoint left nothing to continue: both
+        # messages below say so (the folder is discarded by the next run without --resume)
+        bare = learned and work.exists() and not (work / "last.safetensors").is_file()
         if resume:                  # a fitted model is fitted again (the same result)
             if learned and not ((work / "last.safetensors").is_file()
                                 or (done / "last.safetensors").is_file()):
-                raise XhapError(f"{out}: nothing to resume for {n} (no {n}.partial/ or {n}/ "
-                                f"with last.safetensors)")
+                why = (f"{n}.partial/ holds no checkpoint (stopped before its first epoch "
+                       f"ended); run without --resume to start over") if bare else \
+                    f"no {n}.partial/ or {n}/ with last.safetensors"
+                raise XhapError(f"{out}: nothing to resume for {n}: {why}")
             continue
         if force:
             continue
-        if learned and work.exists():
+        if learned and work.exists() and not bare:
             raise XhapError(f"{work}: an interrupted training of {n} is there (--resume "
                             f"continues it, --force starts over)")
         if (out / f"{n}.safetensors").exists() or (learned and done.exists()):

@@ -3,11 +3,13 @@
  * xhap.codec.stream.CodedReceiver as the UDP demo's operator runs it). */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "xhap_internal.h"
 
@@ -39,12 +41,21 @@ static const char *errtext(int e, char *buf, size_t n) {
 static int read_file(const char *path, unsigned char **out, size_t *size, xhap_error *err) {
     if (!path) return xb_fail(err, XHAP_E_ARG, "bundle path is NULL");
     char why[128];
-    FILE *fh = fopen(path, "rb");
-    if (!fh) return xb_fail(err, XHAP_E_IO, "%s: %s", path, errtext(errno, why, sizeof why));
+    /* O_NONBLOCK: opening a FIFO (or a device) for reading must not wait for a writer; the
+     * descriptor is checked to be a regular file before a byte is read */
+    const int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) return xb_fail(err, XHAP_E_IO, "%s: %s", path, errtext(errno, why, sizeof why));
     struct stat st;
-    if (fstat(fileno(fh), &st) || !S_ISREG(st.st_mode)) { /* no FIFO, device or folder */
-        fclose(fh);
+    if (fstat(fd, &st) || !S_ISREG(st.st_mode)) { /* no FIFO, device or folder */
+        close(fd);
         return xb_fail(err, XHAP_E_IO, "%s: not a regular file", path);
+    }
+    const int fl = fcntl(fd, F_GETFL);
+    FILE *fh = fl < 0 || fcntl(fd, F_SETFL, fl & ~O_NONBLOCK) ? NULL : fdopen(fd, "rb");
+    if (!fh) {
+        const int e = errno;
+        close(fd);
+        return xb_fail(err, XHAP_E_IO, "%s: %s", path, errtext(e, why, sizeof why));
     }
     if ((uintmax_t)st.st_size > XB_MAX_BYTES) { /* refused before anything is read */
         fclose(fh);
@@ -116,15 +127,25 @@ struct xhap_receiver {
     uint64_t nf, no;            /* forces / operator states pushed so far */
     int filled;
     uint64_t received, estimated, zeros;
+    uint64_t rejected, held;    /* forces not physical (taken as lost); estimates not finite */
+    double max_force;           /* |force| above this on an axis is not physical (N) */
     int prepared;               /* prepare_next ran for the tick after `prepared_for` pushes */
     uint64_t prepared_for, prepared_ticket;
 };
+
+/* every axis finite and within `limit` (NaN compares false) */
+static int physical(const double *x, double limit) {
+    for (int c = 0; c < 3; c++)
+        if (!(fabs(x[c]) <= limit)) return 0;
+    return 1;
+}
 
 static xhap_receiver *receiver_new(xm_model *m, xhap_error *err) {
     xhap_receiver *r = calloc(1, sizeof *r);
     if (r) {
         r->m = *m;
         r->L = m->window;
+        r->max_force = XHAP_MAX_FORCE_N;
         r->f = calloc((size_t)6 * r->L, sizeof(float));
         r->o = calloc((size_t)12 * r->L, sizeof(float));
     }
@@ -170,12 +191,22 @@ int xhap_reset(xhap_receiver *r) {
     memset(r->o, 0, (size_t)12 * r->L * sizeof(float));
     r->nf = r->no = 0;
     r->filled = r->prepared = 0;
-    r->received = r->estimated = r->zeros = 0;
+    r->received = r->estimated = r->zeros = r->rejected = r->held = 0;
+    return 0;
+}
+
+int xhap_set_max_force(xhap_receiver *r, double newtons) {
+    if (!r || !(newtons > 0) || !isfinite(newtons)) return XHAP_E_ARG;
+    r->max_force = newtons;
     return 0;
 }
 
 int xhap_step(xhap_receiver *r, const double force[3], const double op[6], double out[3]) {
-    if (!r || !op || !out || !finite(op, 6) || (force && !finite(force, 3))) return XHAP_E_ARG;
+    if (!r || !op || !out || !finite(op, 6)) return XHAP_E_ARG;
+    if (force && !physical(force, r->max_force)) { /* from the network: never rendered */
+        force = NULL;
+        r->rejected++;
+    }
     const int L = r->L;
     float o[6], y[3];
     for (int c = 0; c < 6; c++) o[c] = (float)op[c];
@@ -196,6 +227,10 @@ int xhap_step(xhap_receiver *r, const double force[3], const double op[6], doubl
         } else {
             xm_predict(&r->m, window(r->f, r->nf, L, 3), window(r->o, r->no, L, 6), y);
             r->estimated++;
+        }
+        if (r->filled && !(isfinite(y[0]) && isfinite(y[1]) && isfinite(y[2]))) {
+            memcpy(y, r->f + 3 * ((r->nf - 1) % (uint64_t)L), sizeof y); /* hold the last */
+            r->held++;
         }
         push(r->f, r->nf++, L, 3, y); /* autoregressive: the estimate joins the window */
     }
@@ -234,6 +269,7 @@ int xhap_info(const xhap_receiver *r, xhap_info_t *info) {
     info->bundle_version = XHAP_BUNDLE_VERSION;
     info->version = XHAP_VERSION;
     info->received = r->received, info->estimated = r->estimated, info->zeros = r->zeros;
+    info->rejected = r->rejected, info->held = r->held;
     return 0;
 }
 
@@ -316,7 +352,9 @@ static void estimate(xm_model *m, float *hist, float *ops, float *out) {
 
 int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6], double out[3],
                       int *flags) {
-    if (!d || !op || !out || !finite(op, 6) || (p && !finite(p->force, 3))) return XHAP_E_ARG;
+    if (!d || !op || !out || !finite(op, 6)) return XHAP_E_ARG;
+    const int rejected = p && !physical(p->force, XHAP_MAX_FORCE_N);
+    if (rejected) p = NULL; /* a force that is not physical never reaches the display */
     const int L = d->L;
     const int64_t t = (int64_t)d->t;
     float o[6], value[3] = {0, 0, 0}, shown[3];
@@ -349,6 +387,6 @@ int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6],
     push(d->hist, d->t, L, 3, shown);
     d->t++;
     for (int c = 0; c < 3; c++) out[c] = shown[c];
-    if (flags) *flags = detected | (d->knows && t >= L) << 1;
+    if (flags) *flags = detected | (d->knows && t >= L) << 1 | rejected << 2;
     return 0;
 }

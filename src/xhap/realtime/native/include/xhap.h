@@ -43,9 +43,9 @@ extern "C" {
 #endif
 
 #define XHAP_VERSION_MAJOR 0
-#define XHAP_VERSION_MINOR 1
+#define XHAP_VERSION_MINOR 2
 #define XHAP_VERSION_PATCH 0
-#define XHAP_VERSION "0.1.0"
+#define XHAP_VERSION "0.2.0"
 #define XHAP_BUNDLE_VERSION 1 /* the bundle format this library reads */
 
 #if defined(__GNUC__)
@@ -83,7 +83,14 @@ typedef struct {
     int bundle_version;
     const char *version;     /* the library's, XHAP_VERSION */
     uint64_t received, estimated, zeros; /* ticks so far of each kind */
+    uint64_t rejected;       /* forces handed in that were not finite or beyond the limit
+                                (xhap_set_max_force): taken as lost, never rendered */
+    uint64_t held;           /* estimates that were not finite: the last force held instead */
 } xhap_info_t;
+
+/* The default physical bound on a force handed to xhap_step / xhap_decoder_step (N per axis;
+ * xhap's data.max_force_n, docs/data.md "Physical bounds"). */
+#define XHAP_MAX_FORCE_N 100.0
 
 /* Open a receiver from a bundle file / from bundle bytes in memory (copied; the caller may
  * free them after the call). NULL on failure, with *err filled (err may be NULL). */
@@ -93,9 +100,12 @@ XHAP_API void xhap_close(xhap_receiver *r); /* NULL is fine */
 
 /* One tick: force [3] in N, or NULL when this tick's packet is missing or late;
  * operator_state [6] (position m, velocity m/s), never NULL. Writes the force to render into
- * force_out [3]. Returns 0, or XHAP_E_ARG (NULL pointer, non-finite input): then nothing
- * changes and the tick is not consumed, so the caller should call again with a valid operator
- * state (e.g. the previous one) to keep the receiver in step with the packet clock. */
+ * force_out [3], always finite. A force that is not finite or beyond the receiver's bound
+ * (XHAP_MAX_FORCE_N, xhap_set_max_force) is taken as lost and counted (info.rejected): what
+ * came over a network is never rendered unchecked. Returns 0, or XHAP_E_ARG (NULL pointer,
+ * non-finite operator state): then nothing changes and the tick is not consumed, so the caller
+ * should call again with a valid operator state (e.g. the previous one) to keep the receiver
+ * in step with the packet clock. */
 XHAP_API int xhap_step(xhap_receiver *r, const double force[3], const double operator_state[6],
                        double force_out[3]);
 
@@ -111,6 +121,10 @@ XHAP_API int xhap_prepare_next(xhap_receiver *r);
 XHAP_API int xhap_reset(xhap_receiver *r);
 
 XHAP_API int xhap_info(const xhap_receiver *r, xhap_info_t *info);
+
+/* The bound on |force| per axis above which xhap_step takes a force as lost (N, > 0, finite;
+ * default XHAP_MAX_FORCE_N). Returns 0 or XHAP_E_ARG. */
+XHAP_API int xhap_set_max_force(xhap_receiver *r, double newtons);
 
 /* The model's estimate for one window, without the receiver's state: force [L][3] (t-L .. t-1),
  * operator [L][6] (t-L+1 .. t), row-major, L = the bundle's window. Invalidates a prepared
@@ -144,7 +158,8 @@ XHAP_API xhap_decoder *xhap_decoder_open(const char *predictor_bundle,
                                          xhap_error *err);
 XHAP_API void xhap_decoder_close(xhap_decoder *d);
 /* packet: this tick's arrival, or NULL. Returns 0 and the displayed force; with a non-NULL
- * `flags`, bit 0: a loss was detected at this tick, bit 1: the restorer's estimate is shown. */
+ * `flags`, bit 0: a loss was detected at this tick, bit 1: the restorer's estimate is shown,
+ * bit 2: the packet's force was not finite or beyond XHAP_MAX_FORCE_N and was taken as lost. */
 XHAP_API int xhap_decoder_step(xhap_decoder *d, const xhap_packet *packet,
                                const double operator_state[6], double force_out[3], int *flags);
 XHAP_API int xhap_decoder_reset(xhap_decoder *d);
