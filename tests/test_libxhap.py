@@ -120,6 +120,31 @@ def test_ctypes_receiver_counters_reset_and_bad_input(session, tmp_path):
 
 @pytest.mark.slow
 @needs_cc
+def test_open_refuses_special_files_without_blocking(tmp_path):
+    """A FIFO, a folder and a device are refused at once (opening a FIFO for reading waits for
+    a writer: the type is checked on a descriptor opened without blocking)."""
+    import os
+    import threading
+
+    fifo = tmp_path / "fifo.bundle"
+    os.mkfifo(fifo)
+    for path in (fifo, tmp_path, "/dev/zero"):
+        res = {}
+
+        def open_it(p=path, res=res):
+            try:
+                libxhap.CReceiver(p)
+            except XhapError as exc:
+                res["error"] = str(exc)
+
+        th = threading.Thread(target=open_it, daemon=True)
+        th.start()
+        th.join(10)
+        assert not th.is_alive(), f"xhap_open blocked on {path}"
+        assert "not a regular file" in res["error"], res
+
+
+@needs_cc
 def test_decoder_equals_coded_receiver(session, tmp_path):
     """The coded stream's decoder displays what xhap.codec's receiver displays, tick by tick,
     for plain deadband and for predictive coding with another restorer, under losses."""

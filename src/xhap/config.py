@@ -26,6 +26,7 @@ from .config_link import (  # noqa: F401  (the link sections, re-exported)
     LinkConfig,
     LossConfig,
     SearchConfig,
+    TeleopConfig,
     parse_mcs,
 )
 from .configschema import bounds as _range
@@ -327,6 +328,7 @@ class Config:
     restoration: RestorationConfig = field(default_factory=RestorationConfig)
     codec: CodecConfig = field(default_factory=CodecConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    teleop: TeleopConfig = field(default_factory=TeleopConfig)
     compute: ComputeConfig = field(default_factory=ComputeConfig)
 
     def replace(self, **changes) -> Config:

@@ -1,5 +1,6 @@
 """The link sections of the configuration: ``[link]`` (with ``[link.fec]`` and ``[link.loss]``),
-``[search]`` and ``[coverage]`` (paper Sec. III and VI-A, Table III defaults).
+``[search]`` and ``[coverage]`` (paper Sec. III and VI-A, Table III defaults), and the link's
+receiving end, ``[teleop]`` (the operator's packet clock).
 
 Component names (``link.snr_process``, ``link.fec.model``, ``link.loss.model``) are checked
 against their registries (:mod:`xhap.link.components`) where a config enters a command, so a
@@ -134,3 +135,19 @@ def parse_mcs(item: str, key: str = "mcs") -> tuple[str, float]:
     if not 0.0 < r <= 1.0:
         raise ConfigError(key, f"code rate must be in (0, 1], got {r!r}")
     return mcs, r
+
+
+@dataclass(frozen=True)
+class TeleopConfig:
+    """The operator side of ``xhap teleop`` (:mod:`xhap.realtime.receive`): how its clock is
+    fixed from the packets and when a packet's timing is not believed. A force beyond
+    ``data.max_force_n`` on an axis is malformed, like one that is not finite."""
+
+    # consecutive paced packets of one source whose offsets agree: the clock and the peer
+    sync_packets: int = field(default=4, metadata=_range(2, 1000))
+    # a packet more than this earlier than its tick's time is inconsistent (never used)
+    clock_tolerance_ms: float = field(default=20.0, metadata=_range(0.0, 1e4, lo_open=True))
+    # the clock follows the stream only after it has disagreed this long
+    resync_ms: float = field(default=100.0, metadata=_range(0.0, 1e6))
+    # HOST:PORT of the only source heard; empty: the source the clock synchronised on
+    peer: str = ""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import sys
 
 from ..errors import XhapError
@@ -28,13 +29,25 @@ def _addr(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", n
 
 
+def _resolve(text: str) -> tuple[str, int]:
+    """HOST:PORT as the socket layer reports a source (an IPv4 address and a port)."""
+    host, port = _addr(text)
+    try:
+        return socket.gethostbyname(host), port
+    except OSError:
+        raise XhapError(f"cannot resolve the host of {text!r}") from None
+
+
 def _precheck(args) -> None:
     """Every argument that can be checked without data, before any is loaded or simulated:
     the addresses, the model's name, its backend, its weights folder, the C backend's models
     and its raw stream."""
-    for name in ("to", "listen"):
+    for name in ("to", "listen", "peer"):
         if getattr(args, name, None):
             _addr(getattr(args, name))
+    peer = config_from(args).teleop.peer
+    if peer:
+        _addr(peer)
     if getattr(args, "backend", "auto") == "c" and hasattr(args, "codec") and config_from(
             args, **{"codec.model": args.codec}).codec.model != "none":
         raise XhapError("--backend c runs the raw stream's operator; the coded demo's "
@@ -181,6 +194,9 @@ def register(sub) -> None:
     p.set_defaults(func=run_emulate)
     p = tsub.add_parser("operator", help="operator: receive on --listen, restore, log")
     p.add_argument("--listen", required=True, metavar="HOST:PORT")
+    p.add_argument("--peer", metavar="HOST:PORT",
+                   help="hear only this source (teleop.peer; default: the source the clock "
+                        "synchronises on)")
     p.add_argument("--model", default="xhap")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
     _backend_arg(p)
@@ -228,7 +244,6 @@ def run_serve(args) -> int:
 
 
 def run_emulate(args) -> int:
-    import socket
     import threading
 
     from ..realtime.teleop import emulate
@@ -247,18 +262,21 @@ def run_emulate(args) -> int:
 
 
 def run_operator(args) -> int:
-    import socket
-
     from ..realtime.teleop import operate, summary
 
     _precheck(args)
     ds = None if args.trace else _dataset(args)
     est, backend = _estimator(args, ds)  # first: a missing backend fails before any work
     tr = _trace(args, ds)
+    cfg = config_from(args)
+    t = cfg.teleop
+    peer = args.peer or t.peer
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(_addr(args.listen))
     log = operate(s, tr.operator.astype("float32"), est, _window(args, est), None,
-                  spin=args.spin)
+                  spin=args.spin, peer=_resolve(peer) if peer else None,
+                  max_force_n=cfg.data.max_force_n, sync_packets=t.sync_packets,
+                  tolerance_s=t.clock_tolerance_ms / 1e3, resync_s=t.resync_ms / 1e3)
     out = {"backend": backend, **summary(log, tr.force, args.threshold)}
     emit(args, out, [(k, v) for k, v in out.items() if k != "datagrams"]
          + list(out["datagrams"].items()))

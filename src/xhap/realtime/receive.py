@@ -42,52 +42,69 @@ class Clock:
     """The operator's estimate of the sender's time origin: sequence number i is due at
     ``t0 + i`` ms (local monotonic clock, the one-way delay included).
 
-    Without a given ``t0`` it is fixed from ``run`` consecutive valid packets of one source
-    whose offsets (arrival - i ms) agree within ``tolerance_s`` (their median); that source is
-    then the peer. A single packet never moves it: a packet whose offset differs from ``t0`` by
-    more than the tolerance is inconsistent, and only when every packet of the peer has
-    disagreed for ``resync_s`` (at least ``run`` of them, agreeing among themselves) does the
-    clock follow them (a changed route or a restarted sender's clock, not a forged burst).
+    Without a given ``t0`` it is fixed from a run of ``run`` consecutive valid packets of one
+    source that arrive paced like the stream (arrival spacing at least half the sequence
+    spacing: not a burst of a sender catching up) and whose offsets (arrival - i ms) agree
+    within ``tolerance_s``: their median. That source is then the peer. A single packet never
+    moves it: a packet more than the tolerance *earlier* than its time is inconsistent (never
+    used: a forged far-future packet would otherwise take a real one's tick), one more than the
+    tolerance later is simply late. Only when every packet of the peer has disagreed for
+    ``resync_s`` (a paced run agreeing among themselves) does the clock follow them: a changed
+    route or a restarted sender's clock, not a forged burst.
     """
 
     def __init__(self, t0: float | None = None, peer=None, run: int = 4,
                  tolerance_s: float = 0.02, resync_s: float = 0.1):
-        if run < 1 or not tolerance_s > 0 or resync_s < 0:
-            raise ValueError("Clock needs run >= 1, tolerance_s > 0, resync_s >= 0")
+        if run < 2 or not tolerance_s > 0 or resync_s < 0:
+            raise ValueError("Clock needs run >= 2, tolerance_s > 0, resync_s >= 0")
         self.t0, self.peer = t0, peer
         self.run, self.tol, self.resync_s = run, tolerance_s, resync_s
         self.resyncs = 0
-        self._disagree: list[tuple[float, float]] = []     # (arrival, offset) since agreement
+        self._disagree: list[tuple[int, float]] = []       # (seq, arrival) since agreement
 
     @property
     def synced(self) -> bool:
         return self.t0 is not None
 
-    def sync(self, offsets, source) -> bool:
-        """Fix the clock from candidate offsets of ``source`` if they agree; True if fixed."""
-        if len(offsets) >= self.run and max(offsets) - min(offsets) <= self.tol:
-            self.t0 = float(np.median(offsets))
-            if self.peer is None:
-                self.peer = source
-            return True
-        return False
+    def _fits(self, samples) -> float | None:
+        """The median offset of (seq, arrival) samples that agree and are paced, else None."""
+        if len(samples) < self.run:
+            return None
+        offs = [a - q * TICK_S for q, a in samples]
+        (q0, a0), (q1, a1) = min(samples), max(samples)
+        if max(offs) - min(offs) > self.tol or a1 - a0 < 0.5 * (q1 - q0) * TICK_S:
+            return None
+        return float(np.median(offs))
 
-    def agrees(self, seq: int, arrival: float) -> bool:
-        """Whether a packet of the peer fits the clock; tracks disagreement for a re-sync."""
+    def sync(self, samples, source) -> bool:
+        """Fix the clock from (seq, arrival) samples of ``source`` if they fit; True if fixed."""
+        t0 = self._fits(samples)
+        if t0 is None:
+            return False
+        self.t0 = t0
+        if self.peer is None:
+            self.peer = source
+        return True
+
+    def judge(self, seq: int, arrival: float) -> int:
+        """-1: the packet of the peer is too early for the clock (inconsistent), 0: it fits,
+        1: later than the tolerance (late). Tracks disagreement for a re-sync."""
         off = arrival - seq * TICK_S
         if abs(off - self.t0) <= self.tol:
             self._disagree.clear()
-            return True
+            return 0
         d = self._disagree
-        d.append((arrival, off))
-        offs = [o for _, o in d]
+        d.append((seq, arrival))
+        if len(d) > 100_000:                     # bounded (a stream disagreeing for minutes)
+            del d[:50_000]
+        offs = [a - q * TICK_S for q, a in d]
         if max(offs) - min(offs) > self.tol:     # they disagree among themselves too: restart
-            d[:] = [(arrival, off)]
-        elif len(d) >= self.run and arrival - d[0][0] >= self.resync_s:
-            self.t0 = float(np.median(offs))
+            d[:] = [(seq, arrival)]
+        elif arrival - d[0][1] >= self.resync_s and (t0 := self._fits(d)) is not None:
+            self.t0 = t0
             self.resyncs += 1
             d.clear()
-        return False
+        return -1 if off < self.t0 - self.tol else 1
 
 
 class Receiver:
@@ -143,7 +160,7 @@ class Receiver:
         if self.seen[seq]:
             self.c.duplicate += 1
             return
-        if clk is not None and arrival is not None and not clk.agrees(seq, arrival):
+        if clk is not None and arrival is not None and clk.judge(seq, arrival) < 0:
             self.c.inconsistent += 1
             return
         if clk is not None and clk.peer is None:
@@ -162,7 +179,7 @@ class Receiver:
         if len(q) > self.clock.run:
             q.pop(0)
             self.c.unsynced += 1
-        if not self.clock.sync([a - s * TICK_S for s, a, _ in q], source):
+        if not self.clock.sync([(s, a) for s, a, _ in q], source):
             return
         for src, held in self._waiting.items():
             for s, a, f in held:
