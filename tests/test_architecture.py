@@ -61,7 +61,8 @@ LAYERS = [
      "xhap.metrics", "xhap.score_cache"),
     ("xhap.traces",), ("xhap.windows", "xhap.features"), ("xhap.datasets",),
     ("xhap.estimators",), ("xhap.training", "xhap.evaluation"), ("xhap.restoration",),
-    ("xhap.link", "xhap.coverage"), ("xhap.codec",), ("xhap.realtime",), ("xhap.report",),
+    ("xhap.link", "xhap.coverage"), ("xhap.codec",), ("xhap.realtime",), ("xhap.loop",),
+    ("xhap.report",),
     ("xhap.experiments",), ("xhap.reproduce",), ("xhap.cli", "xhap.__main__"),
 ]
 
@@ -118,7 +119,7 @@ def test_function_level_imports_are_counted():
     """Function-level imports of the package's own modules are for import cost (torch,
     scipy, matplotlib behind a command that may not need them); the count is kept in sight
     so that a new one is a decision, not a habit (raise LIMIT in the same commit)."""
-    LIMIT = 138   # +2: the CLI checks its arguments before it loads data (teleop, evaluate)
+    LIMIT = 142   # +4: `xhap loop run` loads torch-backed receivers and the loop only when run
     n = sum(len(local) for _, local in _graph().values())
     assert n <= LIMIT, f"{n} function-level imports of package modules (limit {LIMIT})"
 

@@ -17,6 +17,7 @@ from . import (
     coverage_cmd,
     data_cmd,
     link_cmd,
+    loop_cmd,
     model_cmd,
     realtime_cmd,
     reproduce_cmd,
@@ -25,7 +26,7 @@ from . import (
 from .common import Parser, fail
 
 COMMANDS = [reproduce_cmd, data_cmd, model_cmd, link_cmd, coverage_cmd, realtime_cmd,
-            teleop_cmd, codec_cmd, config_cmd]
+            teleop_cmd, loop_cmd, codec_cmd, config_cmd]
 
 
 def build_parser() -> Parser:

@@ -54,19 +54,20 @@ def base_params(duration_s: float) -> SimParams:
     return dataclasses.replace(SimParams(), duration_s=duration_s, start_s=start, stop_s=stop)
 
 
-def _one(args) -> Trace:
+def _one(args, channel=None) -> Trace:
     """One simulated session: (activity, repetition, seed, duration_s[, world, device,
-    profile])."""
+    profile]); ``channel``: the link between the two sides (:mod:`xhap.loop`; None: the
+    perfect link the built-in sessions are simulated over)."""
     activity, rep, seed, duration, *rest = args
     world, device, profile = (rest + ["robot", "omni", "stiff-contact"][len(rest):])[:3]
     params = sample_params(rng_for(seed, "params", activity, rep), base_params(duration))
     if world == "virtual":
         from .virtual import simulate_virtual
 
-        return simulate_virtual(activity, rep, seed, params, device, profile)
+        return simulate_virtual(activity, rep, seed, params, device, profile, channel=channel)
     from .simulator import simulate
 
-    return simulate(activity, rep, seed, params)
+    return simulate(activity, rep, seed, params, channel=channel)
 
 
 def session_name(activity: str, rep: int) -> str:

@@ -268,12 +268,16 @@ def _felt(force: np.ndarray, i: int, d: int, enabled: bool, fmax: float):
 
 
 def run_loop(p: SimParams, human: Human, sense: Sense, device: _Device, tremor, t_on: float,
-             t_off: float, d: int, box_x, environment):
+             t_off: float, d: int, box_x, environment, channel=None):
     """The 1 kHz loop both worlds share. Per sample: the operator feels the force of d samples
     ago (saturated), the human's plan advances, the device moves and is measured, and
     ``environment(i, t, q, v, enabled, force_i)`` answers the command of d samples ago by
     writing the recorded force into ``force_i`` and returning the contact flag; ``box_x()``
-    is where the human sees the box. Returns (pos, vel, force [n, 3], contact [n])."""
+    is where the human sees the box. Returns (pos, vel, force [n, 3], contact [n]).
+
+    ``channel`` (:mod:`xhap.loop`) replaces the perfect link between the two sides: per sample
+    ``channel.felt(i, force, pos, vel, enabled)`` gives what the operator feels and
+    ``channel.command(i, pos, vel, force)`` the (position, velocity) the far side acts on."""
     n, dt = p.n, p.dt
     plan = human.run()
     pos, vel, force = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
@@ -281,20 +285,27 @@ def run_loop(p: SimParams, human: Human, sense: Sense, device: _Device, tremor, 
     for i in range(n):
         t = i * dt
         enabled = t_on <= t < t_off
-        felt = _felt(force, i, d, enabled, p.device_max_force_n)
+        felt = _felt(force, i, d, enabled, p.device_max_force_n) if channel is None else \
+            channel.felt(i, force, pos, vel, enabled)
         sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, box_x()
         next(plan)
         device.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
-        k = i - d if i >= d else 0          # the far side acts on the command d samples ago
-        contact[i] = environment(i, t, pos[k], vel[k], enabled, force[i])
+        if channel is None:
+            k = i - d if i >= d else 0      # the far side acts on the command d samples ago
+            q, v = pos[k], vel[k]
+        else:
+            q, v = channel.command(i, pos, vel, force)
+        contact[i] = environment(i, t, q, v, enabled, force[i])
     return pos, vel, force, contact
 
 
 def simulate(activity: str, repetition: int = 0, seed: int = 2025,
-             params: SimParams | None = None) -> Trace:
+             params: SimParams | None = None, channel=None) -> Trace:
     """Simulate one session. The same (activity, repetition, seed, params) gives the same trace.
 
-    If ``params`` is None, per-session values are drawn from ``params.RANGES``.
+    If ``params`` is None, per-session values are drawn from ``params.RANGES``. ``channel``:
+    a factory ``(params, d) -> channel`` of the link between the two sides (:func:`run_loop`;
+    None: the perfect link of d samples each way).
     """
     if activity not in ACTIVITIES:
         raise ValueError(f"unknown activity {activity!r} (known: {', '.join(ACTIVITIES)})")
@@ -319,7 +330,8 @@ def simulate(activity: str, repetition: int = 0, seed: int = 2025,
         return sensor.read(i, t, c, remote, t_on, t_off, off_step, force_i)
 
     pos, vel, force, contact = run_loop(p, human, sense, device, tremor, t_on, t_off, d,
-                                        lambda: remote.xb, environment)
+                                        lambda: remote.xb, environment,
+                                        None if channel is None else channel(p, d))
 
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "rate_hz": p.rate_hz, "params": p.to_dict(),

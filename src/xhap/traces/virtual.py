@@ -332,9 +332,11 @@ class _Scene:
 
 def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
                      params: SimParams | None = None, device: str = "omni",
-                     profile: str = DEFAULT_PROFILE, render: RenderParams | None = None) -> Trace:
+                     profile: str = DEFAULT_PROFILE, render: RenderParams | None = None,
+                     channel=None) -> Trace:
     """One session of the virtual world in ``profile`` (``SCENE_PROFILES``; ``render``
-    overrides its rendering parameters); the same arguments give the same trace."""
+    overrides its rendering parameters); the same arguments give the same trace. ``channel``:
+    the link between the two sides (:func:`~xhap.traces.simulator.simulate`)."""
     if activity not in ACTIVITIES:
         raise ValueError(f"unknown activity {activity!r} (known: {', '.join(ACTIVITIES)})")
     prof = PROFILES[device]
@@ -366,7 +368,8 @@ def simulate_virtual(activity: str, repetition: int = 0, seed: int = 2025,
         return c
 
     pos, vel, force, contact = run_loop(p, human, sense, dev, tremor, t_on, t_off, d,
-                                        lambda: scene.xb, environment)
+                                        lambda: scene.xb, environment,
+                                        None if channel is None else channel(p, d))
     meta = {"activity": activity, "repetition": int(repetition), "seed": int(seed),
             "source": "xhap-simulator", "world": "virtual", "device": device,
             "rate_hz": p.rate_hz, "params": p.to_dict(), "render": dataclasses.asdict(render),

@@ -1,0 +1,104 @@
+"""What a closed-loop run did to the human in the loop, beside the lossless loop (docs/loop.md).
+
+Every figure is computed over the enabled part of the session (motors on, ``t_on_s`` to
+``t_off_s``) from the arrays of :class:`~.run.LoopRun`:
+
+* ``energy``: ``generated_j`` = -min(0, min_t E(t)) of the channel energy E, and as a share of
+  the energy exchanged at the operator port (sum of |felt . vel| dt);
+* ``transparency``: the felt force minus the far side's force of one delay earlier, saturated
+  as the device shows it (what a perfect link would show): RMS, p99 of its norm, and the RMS in
+  contact (the far side in contact one delay earlier);
+* ``jnd_inside``: the share of the lossless loop's contact time in which the felt force is
+  within the force JND of the lossless loop's felt force (|F - F0| <= k_jnd |F0| + a, the
+  codec's rule, :func:`xhap.codec.metrics.outside_jnd`), tick by tick; ``outage_ms_p99``: the
+  99th percentile of the runs outside it (ms);
+* ``contact_breaks``: contacts that end (the far side's flag falls to free), and
+  ``contact_losses``: how many more than in the lossless loop;
+* ``oscillation_5_30hz``: the felt force's power in 5-30 Hz (N^2, Welch), and beyond the
+  lossless loop's;
+* ``packets``: sent and lost per direction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import welch
+
+from ..codec.metrics import outside_jnd
+
+
+def _enabled(run) -> np.ndarray:
+    t = run.t
+    on, off = run.meta.get("t_on_s", t[0]), run.meta.get("t_off_s", t[-1] + 1)
+    return (t >= on) & (t < off)
+
+
+def _delayed(run) -> np.ndarray:
+    """The far side's force of one delay earlier, saturated: a perfect link's display."""
+    d, fmax, n = run.delay, run.meta["device_max_force_n"], run.t.size
+    f = run.force[:n - d]
+    norm = np.linalg.norm(f, axis=1)
+    scale = np.where(norm > fmax, fmax / np.where(norm > 0, norm, 1.0), 1.0)
+    out = np.zeros_like(run.force)
+    out[d:] = f * scale[:, None]
+    return out
+
+
+def _runs(mask: np.ndarray) -> np.ndarray:
+    """Lengths of the runs of True in ``mask``."""
+    if not mask.any():
+        return np.zeros(0, int)
+    x = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return np.flatnonzero(x == -1) - np.flatnonzero(x == 1)
+
+
+def _band_power(f: np.ndarray, rate: float, lo: float = 5.0, hi: float = 30.0) -> float:
+    if f.shape[0] < 256:
+        return 0.0
+    fr, p = welch(f, fs=rate, nperseg=1024 if f.shape[0] >= 1024 else 256, axis=0)
+    band = (fr >= lo) & (fr <= hi)
+    return float(np.trapezoid(p[band].sum(axis=1), fr[band]))
+
+
+def own(run) -> dict:
+    """The figures of one run that need no reference."""
+    on = _enabled(run)
+    dt = float(run.t[1] - run.t[0])
+    e = run.channel_energy_j
+    exchanged = float(np.abs((run.felt * run.vel).sum(1))[on].sum() * dt)
+    gen = float(-min(0.0, e.min())) if e.size else 0.0
+    err = np.linalg.norm(run.felt - _delayed(run), axis=1)[on]
+    d = run.delay
+    contact_before = np.zeros(run.t.size, bool)
+    contact_before[d:] = run.contact[:run.t.size - d] > 0
+    c_on = contact_before[on]
+    falls = int(((run.contact[:-1] > 0) & (run.contact[1:] == 0))[on[1:]].sum())
+    return {"energy": {"generated_j": gen, "exchanged_j": exchanged,
+                       "generated_share": gen / exchanged if exchanged > 0 else 0.0,
+                       "final_j": float(e[-1]) if e.size else 0.0},
+            "transparency": {"rms_n": float(np.sqrt(np.mean(err ** 2))) if err.size else 0.0,
+                             "p99_n": float(np.percentile(err, 99)) if err.size else 0.0,
+                             "contact_rms_n": float(np.sqrt(np.mean(err[c_on] ** 2)))
+                             if c_on.any() else 0.0},
+            "contact_breaks": falls,
+            "oscillation_5_30hz": _band_power(run.felt[on], 1.0 / dt),
+            "packets": {"sent": int(run.t.size), "lost_backward": int(run.lost_backward.sum()),
+                        "lost_forward": int(run.lost_forward.sum())}}
+
+
+def compare(run, ref, k_jnd: float = 0.1, a_n: float = 0.02) -> dict:
+    """The figures of ``run`` beside those of ``ref`` (the lossless loop: same session, delay
+    and seed), with the keys of the ``xhap loop run --json`` output."""
+    mine, base = own(run), own(ref)
+    on = _enabled(ref)
+    contact = (ref.contact > 0) & on
+    out = outside_jnd(run.felt, ref.felt, k_jnd, a_n) & contact
+    runs = _runs(out)
+    dt_ms = float(run.t[1] - run.t[0]) * 1e3
+    return {**mine,
+            "jnd_inside": float(1.0 - out.sum() / contact.sum()) if contact.any() else 1.0,
+            "outage_ms_p99": float(np.percentile(runs, 99) * dt_ms) if runs.size else 0.0,
+            "contact_losses": max(0, mine["contact_breaks"] - base["contact_breaks"]),
+            "oscillation_beyond_lossless": mine["oscillation_5_30hz"]
+            - base["oscillation_5_30hz"],
+            "lossless": base}

@@ -1,0 +1,131 @@
+"""One teleoperation session closed over the lossy link, beside the same loop over a perfect one.
+
+    res = run_session(cfg, "dyn_push", repetition=3, estimator=load("ridge"), snr_db=12.0)
+    res.metrics["transparency"]["rms_n"], res.metrics["lossless"]["energy"]["generated_j"]
+
+The session is the built-in one (the world, device, profile and seed of ``cfg``; its own
+simulator parameters), re-simulated with a :class:`~.channel.LinkChannel` in its loop: the human
+feels the restored force and reacts to it, so the trajectory differs from the recorded one
+wherever a restoration error matters. The lossless loop is the same session through a
+:class:`~.channel.PerfectChannel` with the same delay (with the world's delay: the built-in
+session itself, bit for bit).
+
+Energy convention (docs/loop.md): power flows into the channel at the operator port when the
+hand moves against the force it feels, ``-felt . vel``, and out at the remote port when the
+tool moves against the environment's force, ``-force . vel_remote`` (the force arrays are the
+force the environment / device applies, in one sign convention). The channel's energy is what
+it has taken in minus what it has given out,
+
+    E(t) = sum over ticks <= t of (force . vel_remote - felt . vel) * dt,
+
+and a passive channel keeps E(t) >= 0; what it generated is -min(0, min_t E(t)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..realtime.restorer import Restorer
+from ..traces.dataset import _one
+from .channel import LinkChannel, PerfectChannel
+
+
+@dataclass
+class LoopRun:
+    """Per tick [n] or [n, 3]: the operator device's ``pos``, ``vel``, the force it applied to
+    the hand (``felt``), the far side's force (``force``), the velocity it acted on
+    (``vel_remote``), the contact flag, the lost flags of each direction, and the channel's
+    energy (``channel_energy_j``)."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    felt: np.ndarray
+    force: np.ndarray
+    vel_remote: np.ndarray
+    contact: np.ndarray
+    lost_backward: np.ndarray
+    lost_forward: np.ndarray
+    delay: int                   # one-way delay of the backward channel (samples)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def channel_energy_j(self) -> np.ndarray:
+        dt = float(self.t[1] - self.t[0])
+        p = (self.force * self.vel_remote).sum(1) - (self.felt * self.vel).sum(1)
+        return np.cumsum(p) * dt
+
+    def arrays(self) -> dict:
+        """The npz of ``xhap loop run --out``."""
+        return {"t": self.t, "pos": self.pos, "vel": self.vel, "force_felt": self.felt,
+                "force_rendered": self.force, "vel_remote": self.vel_remote,
+                "contact": self.contact, "lost_backward": self.lost_backward.astype(np.int8),
+                "lost_forward": self.lost_forward.astype(np.int8),
+                "channel_energy_j": self.channel_energy_j}
+
+
+def _simulate(cfg, activity: str, repetition: int, factory):
+    d = cfg.data
+    return _one((activity, repetition, cfg.seed, d.duration_s, d.world, d.device, d.profile),
+                channel=factory)
+
+
+def _mask(n: int, loss, seed: int, stream: str, snr_db) -> np.ndarray:
+    m = np.zeros(n, bool)
+    if loss is not None:
+        m[loss.lost_steps(n, seed, stream, snr_db)] = True
+    return m
+
+
+def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=None,
+             snr_db: float | None = None, delay_ms: float | None = None,
+             lossless: bool = False) -> LoopRun:
+    """One session in the loop. ``loss``: a loss model (:func:`xhap.link.loss.loss_model`;
+    None: nothing lost), its draws for the backward and the forward packets from their own
+    streams of ``cfg.seed``; ``delay_ms``: the one-way delay of each direction (None: the
+    world's, drawn per session); ``lossless``: the perfect channel instead."""
+    box: dict = {}
+
+    def factory(p, d_world):
+        d = d_world if delay_ms is None else max(1, int(round(delay_ms * p.rate_hz / 1000.0)))
+        box["d"], box["fmax"], box["dt"] = d, p.device_max_force_n, p.dt
+        if lossless:
+            box["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n)
+            return ch
+        tag = f"{activity}:{repetition}"
+        lb = _mask(p.n, loss, cfg.seed, f"loop-backward:{tag}", snr_db)
+        lf = _mask(p.n, loss, cfg.seed, f"loop-forward:{tag}", snr_db)
+        box["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf,
+                                     Restorer(estimator, window))
+        return ch
+
+    tr = _simulate(cfg, activity, repetition, factory)
+    ch = box["ch"]
+    return LoopRun(tr.t, tr.pos, tr.vel, ch.felt_log, tr.force, ch.vel_remote, tr.contact,
+                   ch.lost_backward, ch.lost_forward, box["d"],
+                   {"activity": activity, "repetition": repetition, "world": cfg.data.world,
+                    "delay_samples": box["d"], "device_max_force_n": box["fmax"],
+                    "t_on_s": tr.meta["t_on_s"], "t_off_s": tr.meta["t_off_s"]})
+
+
+class _Logged:
+    """A perfect channel that keeps what :class:`LinkChannel` keeps (felt, vel_remote)."""
+
+    def __init__(self, inner: PerfectChannel, n: int):
+        self.inner = inner
+        self.felt_log = np.zeros((n, 3))
+        self.vel_remote = np.zeros((n, 3))
+        self.lost_backward = np.zeros(n, bool)
+        self.lost_forward = np.zeros(n, bool)
+
+    def felt(self, i, force, pos, vel, enabled):
+        out = self.inner.felt(i, force, pos, vel, enabled)
+        self.felt_log[i] = out
+        return out
+
+    def command(self, i, pos, vel, force):
+        q, v = self.inner.command(i, pos, vel, force)
+        self.vel_remote[i] = v
+        return q, v
