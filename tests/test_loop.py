@@ -78,13 +78,15 @@ def test_losses_act_as_documented_each_way():
     lost_b = np.zeros(n, bool)
     lost_b[d + 3::7] = True                          # packet j lost, due at tick j + d
     assert np.array_equal(run.lost_backward, lost_b)
-    last, want_v = 0, np.zeros((n, 3))
+    last, prev, want_v = 0, 0, np.zeros((n, 3))
     for i in range(n):
         j = i - d
         if j >= 0 and not (j >= 5 and (j - 5) % 7 == 0):
             last = j
-        want_v[i] = run.vel[last]
-    assert np.array_equal(run.vel_remote, want_v)
+        want_v[i] = (run.pos[last] - run.pos[prev]) / 1e-3      # the held command's motion
+        prev = last
+    assert np.allclose(run.vel_remote, want_v, rtol=1e-12, atol=1e-12)
+    assert (run.vel_remote[run.lost_forward] == 0).all()         # a held command stands
     fmax = run.meta["device_max_force_n"]
     on = (run.t >= run.meta["t_on_s"]) & (run.t < run.meta["t_off_s"])
     shown_prev, filled = None, False
@@ -106,8 +108,10 @@ def test_channel_energy_is_the_documented_sum():
     run = run_loop(cfg, "dyn_tap", 0, ZeroOrderHold(), 20, loss=_Every(5, {"backward": 1,
                                                                             "forward": 2}))
     dt, e, want = 1e-3, run.channel_energy_j, 0.0
-    for i in range(run.t.size):
-        want += (run.force[i] @ run.vel_remote[i] - run.felt[i] @ run.vel[i]) * dt
+    for i in range(run.t.size):          # each port as sampled at the start of its tick
+        f_port = run.force[i - 1] if i else np.zeros(3)
+        v_port = run.vel[i - 1] if i else np.zeros(3)
+        want += (f_port @ run.vel_remote[i] - run.felt[i] @ v_port) * dt
         if i % 997 == 0:
             assert e[i] == pytest.approx(want, rel=1e-9, abs=1e-12)
     m = compare(run, run_loop(cfg, "dyn_tap", 0, None, 20, lossless=True))
@@ -140,3 +144,55 @@ def test_cli_loop_run_json_and_npz(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "xhap", "loop", "run", "--activity", "nope"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown activity" in bad.stderr
+
+
+class _Amplifier:
+    """A receiver that shows 1.5 x the last force: a loop made active on purpose."""
+
+    window = None
+
+    def predict(self, force, operator):
+        return 1.5 * force[:, -1]
+
+
+@pytest.mark.parametrize("activity", ["dyn_push", "rb_inter"])
+def test_tdpa_keeps_the_channel_passive_at_every_tick(activity):
+    """Losses on both channels (every 3rd / 4th packet), 10 ms each way, an amplifying
+    receiver: without control the channel generates energy; with TDPA the energy recomputed
+    from the per-tick arrays never goes below zero, and each side's knowledge of the other's
+    input energy is the value of the last packet it received: never more than the truth."""
+    cfg = _cfg()
+    loss = _Every(3, {"backward": 1, "forward": 2})
+    free = run_loop(cfg, activity, 3, _Amplifier(), 20, loss=loss, delay_ms=10.0)
+    assert free.channel_energy_j.min() < -1e-3                 # the loop is active
+    box = {}
+    import xhap.loop.run as R
+
+    real = R.LinkChannel
+
+    def keep(*a, **k):
+        box["ch"] = ch = real(*a, **k)
+        return ch
+
+    R.LinkChannel = keep
+    try:
+        run = run_loop(cfg, activity, 3, _Amplifier(), 20, loss=loss, delay_ms=10.0,
+                       passivity="tdpa")
+    finally:
+        R.LinkChannel = real
+    z = run.arrays()
+    e = np.cumsum(((z["force_rendered"] * z["vel_remote"]).sum(1)
+                   - (z["force_felt"] * z["vel"]).sum(1)) * 1e-3)
+    assert e.min() >= -1e-6 and np.allclose(e, z["channel_energy_j"])
+    ch, d = box["ch"], run.delay
+    assert ch.damped_op.any() and ch.damped_r.any()
+    # the operator's view of the remote's input energy: packet j = i - d if it arrived, else
+    # the last that did; never above the truth one delay earlier, never decreasing
+    want, last = np.zeros(run.t.size), 0.0
+    for i in range(run.t.size):
+        j = i - d
+        if j >= 0 and not ch.lost_b[j]:
+            last = ch.r_in_sent[j]
+        want[i] = last
+    assert np.array_equal(ch.recv_r_in_log, want)
+    assert (np.diff(ch.recv_r_in_log) >= 0).all() and (np.diff(ch.recv_op_in_log) >= 0).all()

@@ -30,6 +30,9 @@ def register(sub) -> None:
                         "--snr-db), gilbert-elliott, trace")
     p.add_argument("--delay-ms", type=finite("--delay-ms", 1.0, 1000.0),
                    help="one-way delay of each direction (default: the world's)")
+    p.add_argument("--passivity", choices=["none", "tdpa"], default="none",
+                   help="time-domain passivity control on both ports (docs/loop.md; default "
+                        "none); the lossless loop runs under the same control")
     p.add_argument("--out", metavar="FILE.npz", help="the per-tick arrays (docs/loop.md)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     add_config_arg(p)
@@ -67,11 +70,12 @@ def run_loop_cmd(args) -> int:
     for n in notes:
         warn(n)
     window = window_of(est, cfg.data.window)
-    kw = {"delay_ms": args.delay_ms}
+    kw = {"delay_ms": args.delay_ms, "passivity": args.passivity}
     ref = run_loop(cfg, args.activity, rep, None, window, lossless=True, **kw)
     run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db, **kw)
     res = {"world": cfg.data.world, "activity": args.activity, "repetition": rep,
            "model": args.model, "loss": loss_name, "snr_db": args.snr_db,
+           "passivity": args.passivity,
            "delay_ms": run.delay * 1e3 * float(run.t[1] - run.t[0]),
            **compare(run, ref, cfg.codec.k_jnd, cfg.codec.a_n)}
     if args.out:

@@ -65,7 +65,7 @@ def own(run) -> dict:
     on = _enabled(run)
     dt = float(run.t[1] - run.t[0])
     e = run.channel_energy_j
-    exchanged = float(np.abs((run.felt * run.vel).sum(1))[on].sum() * dt)
+    exchanged = float(np.abs((run.felt * run.vel_port).sum(1))[on].sum() * dt)
     gen = float(-min(0.0, e.min())) if e.size else 0.0
     err = np.linalg.norm(run.felt - _delayed(run), axis=1)[on]
     d = run.delay

@@ -10,15 +10,18 @@ wherever a restoration error matters. The lossless loop is the same session thro
 :class:`~.channel.PerfectChannel` with the same delay (with the world's delay: the built-in
 session itself, bit for bit).
 
-Energy convention (docs/loop.md): power flows into the channel at the operator port when the
-hand moves against the force it feels, ``-felt . vel``, and out at the remote port when the
-tool moves against the environment's force, ``-force . vel_remote`` (the force arrays are the
-force the environment / device applies, in one sign convention). The channel's energy is what
-it has taken in minus what it has given out,
+Energy convention (docs/loop.md). Each port is sampled at the start of a tick, as its
+controller measures it: the operator device's velocity ``vel_port[i] = vel[i-1]``, the far side's
+force ``force_port[i] = force[i-1]``. Power flows into the channel at the operator port when the
+hand moves against the force it feels, ``-felt[i] . vel_port[i]``, and out at the remote port
+when the far side moves against the environment's force, ``-force_port[i] . vel_remote[i]``
+(``vel_remote``: the velocity of the position the far side acted on; the force arrays are the
+forces the environment and the device apply, in one sign convention). The channel's energy is
+what it has taken in minus what it has given out,
 
-    E(t) = sum over ticks <= t of (force . vel_remote - felt . vel) * dt,
+    E(t) = sum over ticks <= t of (force_port . vel_remote - felt . vel_port) * dt,
 
-and a passive channel keeps E(t) >= 0; what it generated is -min(0, min_t E(t)).
+a passive channel keeps E(t) >= 0, and what it generated is -min(0, min_t E(t)).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..estimators.classical import ZeroOrderHold
 from ..realtime.restorer import Restorer
 from ..traces.dataset import _one
 from .channel import LinkChannel, PerfectChannel
@@ -51,16 +55,34 @@ class LoopRun:
     delay: int                   # one-way delay of the backward channel (samples)
     meta: dict = field(default_factory=dict)
 
+    @staticmethod
+    def _start(a: np.ndarray) -> np.ndarray:
+        """``a`` as sampled at the start of each tick (the value after the tick before)."""
+        out = np.zeros_like(a)
+        out[1:] = a[:-1]
+        return out
+
+    @property
+    def vel_port(self) -> np.ndarray:
+        return self._start(self.vel)
+
+    @property
+    def force_port(self) -> np.ndarray:
+        return self._start(self.force)
+
     @property
     def channel_energy_j(self) -> np.ndarray:
         dt = float(self.t[1] - self.t[0])
-        p = (self.force * self.vel_remote).sum(1) - (self.felt * self.vel).sum(1)
+        p = (self.force_port * self.vel_remote).sum(1) - (self.felt * self.vel_port).sum(1)
         return np.cumsum(p) * dt
 
     def arrays(self) -> dict:
-        """The npz of ``xhap loop run --out``."""
-        return {"t": self.t, "pos": self.pos, "vel": self.vel, "force_felt": self.felt,
-                "force_rendered": self.force, "vel_remote": self.vel_remote,
+        """The npz of ``xhap loop run --out``: every per-tick array as sampled at the start of
+        its tick (so that ``channel_energy_j`` is the cumulative sum of
+        (force_rendered . vel_remote - force_felt . vel) dt over them)."""
+        return {"t": self.t, "pos": self._start(self.pos), "vel": self.vel_port,
+                "force_felt": self.felt, "force_rendered": self.force_port,
+                "vel_remote": self.vel_remote,
                 "contact": self.contact, "lost_backward": self.lost_backward.astype(np.int8),
                 "lost_forward": self.lost_forward.astype(np.int8),
                 "channel_energy_j": self.channel_energy_j}
@@ -81,24 +103,27 @@ def _mask(n: int, loss, seed: int, stream: str, snr_db) -> np.ndarray:
 
 def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=None,
              snr_db: float | None = None, delay_ms: float | None = None,
-             lossless: bool = False) -> LoopRun:
+             lossless: bool = False, passivity: str = "none") -> LoopRun:
     """One session in the loop. ``loss``: a loss model (:func:`xhap.link.loss.loss_model`;
     None: nothing lost), its draws for the backward and the forward packets from their own
     streams of ``cfg.seed``; ``delay_ms``: the one-way delay of each direction (None: the
-    world's, drawn per session); ``lossless``: the perfect channel instead."""
+    world's, drawn per session); ``passivity``: "none" or "tdpa" (:class:`~.channel.LinkChannel`);
+    ``lossless``: the perfect channel instead (with ``tdpa``: a link that loses nothing, under
+    the same control)."""
     box: dict = {}
 
     def factory(p, d_world):
         d = d_world if delay_ms is None else max(1, int(round(delay_ms * p.rate_hz / 1000.0)))
         box["d"], box["fmax"], box["dt"] = d, p.device_max_force_n, p.dt
-        if lossless:
-            box["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n)
+        if lossless and passivity == "none":
+            box["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n, p.dt)
             return ch
         tag = f"{activity}:{repetition}"
-        lb = _mask(p.n, loss, cfg.seed, f"loop-backward:{tag}", snr_db)
-        lf = _mask(p.n, loss, cfg.seed, f"loop-forward:{tag}", snr_db)
+        lb = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-backward:{tag}", snr_db)
+        lf = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-forward:{tag}", snr_db)
         box["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf,
-                                     Restorer(estimator, window))
+                                     Restorer(estimator or ZeroOrderHold(), window),
+                                     passivity, p.dt)
         return ch
 
     tr = _simulate(cfg, activity, repetition, factory)
@@ -113,8 +138,8 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
 class _Logged:
     """A perfect channel that keeps what :class:`LinkChannel` keeps (felt, vel_remote)."""
 
-    def __init__(self, inner: PerfectChannel, n: int):
-        self.inner = inner
+    def __init__(self, inner: PerfectChannel, n: int, dt: float):
+        self.inner, self.dt, self._q = inner, dt, None
         self.felt_log = np.zeros((n, 3))
         self.vel_remote = np.zeros((n, 3))
         self.lost_backward = np.zeros(n, bool)
@@ -127,5 +152,6 @@ class _Logged:
 
     def command(self, i, pos, vel, force):
         q, v = self.inner.command(i, pos, vel, force)
-        self.vel_remote[i] = v
+        self.vel_remote[i] = 0.0 if self._q is None else (q - self._q) / self.dt
+        self._q = np.array(q, float)
         return q, v
