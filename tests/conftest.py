@@ -5,6 +5,11 @@ import pytest
 
 # keep the default-dataset cache of the test session out of the user's home
 os.environ.setdefault("XHAP_CACHE", os.path.join(os.path.dirname(__file__), "..", ".cache-test"))
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one worker per core (pytest -n auto): each worker's torch, BLAS and the processes it
+    # starts get one thread, or the workers would oversubscribe the cores
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
 
 
 @pytest.fixture(scope="session")

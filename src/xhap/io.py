@@ -124,3 +124,23 @@ def stamp_ok(path: str | os.PathLike) -> bool:
         return want == hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         return False
+
+
+@contextmanager
+def waiting_lock(path: str | os.PathLike):
+    """Hold an exclusive advisory lock on ``path`` (created), waiting for another holder: two
+    processes that would fill the same cache (two test workers, two commands) fill it once,
+    one after the other. Without ``fcntl`` (not POSIX) it does not lock."""
+    try:
+        import fcntl
+    except ImportError:                 # pragma: no cover - not POSIX
+        yield
+        return
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+

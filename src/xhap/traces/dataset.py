@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..config import Config, DataConfig, rng_for
-from ..io import cache_home, write_json
+from ..io import cache_home, waiting_lock, write_json
 from .formats import load_npz, save_npz
 from .params import SimParams, sample_params
 from .schema import Trace
@@ -100,6 +100,12 @@ def default_dataset(cfg: Config | None = None, progress=None) -> list[Trace]:
     prefix = "dataset" if d.world == "robot" else f"dataset-{d.world}"
     root = cache_root(d) / f"{prefix}-{dataset_key(cfg.seed, d)}"
     want = [(a, r) for a in d.activities for r in range(d.repetitions)]
+    with waiting_lock(root.parent / f".{root.name}.lock"):   # one process fills it
+        return _fill(root, want, cfg, progress)
+
+
+def _fill(root: Path, want, cfg: Config, progress) -> list[Trace]:
+    d = cfg.data
     index = _read_index(root)
     n_index = dict(index)
     status = {(a, r): _check(root / session_name(a, r), index) for a, r in want}
