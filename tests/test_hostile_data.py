@@ -208,3 +208,25 @@ def test_control_characters_in_names_are_escaped(trace, tmp_path):
     bad = tmp_path / "a\nb.npz"
     bad.write_bytes(b"not a zip")
     _one_error_line(xhap("data", "inspect", bad), "a\\nb.npz")
+
+
+def test_weights_files_get_ordinary_permissions_and_messages_plain_numbers(tmp_path):
+    """The tensors' file gets the manifest's permissions (safetensors recreates the temporary
+    file, which mkstemp made 0600), and an error message prints numbers, not numpy reprs."""
+    import os
+
+    from xhap.estimators import weights as W
+    from xhap.traces.loaders import load_tum
+
+    W.save(tmp_path / "w.safetensors", {"a": np.zeros(3, np.float32)}, {"model": "ridge"})
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("w.safetensors", "w.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+    head = "time,MP_x,MP_y,MP_z,MV_x,MV_y,MV_z,SF_x,SF_y,SF_z\n"
+    rows = [f"{i * 0.001:.3f},0,0,0,0,0,0,0,0,0\n" for i in range(10)]
+    p = tmp_path / "dup.csv"
+    p.write_text(head + "".join(rows[:5] + [rows[4]] + rows[5:]))
+    with pytest.raises(TraceFileError) as e:
+        load_tum(p)
+    assert "timestamp 0.004 after 0.004" in str(e.value) and "np." not in str(e.value)

@@ -42,9 +42,11 @@ def atomic_path(target: str | os.PathLike, suffix: str = ""):
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
     try:
         yield Path(tmp)
+        # mkstemp makes 0600, and a writer that recreates the file (safetensors) keeps that:
+        # the file gets ordinary permissions once written, whoever wrote it
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         if os.path.exists(tmp):
