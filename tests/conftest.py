@@ -1,15 +1,18 @@
 import os
 
-import numpy as np
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one worker per core (pytest -n auto): each worker's torch, BLAS and the processes it
+    # starts get one thread, or the workers would oversubscribe the cores. Set before numpy
+    # is imported, so that a worker and the pools it starts use the same BLAS threads (the
+    # same sums, bit for bit)
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+import numpy as np  # noqa: E402
 import pytest
 
 # keep the default-dataset cache of the test session out of the user's home
 os.environ.setdefault("XHAP_CACHE", os.path.join(os.path.dirname(__file__), "..", ".cache-test"))
-if os.environ.get("PYTEST_XDIST_WORKER"):
-    # one worker per core (pytest -n auto): each worker's torch, BLAS and the processes it
-    # starts get one thread, or the workers would oversubscribe the cores
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
 
 
 @pytest.fixture(scope="session")

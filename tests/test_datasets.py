@@ -215,13 +215,16 @@ def test_train_all_with_a_budget_then_reproduce_quick(dataset, tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_quick_trains_first_without_weights(dataset, tmp_path):
+    """Without --weights-dir every learned model is trained first, into OUT/weights (the path
+    reproduce and experiment share; the model table alone, the whole report is the test
+    above's)."""
     out = tmp_path / "out"
     conf = tmp_path / "c.toml"
     conf.write_text('[experiments]\nestimators = ["tcn", "zoh", "ridge"]\n'
                     'train_budget_min = 0.05\n'
                     '[train]\nwindows_per_epoch = 2000\nval_windows = 1000\n')
-    r = subprocess.run([sys.executable, "-m", "xhap", "reproduce", "--data", str(dataset),
-                        "--out", str(out), "--config", str(conf), "--quick"],
+    r = subprocess.run([sys.executable, "-m", "xhap", "experiment", "models", "--data",
+                        str(dataset), "--out", str(out), "--config", str(conf), "--quick"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (out / "weights" / "tcn.safetensors").exists()
