@@ -145,8 +145,10 @@ def test_the_stored_point_is_the_returned_object(toy):
     b = ex.map(toy_point, rt.spec, [(2, 0.7)])
     assert len(CALLS) == 1 and _same(a, b)
     assert type(b[0]["pair"]) is tuple and b[0]["pair"][1].dtype == np.float32
-    # another runtime's spec is not this cache's: it runs
-    other = Runtime.create(Config().replace(**{"experiments.estimators": ["zoh"], "seed": 3}))
+    # another runtime's spec is not this cache's: it runs (another setting, the same data: a
+    # new seed would simulate a whole dataset first)
+    other = Runtime.create(Config().replace(**{"experiments.estimators": ["zoh"],
+                                               "experiments.steps": 123_456}))
     ex.map(toy_point, other.spec, [(2, 0.7)])
     assert len(CALLS) == 2
 

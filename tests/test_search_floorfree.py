@@ -139,7 +139,7 @@ def _patterns(n, rng):
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")     # linear extrapolation of its own
 def test_early_exit_count_is_exact_up_to_the_limit_and_above_it_otherwise():  # pushes diverges
-    steps = 9_000
+    steps = 6_000                  # past both segments: the run cycles back to the first
     segs = _segments([3_000, 2_500], seed=11, jump_rate=0.01, noise=0.01)
     stream = Stream(segs)
     rng = np.random.default_rng(4)
