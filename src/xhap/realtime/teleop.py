@@ -90,6 +90,7 @@ class OperatorLog:
 
 
 LATE_TICK_S = 1e-3
+POLL_GRAIN_S = 1.2e-3      # a blocking wait's rounding (1 ms) and margin: polled below this
 
 
 def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
@@ -144,13 +145,19 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
                 prepared = True
                 continue
             wake = deadline if prepared else deadline - lead_s
-            if prepared and spin:
+            near = wake - now < POLL_GRAIN_S
+            if (prepared and spin) or near:
                 sock.setblocking(False)
             else:
-                sock.settimeout(max(wake - now, 1e-6))
+                # a socket timeout waits in whole milliseconds (rounded up): wake a grain early
+                # and close in on the deadline with short sleeps, so a missing packet is
+                # restored at its deadline, not up to a millisecond after it
+                sock.settimeout(wake - now - POLL_GRAIN_S)
             try:
                 data, src = sock.recvfrom(2048)
             except (BlockingIOError, TimeoutError):
+                if near and not spin:
+                    time.sleep(min(max(wake - time.monotonic(), 0.0), 1e-4))
                 continue
             rx.handle(data, tick, src, time.monotonic())
         f = rx.take(tick)
