@@ -53,7 +53,7 @@ def run_loop_cmd(args) -> int:
     if loss_name == "snr" and args.snr_db is None:
         raise XhapError("--loss snr needs --snr-db")
     if args.out:
-        check_file(args.out, force=args.force)
+        check_file(args.out, inputs=[args.config], force=args.force)
         if not args.out.endswith(".npz"):
             raise XhapError(f"--out {args.out}: the arrays are written as .npz")
     from ..estimators import get, window_of

@@ -23,9 +23,10 @@ FORMAT = 1
 MAX_PARAMETER = 1e15
 
 
-def check_finite(tensors: dict, path, max_abs: float = MAX_PARAMETER) -> None:
+def check_finite(tensors: dict, path, max_abs: float = MAX_PARAMETER,
+                 then: str = "nothing written") -> None:
     """Refuse parameters that are not finite or beyond ``max_abs`` (a diverged fit, or data out
-    of range), naming the first such tensor."""
+    of range), naming the first such tensor; ``then`` ends the message (what was not done)."""
     for k, v in tensors.items():
         a = v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
         if a.dtype.kind != "f" or a.size == 0:
@@ -36,7 +37,7 @@ def check_finite(tensors: dict, path, max_abs: float = MAX_PARAMETER) -> None:
             bad = float(a.reshape(-1)[int(np.flatnonzero(~ok.reshape(-1))[0])])
             raise XhapError(f"{path}: parameter {k!r} holds {bad:g} (not finite, or beyond "
                             f"{max_abs:g}): the fit diverged or its data is out of range; "
-                            f"nothing written")
+                            f"{then}")
 
 
 def manifest_path(path: str | Path) -> Path:
@@ -90,11 +91,7 @@ def read(path: str | Path, max_abs: float = MAX_PARAMETER) -> tuple[dict[str, to
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise XhapError(f"{path}: corrupt weights file: {exc}") from None
-    try:
-        check_finite(tensors, path, max_abs)
-    except XhapError as exc:             # the same check, worded for a file being read
-        raise XhapError(str(exc).replace("; nothing written", "; refusing to load it")) \
-            from None
+    check_finite(tensors, path, max_abs, then="refusing to load it")
     return tensors, manifest
 
 

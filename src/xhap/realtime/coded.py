@@ -21,7 +21,7 @@ import numpy as np
 from ..codec.metrics import stream_metrics
 from ..codec.stream import CodedReceiver, _finite, code
 from . import wire
-from .teleop import TICK_S, _sleep_until, with_peer
+from .teleop import TICK_S, _sleep_until, recv_before, with_peer
 
 
 def schedule(force: np.ndarray, operator: np.ndarray, predictor, window: int, k: float,
@@ -88,18 +88,17 @@ def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: i
             now = time.monotonic()
             if now >= deadline:
                 break
-            sock.settimeout(max(deadline - now, 1e-6))
-            try:
-                data, src = sock.recvfrom(2048)
-            except (BlockingIOError, TimeoutError):
+            got = recv_before(sock, deadline)
+            if got is None:
                 continue
+            data, src = got
             counts["datagrams"] += 1
             try:
                 i, p, ka, f = wire.decode_coded(data)
             except wire.BadPacket:
                 counts["malformed"] += 1
                 continue
-            if not all(abs(x) <= max_force_n for x in f):        # NaN compares false
+            if not wire.physical(f, max_force_n):
                 counts["malformed"] += 1
             elif peer is not None and src != peer:
                 counts["foreign"] += 1

@@ -130,7 +130,7 @@ class Receiver:
             seq, _ts, force = wire.decode(data)
         except wire.BadPacket:
             return None
-        if not all(abs(f) <= self.max_force for f in force):   # NaN compares false
+        if not wire.physical(force, self.max_force):
             return None
         return seq, force
 

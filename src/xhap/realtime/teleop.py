@@ -36,6 +36,26 @@ def _sleep_until(t: float) -> None:
         time.sleep(min(d, 2e-4) if d > 3e-4 else 0)
 
 
+def recv_before(sock: socket.socket, wake: float, spin: bool = False):
+    """One datagram ``(data, source)`` received before monotonic time ``wake``, else None
+    (the caller loops until its deadline). A socket timeout waits in whole milliseconds
+    (rounded up), so the wait wakes :data:`POLL_GRAIN_S` early and closes in with short
+    sleeps: a missing packet is restored at its deadline, not up to a millisecond after it.
+    ``spin``: poll without sleeping (warm caches; a core of its own)."""
+    now = time.monotonic()
+    near = wake - now < POLL_GRAIN_S
+    if spin or near:
+        sock.setblocking(False)
+    else:
+        sock.settimeout(wake - now - POLL_GRAIN_S)
+    try:
+        return sock.recvfrom(2048)
+    except (BlockingIOError, TimeoutError):
+        if near and not spin:
+            time.sleep(min(max(wake - time.monotonic(), 0.0), 1e-4))
+        return None
+
+
 def serve(force: np.ndarray, dest: tuple[str, int], t0: float, stop: threading.Event) -> int:
     """Send force[i] at t0 + i ms to ``dest``; returns the number of packets sent."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -144,22 +164,10 @@ def operate(sock: socket.socket, operator: np.ndarray, estimator, window: int,
                 r.prepare_next()            # wasted (harmlessly) if the packet still comes
                 prepared = True
                 continue
-            wake = deadline if prepared else deadline - lead_s
-            near = wake - now < POLL_GRAIN_S
-            if (prepared and spin) or near:
-                sock.setblocking(False)
-            else:
-                # a socket timeout waits in whole milliseconds (rounded up): wake a grain early
-                # and close in on the deadline with short sleeps, so a missing packet is
-                # restored at its deadline, not up to a millisecond after it
-                sock.settimeout(wake - now - POLL_GRAIN_S)
-            try:
-                data, src = sock.recvfrom(2048)
-            except (BlockingIOError, TimeoutError):
-                if near and not spin:
-                    time.sleep(min(max(wake - time.monotonic(), 0.0), 1e-4))
-                continue
-            rx.handle(data, tick, src, time.monotonic())
+            got = recv_before(sock, deadline if prepared else deadline - lead_s,
+                              prepared and spin)
+            if got is not None:
+                rx.handle(got[0], tick, got[1], time.monotonic())
         f = rx.take(tick)
         if f is None:
             lost[tick] = True

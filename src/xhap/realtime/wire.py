@@ -80,6 +80,12 @@ def decode_coded(data: bytes) -> tuple[int, int, bool, tuple[float, float, float
     return tick, packet, bool(flags & KEEPALIVE), (fx, fy, fz)
 
 
+def physical(force, limit: float) -> bool:
+    """Whether a received force is finite and within ``limit`` N on every axis (a packet with
+    a valid checksum can still carry NaN or 1e38): what the operators render."""
+    return all(abs(f) <= limit for f in force)             # NaN compares false
+
+
 def tick_of(data: bytes) -> int:
     """The sample index of a packet of either version (-1 for anything else): what the loss
     emulator drops by."""
