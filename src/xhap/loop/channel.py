@@ -80,9 +80,9 @@ class LinkChannel:
     After the run: ``shown`` [n, 3] (the restorer's output for the packet due at each tick,
     before saturation and gating), ``felt`` [n, 3], ``vel_remote`` [n, 3] (the velocity of the
     position the far side acted on), ``lost_backward`` and ``lost_forward`` [n] (the packet due
-    at each tick was lost), ``held`` [n] (the far side acted on an older command than its delay
-    gives), ``damped_op`` / ``damped_r`` [n] (a controller acted), ``recv_r_in_log`` /
-    ``recv_op_in_log`` [n] (the other side's input energy as each side knew it).
+    at each tick was lost), ``damped_op`` / ``damped_r`` [n] (a controller acted),
+    ``recv_r_in_log`` / ``recv_op_in_log`` [n] (the other side's input energy as each side knew
+    it).
     """
 
     def __init__(self, n: int, d_back: int, d_fwd: int, fmax: float, lost_back, lost_fwd,
@@ -103,7 +103,6 @@ class LinkChannel:
         self.vel_remote = np.zeros((n, 3))
         self.lost_backward = np.zeros(n, bool)
         self.lost_forward = np.zeros(n, bool)
-        self.held = np.zeros(n, bool)
         self._last = 0                    # the last command received (its tick)
         self._op = np.zeros(6, np.float32)
         # TDPA (docs/loop.md): each port's cumulative input and output energy; what each side
@@ -165,7 +164,6 @@ class LinkChannel:
             else:
                 self._last = j
                 self.recv_op_in = self.op_in_sent[j]
-        self.held[i] = j >= 0 and self._last != j
         q, v = pos[self._last], vel[self._last]
         if i == 0:
             self._q = np.array(q, float)

@@ -114,7 +114,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
 
     def factory(p, d_world):
         d = d_world if delay_ms is None else max(1, int(round(delay_ms * p.rate_hz / 1000.0)))
-        box["d"], box["fmax"], box["dt"] = d, p.device_max_force_n, p.dt
+        box["d"], box["fmax"] = d, p.device_max_force_n
         if lossless and passivity == "none":
             box["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n, p.dt)
             return ch
