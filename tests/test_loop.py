@@ -165,34 +165,22 @@ def test_tdpa_keeps_the_channel_passive_at_every_tick(activity):
     loss = _Every(3, {"backward": 1, "forward": 2})
     free = run_loop(cfg, activity, 3, _Amplifier(), 20, loss=loss, delay_ms=10.0)
     assert free.channel_energy_j.min() < -1e-3                 # the loop is active
-    box = {}
-    import xhap.loop.run as R
-
-    real = R.LinkChannel
-
-    def keep(*a, **k):
-        box["ch"] = ch = real(*a, **k)
-        return ch
-
-    R.LinkChannel = keep
-    try:
-        run = run_loop(cfg, activity, 3, _Amplifier(), 20, loss=loss, delay_ms=10.0,
-                       passivity="tdpa")
-    finally:
-        R.LinkChannel = real
+    run = run_loop(cfg, activity, 3, _Amplifier(), 20, loss=loss, delay_ms=10.0,
+                   passivity="tdpa")
     z = run.arrays()
     e = np.cumsum(((z["force_rendered"] * z["vel_remote"]).sum(1)
                    - (z["force_felt"] * z["vel"]).sum(1)) * 1e-3)
     assert e.min() >= -1e-6 and np.allclose(e, z["channel_energy_j"])
-    ch, d = box["ch"], run.delay
-    assert ch.damped_op.any() and ch.damped_r.any()
+    ch, d = run.channel, run.delay
+    ctl = ch.ctl
+    assert ctl.damped_op.any() and ctl.damped_r.any()
     # the operator's view of the remote's input energy: packet j = i - d if it arrived, else
     # the last that did; never above the truth one delay earlier, never decreasing
     want, last = np.zeros(run.t.size), 0.0
     for i in range(run.t.size):
         j = i - d
         if j >= 0 and not ch.lost_b[j]:
-            last = ch.r_in_sent[j]
+            last = ctl.r_in_sent[j]
         want[i] = last
-    assert np.array_equal(ch.recv_r_in_log, want)
-    assert (np.diff(ch.recv_r_in_log) >= 0).all() and (np.diff(ch.recv_op_in_log) >= 0).all()
+    assert np.array_equal(ctl.recv_r_in_log, want)
+    assert (np.diff(ctl.recv_r_in_log) >= 0).all() and (np.diff(ctl.recv_op_in_log) >= 0).all()

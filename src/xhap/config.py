@@ -24,6 +24,7 @@ from .config_link import (  # noqa: F401  (the link sections, re-exported)
     CoverageConfig,
     FecConfig,
     LinkConfig,
+    LoopConfig,
     LossConfig,
     SearchConfig,
     TeleopConfig,
@@ -329,6 +330,7 @@ class Config:
     codec: CodecConfig = field(default_factory=CodecConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     teleop: TeleopConfig = field(default_factory=TeleopConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
     compute: ComputeConfig = field(default_factory=ComputeConfig)
 
     def replace(self, **changes) -> Config:

@@ -151,3 +151,42 @@ class TeleopConfig:
     resync_ms: float = field(default=100.0, metadata=_range(0.0, 1e6))
     # HOST:PORT of the only source heard; empty: the source the clock synchronised on
     peer: str = ""
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The teleoperation loop closed over the link (``xhap loop run``, the ``closed-loop``
+    experiment; docs/loop.md). ``passivity`` and ``command`` name registered components
+    (:mod:`xhap.loop.control`), checked where a config enters a command."""
+
+    # one-way delay of each direction (ms); 0: the world's (drawn per session)
+    delay_ms: float = field(default=0.0, metadata=_range(0.0, 1000.0))
+    passivity: str = "none"           # a registered passivity controller: none, tdpa
+    command: str = "hold"             # what the far side does on a lost command: hold, extrapolate
+    horizon_ms: float = field(default=20.0, metadata=_range(0.0, 1e4))   # extrapolate's longest
+    # the backward stream: a packet per tick, or deadband-coded (codec.k, codec.a_n, heartbeat)
+    codec: str = field(default="none", metadata=_choice("none", "deadband"))
+    ack: bool = False                 # commands acknowledge the coded stream (resend on a loss)
+    # the closed-loop experiment: sessions of duration_s, loop.seeds root seeds (seed + s: the
+    # session and the draws), the activities (empty: all five), operating points at the lowest
+    # open-loop minimum SNR of the receivers minus snr_below_db (and the hold's own minimum),
+    # at the middle of delays_ms; the delays at the middle operating point; each under every
+    # controller of passivities
+    duration_s: float = field(default=20.0, metadata=_range(2.0, 3600.0))
+    seeds: int = field(default=2, metadata=_range(1, 100))
+    activities: tuple[str, ...] = ()
+    snr_below_db: tuple[float, ...] = field(default=(0.0, 3.0, 6.0),
+                                            metadata=_range(-30.0, 60.0))
+    delays_ms: tuple[float, ...] = field(default=(1.0, 5.0, 20.0), metadata=_range(1.0, 1000.0))
+    passivities: tuple[str, ...] = ("none", "tdpa")
+
+    def validate(self, prefix: str) -> None:
+        from .activities import ACTIVITIES
+
+        bad = [a for a in self.activities if a not in ACTIVITIES]
+        if bad:
+            raise ConfigError(f"{prefix}.activities", f"unknown activity {bad[0]!r} (known: "
+                                                      f"{', '.join(ACTIVITIES)})")
+        for key in ("snr_below_db", "delays_ms", "passivities"):
+            if not getattr(self, key):
+                raise ConfigError(f"{prefix}.{key}", "must not be empty")

@@ -16,7 +16,8 @@ Every figure is computed over the enabled part of the session (motors on, ``t_on
   ``contact_losses``: how many more than in the lossless loop;
 * ``oscillation_5_30hz``: the felt force's power in 5-30 Hz (N^2, Welch), and beyond the
   lossless loop's;
-* ``packets``: sent and lost per direction.
+* ``packets``: sent and lost per direction;
+* ``task``: the activity's outcome beside the lossless loop's (:func:`task`).
 """
 
 from __future__ import annotations
@@ -82,7 +83,10 @@ def own(run) -> dict:
                              if c_on.any() else 0.0},
             "contact_breaks": falls,
             "oscillation_5_30hz": _band_power(run.felt[on], 1.0 / dt),
-            "packets": {"sent": int(run.t.size), "lost_backward": int(run.lost_backward.sum()),
+            "packets": {"sent": int(run.t.size if run.sent_backward is None
+                                    else run.sent_backward.sum()),
+                        "sent_forward": int(run.t.size),
+                        "lost_backward": int(run.lost_backward.sum()),
                         "lost_forward": int(run.lost_forward.sum())}}
 
 
@@ -101,4 +105,53 @@ def compare(run, ref, k_jnd: float = 0.1, a_n: float = 0.02) -> dict:
             "contact_losses": max(0, mine["contact_breaks"] - base["contact_breaks"]),
             "oscillation_beyond_lossless": mine["oscillation_5_30hz"]
             - base["oscillation_5_30hz"],
+            "task": task(run, ref),
             "lossless": base}
+
+
+HOLD_MIN_S = 0.3       # a contact of the lossless loop this long in push-and-hold is a hold
+STRIKE_MIN_S = 0.005   # a contact this long is a strike landed
+
+
+def _contact_runs(contact: np.ndarray, on: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) of the runs of contact within the enabled part."""
+    m = np.concatenate([[0], ((contact > 0) & on).astype(np.int8), [0]])
+    x = np.diff(m)
+    return list(zip(np.flatnonzero(x == 1).tolist(), np.flatnonzero(x == -1).tolist()))
+
+
+def task(run, ref) -> dict:
+    """The activity's task outcome, beside the lossless loop's (docs/loop.md, "Task
+    outcomes"): push-and-hold, the share of the lossless loop's holds (its contacts of at least
+    0.3 s, without their first and last fifth: the approach and the release) in which the far
+    side's force stays within +-10 % of the lossless loop's, tick by tick; the box push, the
+    box's displacement over the session against the lossless loop's; the taps, the strikes
+    landed (contacts of at least 5 ms); the free interaction, the time in contact."""
+    a = run.meta.get("activity", "")
+    on = _enabled(ref)
+    dt = float(run.t[1] - run.t[0])
+    if a.endswith("push_hold"):
+        mask = np.zeros(run.t.size, bool)
+        for s, e in _contact_runs(ref.contact, on):
+            if (e - s) * dt >= HOLD_MIN_S:
+                cut = (e - s) // 5
+                mask[s + cut:e - cut] = True
+        f = np.linalg.norm(run.force, axis=1)[mask]
+        f0 = np.linalg.norm(ref.force, axis=1)[mask]
+        inside = np.abs(f - f0) <= 0.1 * f0
+        return {"kind": "hold", "hold_s": float(mask.sum() * dt),
+                "within_10pct": float(inside.mean()) if inside.size else 1.0}
+    if a == "dyn_push" and run.box is not None and ref.box is not None:
+        idx = np.flatnonzero(on)
+        def moved(r):
+            b = r.box[idx]
+            return float(b[-1] - b[0]) if b.size and np.isfinite(b).all() else 0.0
+        got, want = moved(run), moved(ref)
+        return {"kind": "push", "box_displacement_m": got, "lossless_m": want,
+                "ratio": got / want if abs(want) > 1e-9 else 1.0}
+    if a.endswith("tap"):
+        def strikes(r):
+            return sum(1 for s, e in _contact_runs(r.contact, on) if (e - s) * dt >= STRIKE_MIN_S)
+        return {"kind": "taps", "strikes": strikes(run), "lossless": strikes(ref)}
+    return {"kind": "contact", "contact_s": float(((run.contact > 0) & on).sum() * dt),
+            "lossless_s": float(((ref.contact > 0) & on).sum() * dt)}

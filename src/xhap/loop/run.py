@@ -30,10 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..codec.stream import heartbeat_samples
+from ..errors import ConfigError
 from ..estimators.classical import ZeroOrderHold
 from ..realtime.restorer import Restorer
 from ..traces.dataset import _one
+from .backward import DeadbandBackward
 from .channel import LinkChannel, PerfectChannel
+from .control import COMMANDS, PASSIVITY
 
 
 @dataclass
@@ -54,6 +58,9 @@ class LoopRun:
     lost_forward: np.ndarray
     delay: int                   # one-way delay of the backward channel (samples)
     meta: dict = field(default_factory=dict)
+    box: np.ndarray | None = None            # [n] where the human saw the box (m)
+    sent_backward: np.ndarray | None = None  # [n] a force packet left at each tick
+    channel: object = field(default=None, repr=False)   # the channel, with its logs
 
     @staticmethod
     def _start(a: np.ndarray) -> np.ndarray:
@@ -103,36 +110,64 @@ def _mask(n: int, loss, seed: int, stream: str, snr_db) -> np.ndarray:
 
 def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=None,
              snr_db: float | None = None, delay_ms: float | None = None,
-             lossless: bool = False, passivity: str = "none") -> LoopRun:
+             lossless: bool = False, passivity: str | None = None,
+             command: str | None = None, codec: str | None = None,
+             ack: bool | None = None) -> LoopRun:
     """One session in the loop. ``loss``: a loss model (:func:`xhap.link.loss.loss_model`;
     None: nothing lost), its draws for the backward and the forward packets from their own
-    streams of ``cfg.seed``; ``delay_ms``: the one-way delay of each direction (None: the
-    world's, drawn per session); ``passivity``: "none" or "tdpa" (:class:`~.channel.LinkChannel`);
-    ``lossless``: the perfect channel instead (with ``tdpa``: a link that loses nothing, under
-    the same control)."""
-    box: dict = {}
+    streams of ``cfg.seed``; ``delay_ms``: the one-way delay of each direction (None:
+    ``loop.delay_ms``, whose 0 is the world's, drawn per session); ``passivity``, ``command``:
+    registered components (:mod:`.control`; None: ``loop.passivity``, ``loop.command``);
+    ``codec``: the backward stream, ``none`` or ``deadband`` (:mod:`.backward`; None:
+    ``loop.codec``), ``ack`` its acknowledgment; ``lossless``: the perfect channel instead (with
+    a controller: a link that loses nothing under the same control). The lossless loop always
+    carries a packet per tick: it is what the run is compared with."""
+    lc = cfg.loop
+    passivity = lc.passivity if passivity is None else passivity
+    command = lc.command if command is None else command
+    codec = lc.codec if codec is None else codec
+    ack = lc.ack if ack is None else ack
+    if delay_ms is None and lc.delay_ms > 0:
+        delay_ms = lc.delay_ms
+    PASSIVITY.get(passivity), COMMANDS.get(command)          # known, before any work
+    if codec not in CODECS:
+        raise ConfigError("loop.codec", f"must be one of {', '.join(CODECS)}, got {codec!r}")
+    made: dict = {}
 
     def factory(p, d_world):
         d = d_world if delay_ms is None else max(1, int(round(delay_ms * p.rate_hz / 1000.0)))
-        box["d"], box["fmax"] = d, p.device_max_force_n
+        made["d"], made["fmax"] = d, p.device_max_force_n
         if lossless and passivity == "none":
-            box["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n, p.dt)
+            made["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n, p.dt)
             return ch
         tag = f"{activity}:{repetition}"
         lb = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-backward:{tag}", snr_db)
         lf = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-forward:{tag}", snr_db)
-        box["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf,
-                                     Restorer(estimator or ZeroOrderHold(), window),
-                                     passivity, p.dt)
+        est = estimator or ZeroOrderHold()
+        back = None
+        if codec == "deadband" and not lossless:
+            c = cfg.codec
+            back = DeadbandBackward(lb, est, window, c.k, c.a_n,
+                                    heartbeat_samples(c.heartbeat_ms, p.rate_hz), ack, d, d, lf)
+        made["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf,
+                                     Restorer(est, window), passivity, p.dt, command,
+                                     back, lc.horizon_ms)
         return ch
 
     tr = _simulate(cfg, activity, repetition, factory)
-    ch = box["ch"]
+    ch = made["ch"]
+    sent = getattr(getattr(ch, "back", None), "sent", None)
     return LoopRun(tr.t, tr.pos, tr.vel, ch.felt_log, tr.force, ch.vel_remote, tr.contact,
-                   ch.lost_backward, ch.lost_forward, box["d"],
+                   ch.lost_backward, ch.lost_forward, made["d"],
                    {"activity": activity, "repetition": repetition, "world": cfg.data.world,
-                    "delay_samples": box["d"], "device_max_force_n": box["fmax"],
-                    "t_on_s": tr.meta["t_on_s"], "t_off_s": tr.meta["t_off_s"]})
+                    "delay_samples": made["d"], "device_max_force_n": made["fmax"],
+                    "t_on_s": tr.meta["t_on_s"], "t_off_s": tr.meta["t_off_s"],
+                    "codec": "none" if lossless else codec, "ack": bool(ack and not lossless),
+                    "passivity": passivity, "command": command},
+                   box=ch.box, sent_backward=sent, channel=ch)
+
+
+CODECS = ("none", "deadband")
 
 
 class _Logged:
@@ -144,6 +179,7 @@ class _Logged:
         self.vel_remote = np.zeros((n, 3))
         self.lost_backward = np.zeros(n, bool)
         self.lost_forward = np.zeros(n, bool)
+        self.box = np.full(n, np.nan)
 
     def felt(self, i, force, pos, vel, enabled):
         out = self.inner.felt(i, force, pos, vel, enabled)

@@ -282,12 +282,15 @@ def run_loop(p: SimParams, human: Human, sense: Sense, device: _Device, tremor, 
     plan = human.run()
     pos, vel, force = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     contact = np.zeros(n, dtype=np.int8)
+    seen_box = getattr(channel, "box", None)      # a channel may log where the box was seen
     for i in range(n):
         t = i * dt
         enabled = t_on <= t < t_off
         felt = _felt(force, i, d, enabled, p.device_max_force_n) if channel is None else \
             channel.felt(i, force, pos, vel, enabled)
         sense.t, sense.fx, sense.fy, sense.fz, sense.box_x = t, *felt, box_x()
+        if seen_box is not None:
+            seen_box[i] = sense.box_x
         next(plan)
         device.step(human.pos, tremor[i], human.grip, felt, pos[i], vel[i])
         if channel is None:
