@@ -30,9 +30,18 @@ def register(sub) -> None:
                         "--snr-db), gilbert-elliott, trace")
     p.add_argument("--delay-ms", type=finite("--delay-ms", 1.0, 1000.0),
                    help="one-way delay of each direction (default: the world's)")
-    p.add_argument("--passivity", choices=["none", "tdpa"], default="none",
-                   help="time-domain passivity control on both ports (docs/loop.md; default "
-                        "none); the lossless loop runs under the same control")
+    p.add_argument("--passivity", metavar="NAME",
+                   help="a registered passivity controller on both ports (loop.passivity: "
+                        "none, tdpa; docs/loop.md); the lossless loop runs under the same "
+                        "control")
+    p.add_argument("--command", metavar="NAME",
+                   help="what the far side acts on while commands are lost (loop.command: "
+                        "hold, extrapolate)")
+    p.add_argument("--codec", choices=["none", "deadband"],
+                   help="the force stream: a packet per tick, or deadband-coded (loop.codec)")
+    p.add_argument("--ack", action="store_true", default=None,
+                   help="commands acknowledge the coded stream; the far side resends a lost "
+                        "update (loop.ack)")
     p.add_argument("--out", metavar="FILE.npz", help="the per-tick arrays (docs/loop.md)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     add_config_arg(p)
@@ -42,7 +51,10 @@ def register(sub) -> None:
 
 def run_loop_cmd(args) -> int:
     cfg = config_from(args, **{"seed": args.seed, "data.world": args.world,
-                               "data.duration_s": args.duration_s})
+                               "data.duration_s": args.duration_s,
+                               "loop.passivity": args.passivity, "loop.command": args.command,
+                               "loop.codec": args.codec, "loop.ack": args.ack,
+                               "loop.delay_ms": args.delay_ms})
     if args.activity not in ACTIVITIES:
         raise XhapError(f"unknown activity {args.activity!r} (known: {', '.join(ACTIVITIES)})")
     rep = args.repetition if args.repetition is not None else (
@@ -59,9 +71,12 @@ def run_loop_cmd(args) -> int:
     from ..estimators import get, window_of
     from ..estimators.loading import load_for
     from ..link.loss import loss_model
-    from ..loop import compare, run_loop
+    from ..loop import COMMANDS, PASSIVITY, compare, run_loop
 
     get(args.model)                                  # a known receiver, before any work
+    PASSIVITY.get(cfg.loop.passivity), COMMANDS.get(cfg.loop.command)
+    if cfg.loop.ack and cfg.loop.codec == "none":
+        raise XhapError("--ack acknowledges the coded stream: it needs --codec deadband")
     loss = None
     if loss_name != "none":
         cfg = cfg.replace(**{"link.loss.model": loss_name})
@@ -70,12 +85,12 @@ def run_loop_cmd(args) -> int:
     for n in notes:
         warn(n)
     window = window_of(est, cfg.data.window)
-    kw = {"delay_ms": args.delay_ms, "passivity": args.passivity}
-    ref = run_loop(cfg, args.activity, rep, None, window, lossless=True, **kw)
-    run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db, **kw)
+    ref = run_loop(cfg, args.activity, rep, None, window, lossless=True)
+    run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db)
+    lc = cfg.loop
     res = {"world": cfg.data.world, "activity": args.activity, "repetition": rep,
            "model": args.model, "loss": loss_name, "snr_db": args.snr_db,
-           "passivity": args.passivity,
+           "passivity": lc.passivity, "command": lc.command, "codec": lc.codec, "ack": lc.ack,
            "delay_ms": run.delay * 1e3 * float(run.t[1] - run.t[0]),
            **compare(run, ref, cfg.codec.k_jnd, cfg.codec.a_n)}
     if args.out:
@@ -85,6 +100,7 @@ def run_loop_cmd(args) -> int:
     rows = [(k, v) for k, v in res.items() if not isinstance(v, dict)]
     for group in ("energy", "transparency", "packets"):
         rows += [(f"{group}.{k}", v) for k, v in res[group].items()]
+    rows += [(f"task.{k}", v) for k, v in res["task"].items()]
     rows += [(f"lossless.{g}.{k}", v) for g in ("energy", "transparency")
              for k, v in res["lossless"][g].items()]
     emit(args, res, rows)

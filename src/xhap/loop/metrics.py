@@ -8,10 +8,11 @@ Every figure is computed over the enabled part of the session (motors on, ``t_on
 * ``transparency``: the felt force minus the far side's force of one delay earlier, saturated
   as the device shows it (what a perfect link would show): RMS, p99 of its norm, and the RMS in
   contact (the far side in contact one delay earlier);
-* ``jnd_inside``: the share of the lossless loop's contact time in which the felt force is
-  within the force JND of the lossless loop's felt force (|F - F0| <= k_jnd |F0| + a, the
-  codec's rule, :func:`xhap.codec.metrics.outside_jnd`), tick by tick; ``outage_ms_p99``: the
-  99th percentile of the runs outside it (ms);
+* ``jnd_inside``: the share of the contact time in which the felt force is within the force
+  JND (|F - F0| <= k_jnd |F0| + a, the codec's rule, :func:`xhap.codec.metrics.outside_jnd`)
+  of F0, the far side's force one delay earlier as a perfect link shows it;
+  ``outage_ms_p99``: the 99th percentile of the runs outside it (ms); the same against the
+  lossless loop's felt force, tick by tick (``_lossless``; see :func:`compare`);
 * ``contact_breaks``: contacts that end (the far side's flag falls to free), and
   ``contact_losses``: how many more than in the lossless loop;
 * ``oscillation_5_30hz``: the felt force's power in 5-30 Hz (N^2, Welch), and beyond the
@@ -90,18 +91,40 @@ def own(run) -> dict:
                         "lost_forward": int(run.lost_forward.sum())}}
 
 
+def _outages(out: np.ndarray, mask: np.ndarray, dt_ms: float) -> tuple[float, float, float]:
+    """(share of ``mask`` inside, p99 and longest of the runs outside in ms) of a per-tick
+    ``out``."""
+    out = out & mask
+    runs = _runs(out)
+    return (float(1.0 - out.sum() / mask.sum()) if mask.any() else 1.0,
+            float(np.percentile(runs, 99) * dt_ms) if runs.size else 0.0,
+            float(runs.max() * dt_ms) if runs.size else 0.0)
+
+
 def compare(run, ref, k_jnd: float = 0.1, a_n: float = 0.02) -> dict:
     """The figures of ``run`` beside those of ``ref`` (the lossless loop: same session, delay
-    and seed), with the keys of the ``xhap loop run --json`` output."""
+    and seed), with the keys of the ``xhap loop run --json`` output.
+
+    The JND figures have two readings (docs/loop.md, "Two references for the JND"):
+    ``jnd_inside`` / ``outage_ms_p99`` judge the felt force against what a perfect link would
+    have shown at that tick, the far side's own force one delay earlier (the link's error
+    alone, over the run's own contact time: the default); ``jnd_inside_lossless`` /
+    ``outage_ms_p99_lossless`` against the lossless loop's felt force tick by tick (over its
+    contact time), which also counts every way the two loops' trajectories part after a
+    loss."""
     mine, base = own(run), own(ref)
-    on = _enabled(ref)
-    contact = (ref.contact > 0) & on
-    out = outside_jnd(run.felt, ref.felt, k_jnd, a_n) & contact
-    runs = _runs(out)
     dt_ms = float(run.t[1] - run.t[0]) * 1e3
+    on = _enabled(run)
+    d = run.delay
+    contact = np.zeros(run.t.size, bool)
+    contact[d:] = run.contact[:run.t.size - d] > 0
+    inside, p99, longest = _outages(outside_jnd(run.felt, _delayed(run), k_jnd, a_n), contact & on,
+                           dt_ms)
+    inside0, p990, _ = _outages(outside_jnd(run.felt, ref.felt, k_jnd, a_n),
+                             (ref.contact > 0) & _enabled(ref), dt_ms)
     return {**mine,
-            "jnd_inside": float(1.0 - out.sum() / contact.sum()) if contact.any() else 1.0,
-            "outage_ms_p99": float(np.percentile(runs, 99) * dt_ms) if runs.size else 0.0,
+            "jnd_inside": inside, "outage_ms_p99": p99, "outage_ms_max": longest,
+            "jnd_inside_lossless": inside0, "outage_ms_p99_lossless": p990,
             "contact_losses": max(0, mine["contact_breaks"] - base["contact_breaks"]),
             "oscillation_beyond_lossless": mine["oscillation_5_30hz"]
             - base["oscillation_5_30hz"],

@@ -120,8 +120,8 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
     registered components (:mod:`.control`; None: ``loop.passivity``, ``loop.command``);
     ``codec``: the backward stream, ``none`` or ``deadband`` (:mod:`.backward`; None:
     ``loop.codec``), ``ack`` its acknowledgment; ``lossless``: the perfect channel instead (with
-    a controller: a link that loses nothing under the same control). The lossless loop always
-    carries a packet per tick: it is what the run is compared with."""
+    a controller or a codec: a link that loses nothing, under the same control and coding:
+    the loop a run is compared with)."""
     lc = cfg.loop
     passivity = lc.passivity if passivity is None else passivity
     command = lc.command if command is None else command
@@ -137,7 +137,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
     def factory(p, d_world):
         d = d_world if delay_ms is None else max(1, int(round(delay_ms * p.rate_hz / 1000.0)))
         made["d"], made["fmax"] = d, p.device_max_force_n
-        if lossless and passivity == "none":
+        if lossless and passivity == "none" and codec == "none":
             made["ch"] = ch = _Logged(PerfectChannel(d, p.device_max_force_n), p.n, p.dt)
             return ch
         tag = f"{activity}:{repetition}"
@@ -145,7 +145,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
         lf = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-forward:{tag}", snr_db)
         est = estimator or ZeroOrderHold()
         back = None
-        if codec == "deadband" and not lossless:
+        if codec == "deadband":
             c = cfg.codec
             back = DeadbandBackward(lb, est, window, c.k, c.a_n,
                                     heartbeat_samples(c.heartbeat_ms, p.rate_hz), ack, d, d, lf)
@@ -162,7 +162,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
                    {"activity": activity, "repetition": repetition, "world": cfg.data.world,
                     "delay_samples": made["d"], "device_max_force_n": made["fmax"],
                     "t_on_s": tr.meta["t_on_s"], "t_off_s": tr.meta["t_off_s"],
-                    "codec": "none" if lossless else codec, "ack": bool(ack and not lossless),
+                    "codec": codec, "ack": bool(ack),
                     "passivity": passivity, "command": command},
                    box=ch.box, sent_backward=sent, channel=ch)
 
