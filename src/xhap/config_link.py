@@ -172,7 +172,7 @@ class LoopConfig:
     # open-loop minimum SNR of the receivers minus snr_below_db (and the hold's own minimum),
     # at the middle of delays_ms; the delays at the middle operating point; each under every
     # controller of passivities
-    duration_s: float = field(default=20.0, metadata=_range(2.0, 3600.0))
+    duration_s: float = field(default=10.0, metadata=_range(2.0, 3600.0))
     seeds: int = field(default=2, metadata=_range(1, 100))
     activities: tuple[str, ...] = ()
     snr_below_db: tuple[float, ...] = field(default=(0.0, 3.0, 6.0),

@@ -10,6 +10,7 @@ Result`` and its :class:`Experiment`; :data:`EXPERIMENTS` is the list ``xhap rep
 from . import (
     burst,
     capacity,
+    closed_loop,
     codec,
     coverage,
     data_stats,
@@ -25,7 +26,7 @@ from .runtime import Executor, Runtime, RuntimeSpec
 EXPERIMENTS: list[Experiment] = [data_stats.EXPERIMENT, model_table.EXPERIMENT,
                                  min_snr.EXPERIMENT, coverage.EXPERIMENT, fec_models.EXPERIMENT,
                                  mcs.EXPERIMENT, burst.EXPERIMENT, capacity.EXPERIMENT,
-                                 codec.EXPERIMENT, losses.EXPERIMENT]
+                                 codec.EXPERIMENT, closed_loop.EXPERIMENT, losses.EXPERIMENT]
 
 
 def register(e: Experiment) -> Experiment:
@@ -45,4 +46,4 @@ def unregister(name: str) -> None:
 __all__ = ["EXPERIMENTS", "register", "unregister", "Experiment", "Result", "ReportContext",
            "Table", "BASELINE", "plan", "default_set", "Runtime", "RuntimeSpec", "Executor",
            "losses", "model_table", "min_snr", "coverage", "mcs", "burst", "capacity",
-           "data_stats", "fec_models", "codec"]
+           "data_stats", "fec_models", "codec", "closed_loop"]

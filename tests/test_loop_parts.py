@@ -1,0 +1,163 @@
+"""The loop's parts against independent references: the deadband-coded backward stream against
+the offline coder of xhap.codec, the acknowledgment's resend one round trip after a lost update,
+the extrapolating command policy against a plain loop, the task outcomes against hand-made
+arrays, and the closed-loop experiment's operating points, passivity and sentences."""
+
+import numpy as np
+import pytest
+
+from xhap.codec.stream import code, heartbeat_samples
+from xhap.config import Config
+from xhap.estimators.classical import ZeroOrderHold
+from xhap.loop import run_loop, task
+from xhap.loop.run import LoopRun
+
+DUR = 6.0
+
+
+def _cfg(**kw):
+    return Config().replace(**{"data.duration_s": DUR, **kw})
+
+
+class _Every:
+    """Loses every k-th packet from ``offset`` (its own per direction)."""
+
+    snr_driven = False
+
+    def __init__(self, k, offsets):
+        self.k, self.offsets = k, offsets
+
+    def lost_steps(self, steps, seed, stream, snr_db=None):
+        off = self.offsets["backward" if "backward" in stream else "forward"]
+        if off is None:
+            return np.zeros(0, np.int64)
+        return np.arange(off, steps, self.k, dtype=np.int64)
+
+
+def test_deadband_in_the_loop_sends_what_the_offline_coder_sends():
+    """Over a perfect link the coded loop's far side decides on its own force stream exactly
+    as xhap.codec.code does (an independent implementation, batched over streams), and the
+    operator is shown the last force sent."""
+    cfg = _cfg()
+    run = run_loop(cfg, "dyn_push", 1, ZeroOrderHold(), 20, lossless=True, codec="deadband")
+    c = cfg.codec
+    hb = heartbeat_samples(c.heartbeat_ms, 1000.0)
+    f32 = run.force.astype(np.float32)
+    ref = code(f32[None], np.zeros((1, run.t.size, 6), np.float32), ZeroOrderHold(), 20,
+               c.k, c.a_n, hb)
+    sent = run.sent_backward
+    assert np.array_equal(sent, ref.sent[0])
+    assert 0.02 < sent.mean() < 0.5                     # it codes: most ticks send nothing
+    d, on = run.delay, (run.t >= run.meta["t_on_s"]) & (run.t < run.meta["t_off_s"])
+    last = None
+    for i in range(d, run.t.size):                     # the hold of the last force sent
+        j = i - d
+        if sent[j]:
+            last = f32[j].astype(float)
+        if on[i] and np.linalg.norm(last) < run.meta["device_max_force_n"]:
+            assert np.allclose(run.felt[i], last, atol=1e-6), i
+
+
+def test_ack_resends_a_lost_update_one_round_trip_later():
+    """A lost packet that no later one supersedes within a round trip is sent again exactly
+    one round trip after it left (the far side reads the operator's acknowledgment from the
+    newest command); without the acknowledgment it waits for the next change or keep-alive."""
+    cfg = _cfg()
+    loss = _Every(3, {"backward": 1, "forward": None})
+    d_ms = 3.0
+    runs = {a: run_loop(cfg, "dyn_push", 2, ZeroOrderHold(), 20, loss=loss, delay_ms=d_ms,
+                        codec="deadband", ack=a) for a in (False, True)}
+    rtt = 2 * int(d_ms)
+    hits = misses_without = 0
+    for ack, run in runs.items():
+        back = run.channel.back
+        sent, lost = back.sent, back.lost
+        for ts in np.flatnonzero(sent & lost):
+            if ts < 20 or ts + rtt >= sent.size or sent[ts + 1:ts + rtt].any():
+                continue
+            if ack:
+                assert sent[ts + rtt], ts           # resent (or superseded) at one RTT
+                hits += 1
+            elif not sent[ts + rtt]:
+                misses_without += 1
+    assert hits > 5 and misses_without > 0
+    assert runs[True].channel.back.resent.sum() > 0 == runs[False].channel.back.resent.sum()
+
+
+def test_extrapolate_dead_reckons_lost_commands_for_its_horizon():
+    cfg = _cfg(**{"loop.horizon_ms": 4.0})
+    loss = _Every(2, {"backward": None, "forward": 0})     # every other command lost
+    run = run_loop(cfg, "rb_inter", 1, ZeroOrderHold(), 20, loss=loss, command="extrapolate")
+    n, d = run.t.size, run.delay
+    q_prev, last = None, 0
+    for i in range(n):
+        j = i - d
+        if j >= 0 and j % 2 == 1:
+            last = j
+        age = min(max(j, 0) - last, 4)
+        q = run.pos[last] + run.vel[last] * (age * 1e-3)
+        if q_prev is not None:
+            assert np.allclose(run.vel_remote[i], (q - q_prev) / 1e-3, atol=1e-9), i
+        q_prev = q
+
+
+def _fake(activity, force, contact, box=None):
+    n = len(contact)
+    t = np.arange(n) * 1e-3
+    z = np.zeros((n, 3))
+    return LoopRun(t, z, z, z, np.asarray(force, float), z, np.asarray(contact, np.int8),
+                   np.zeros(n, bool), np.zeros(n, bool), 1,
+                   {"activity": activity, "t_on_s": 0.0, "t_off_s": 10.0,
+                    "device_max_force_n": 3.3}, box=box)
+
+
+def test_task_outcomes_by_hand():
+    n = 2000
+    c = np.zeros(n)
+    c[500:1500] = 1                                   # one hold of 1 s
+    f0 = np.zeros((n, 3))
+    f0[500:1500, 2] = 2.0
+    f = f0.copy()
+    f[900:1000, 2] = 2.5                              # 100 ms outside +-10 %
+    h = task(_fake("rb_push_hold", f, c), _fake("rb_push_hold", f0, c))
+    # the middle three fifths (700..1300) are judged: 100 of 600 ticks outside
+    assert h["kind"] == "hold" and h["within_10pct"] == pytest.approx(500 / 600)
+    box0, box = np.linspace(0, 0.02, n), np.linspace(0, 0.01, n)
+    p = task(_fake("dyn_push", f, c, box), _fake("dyn_push", f0, c, box0))
+    assert p["ratio"] == pytest.approx(0.5) and p["lossless_m"] == pytest.approx(0.02)
+    taps0 = np.zeros(n)
+    for s in (100, 400, 700, 1000):
+        taps0[s:s + 20] = 1
+    taps = taps0.copy()
+    taps[700:720] = 0                                 # a strike missed
+    taps[1300:1303] = 1                               # a 3 ms graze is no strike
+    k = task(_fake("dyn_tap", f, taps), _fake("dyn_tap", f0, taps0))
+    assert (k["strikes"], k["lossless"]) == (3, 4)
+
+
+@pytest.mark.slow
+def test_closed_loop_experiment_points_passivity_and_sentences():
+    from xhap.experiments import Executor, Runtime, closed_loop
+    from xhap.experiments.min_snr import Curve, MinSnrResult
+
+    cfg = Config().replace(**{"experiments.estimators": ["zoh", "ridge"], "loop.duration_s": 3.0,
+                              "loop.seeds": 2, "loop.activities": ["dyn_push"],
+                              "loop.snr_below_db": [0.0, 6.0], "loop.delays_ms": [5.0],
+                              "loop.passivities": ["none", "tdpa"]})
+    T, mcs = cfg.restoration.headline, cfg.experiments.min_snr_mcs[0]
+    own = {"zoh": 21.0, "ridge": 18.5}
+    ms = MinSnrResult(tuple(Curve(mcs, "paper", n, (T,), (v,), (0.0,), ((v,),))
+                            for n, v in own.items()))
+    res = closed_loop.run(Runtime.create(cfg), Executor(1), {"min_snr": ms})
+    assert res.snrs_db == (21.0, 18.5, 12.5)         # the hold's, the lowest, 6 dB below it
+    assert len(res.rows) == 2 * 2 * 3 * 2             # models x controls x points x seeds
+    assert all(r.min_energy_j >= -1e-6 for r in res.rows if r.passivity == "tdpa")
+    lost = {s: np.mean([r.lost_backward for r in res.rows if r.snr_db == s])
+            for s in res.snrs_db}
+    assert lost[21.0] < lost[18.5] < lost[12.5]       # lower SNR, more losses
+    # the first sentence names the lowest transparency at the middle point, from the rows
+    mid = [r for r in res.rows if r.snr_db == res.snr_mid_db and r.passivity == "none"]
+    want = min(("zoh", "ridge"), key=lambda n: np.mean([r.rms_n for r in mid if r.model == n]))
+    assert f"is {want}'s" in res.summary()[0]
+    tau, k = closed_loop.kendall({"a": 1, "b": 2, "c": 3}, {"a": 3, "b": 2, "c": 1})
+    assert (tau, k) == (-1.0, 3)
