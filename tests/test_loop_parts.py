@@ -34,6 +34,16 @@ class _Every:
         return np.arange(off, steps, self.k, dtype=np.int64)
 
 
+class _Burst:
+    """Loses the forward packets j with j % 10 < 6 (bursts of 6), no backward one."""
+
+    snr_driven = False
+
+    def lost_steps(self, steps, seed, stream, snr_db=None):
+        s = np.arange(steps)
+        return s[(s % 10 < 6)] if "forward" in stream else s[:0]
+
+
 def test_deadband_in_the_loop_sends_what_the_offline_coder_sends():
     """Over a perfect link the coded loop's far side decides on its own force stream exactly
     as xhap.codec.code does (an independent implementation, batched over streams), and the
@@ -86,13 +96,13 @@ def test_ack_resends_a_lost_update_one_round_trip_later():
 
 def test_extrapolate_dead_reckons_lost_commands_for_its_horizon():
     cfg = _cfg(**{"loop.horizon_ms": 4.0})
-    loss = _Every(2, {"backward": None, "forward": 0})     # every other command lost
+    loss = _Burst()                                      # 6 of every 10 commands lost
     run = run_loop(cfg, "rb_inter", 1, ZeroOrderHold(), 20, loss=loss, command="extrapolate")
     n, d = run.t.size, run.delay
     q_prev, last = None, 0
     for i in range(n):
         j = i - d
-        if j >= 0 and j % 2 == 1:
+        if j >= 0 and j % 10 >= 6:
             last = j
         age = min(max(j, 0) - last, 4)
         q = run.pos[last] + run.vel[last] * (age * 1e-3)
