@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .activities import ACTIVITIES
 from .configschema import bounds as _range
 from .configschema import choice as _choice
 from .errors import ConfigError
@@ -181,8 +182,6 @@ class LoopConfig:
     passivities: tuple[str, ...] = ("none", "tdpa")
 
     def validate(self, prefix: str) -> None:
-        from .activities import ACTIVITIES
-
         bad = [a for a in self.activities if a not in ACTIVITIES]
         if bad:
             raise ConfigError(f"{prefix}.activities", f"unknown activity {bad[0]!r} (known: "

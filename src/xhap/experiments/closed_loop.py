@@ -24,7 +24,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..activities import ACTIVITIES
 from ..errors import XhapError
+from ..link.loss import loss_model
+from ..loop import compare, run_loop
 from ..plotting import save_figure
 from ..report.figures import color
 from ..report.html import para, section, table
@@ -57,9 +60,6 @@ def _cfg(rt: Runtime, seed_index: int):
 def point(rt: Runtime, name: str, activity: str, seed_index: int, snr_db: float,
           delay_ms: float, passivity: str) -> dict:
     """One receiver's run in the loop and its figures beside the lossless loop's."""
-    from ..link.loss import loss_model
-    from ..loop import compare, run_loop
-
     cfg = _cfg(rt, seed_index)
     rep = (cfg.data.test_repetitions or (0,))[0]
     key = (rt.spec, activity, seed_index, delay_ms, passivity)
@@ -110,9 +110,6 @@ def operating_points(rt: Runtime, done: dict) -> tuple[list[float], dict]:
 
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> ClosedLoopResult:
-    from ..activities import ACTIVITIES
-    from ..link.loss import loss_model
-
     if rt.cfg.data.source:
         raise XhapError("the closed-loop experiment re-simulates the built-in world's "
                         "sessions: it does not run on a recorded dataset (data.source)")
