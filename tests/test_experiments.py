@@ -186,21 +186,23 @@ def test_quick_reproduction_report(tmp_path):
     res = run_all(Config(), tmp_path, quick=True, progress=lambda m: None)
     data = json.loads((tmp_path / "results.json").read_text())
     assert {"model_table", "min_snr", "coverage", "fec_models", "mcs", "burst", "capacity",
-            "codec", "config", "versions"} <= data.keys()
+            "codec", "closed_loop", "config", "versions"} <= data.keys()
     q = data["min_snr"]["qpsk:0.602"]["paper"]
     assert {"baseline", "xhap", "tcn", "convlstmtran", "zoh", "linear", "ridge"} <= q.keys()
     assert {"threshold", "min_snr_db", "spread_db"} <= q["xhap"][0].keys()
     html = (tmp_path / "report.html").read_text()
     for title in ("Table II", "Minimum SNR", "Coverage", "MCS", "burst", "Network capacity",
                   "under both FEC models", "Perceptually coded streams",
-                  "Which receiver to use", "Data: the reported sessions"):
+                  "Which receiver to use", "Data: the reported sessions",
+                  "The receivers inside the teleoperation loop"):
         assert title in html
     figs = re.findall(r'alt="([a-z_]+)"', html)
     assert set(figs) == {"estimated_vs_truth", "mse_models", "rolling_mse",
                          "restoration_rate_vs_threshold", "easy_hard", "force_dynamics",
                          "snr_vs_threshold", "cell_edge", "mcs_all", "burst_error",
                          "network_capacity", "capacity_radius", "horizon",
-                         "codec_rate_distortion"}
+                         "codec_rate_distortion", "closed_loop_transparency",
+                         "closed_loop_energy", "closed_loop_delay"}
     assert html.count("paper") > 20
     # no raw-loss floor: "≤" in the min-SNR and FEC sections only where a search stopped at
     # search.lo_db (the row's at_lo_bound), with that reason
@@ -213,6 +215,9 @@ def test_quick_reproduction_report(tmp_path):
     assert ("≤" in secs["Minimum SNR versus"]) == bounded
     assert res["seconds"] < 600
     _check_values(data)
+    cl = data["closed_loop"]
+    assert all(r["min_energy_j"] >= -1e-6 for r in cl["rows"] if r["passivity"] == "tdpa")
+    assert {r["model"] for r in cl["rows"]} == set(q) - {"baseline"}
     for name in ("model_table", "min_snr", "coverage", "fec_models", "mcs", "burst", "capacity"):
         lines = (tmp_path / f"{name}.csv").read_text().splitlines()
         assert len(lines) >= 2 and "," in lines[0]
