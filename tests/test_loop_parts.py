@@ -171,3 +171,28 @@ def test_closed_loop_experiment_points_passivity_and_sentences():
     assert f"is {want}'s" in res.summary()[0]
     tau, k = closed_loop.kendall({"a": 1, "b": 2, "c": 3}, {"a": 3, "b": 2, "c": 1})
     assert (tau, k) == (-1.0, 3)
+
+
+def test_raw_stream_restores_as_the_streaming_restorer():
+    """The loop's receiver on the session's arrays shows what the streaming Restorer (ring
+    buffers, the realtime path) shows, tick by tick: ridge, a third of the packets lost, a
+    non-finite force among them, before and after the window fills."""
+    from xhap.estimators.loading import load_for
+    from xhap.loop.backward import RawBackward
+    from xhap.realtime.restorer import Restorer
+
+    est, _ = load_for("ridge", None, None, "virtual")
+    L = est.window or 20
+    rng = np.random.default_rng(3)
+    n = 400
+    force = np.cumsum(rng.normal(0, 0.05, (n, 3)), axis=0)
+    force[150] = np.nan                               # taken as lost by both
+    ops = rng.normal(0, 0.01, (n, 6)).astype(np.float32)
+    lost = rng.random(n) < 0.33
+    raw, ref = RawBackward(lost, est, L), Restorer(est, L)
+    for j in range(n):
+        shown, was_lost, _ = raw.step(j, force, ops[j])
+        want = ref.step(None if lost[j] else force[j], ops[j])
+        assert np.array_equal(np.asarray(shown, np.float32), want), j
+        assert was_lost == (lost[j] or j == 150)
+    assert raw.estimated == ref.estimated > 50 and raw.zeros == ref.zeros > 0

@@ -28,6 +28,10 @@ def register(sub) -> None:
     p.add_argument("--samples", type=int, default=0,
                    help="code the first N samples of each session (0, default: all)")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
+    p.add_argument("--backend", default="auto",
+                   help="inference backend of the predictor and restorer: auto (default: "
+                        "the first that works here, xhap on the native C kernel where a "
+                        "compiler is), torch, onnx, native, numpy")
     add_world_arg(p)
     add_config_arg(p)
     add_json_arg(p)
@@ -36,6 +40,8 @@ def register(sub) -> None:
 
 def run_codec_cmd(args) -> int:
     from ..codec import receivers, run_codec
+    from ..estimators.loading import weights_path
+    from ..realtime.backends import on_backend
 
     if args.samples < 0:
         raise XhapError(f"--samples must be >= 0, got {args.samples}")
@@ -43,7 +49,11 @@ def run_codec_cmd(args) -> int:
     cfg = config_from(args, **over)
     model = args.model or (cfg.codec.model if cfg.codec.model != "none" else "deadband")
     # the receivers' names, weights and windows are checked before any data is loaded
-    receivers(cfg, model, args.predictor, args.restorer, args.weights_dir)
+    def opener(est, name):
+        return on_backend(est, name, args.backend, weights_path(name, args.weights_dir)[0],
+                          cfg.data.world)
+
+    receivers(cfg, model, args.predictor, args.restorer, args.weights_dir, opener=opener)
     ds = None
     if args.path and Path(args.path).is_file() and not args.path.endswith(".toml"):
         from ..traces.loaders import Bounds, load_any
@@ -57,11 +67,12 @@ def run_codec_cmd(args) -> int:
         ds = open_dataset(cfg)
         traces = ds.split.test
     res = run_codec(traces, cfg, model, args.predictor, args.restorer, snr_db=args.snr_db,
-                    samples=args.samples, weights_dir=args.weights_dir, ds=ds)
+                    samples=args.samples, weights_dir=args.weights_dir, ds=ds, opener=opener)
     for w in res.pop("warnings"):
         warn(w)
     p = res["pooled"]
-    out = {"model": res["model"], "predictor": res["predictor"], "k": res["k"],
+    out = {"model": res["model"], "predictor": res["predictor"], "backend": args.backend,
+           "k": res["k"],
            "snr_db": res["snr_db"], "packets": p["packets"], "samples": p["samples"],
            "rate_hz": p["rate_hz"], "reduction": p["reduction"],
            "perceptual_error": p["perceptual_error"], "restoration_005": p["restoration_005"],

@@ -22,9 +22,11 @@ MODELS = ("deadband", "predictive")
 
 
 def receivers(cfg: Config, model: str, predictor: str | None = None,
-              restorer: str | None = None, weights_dir=None, ds=None):
+              restorer: str | None = None, weights_dir=None, ds=None, opener=None):
     """(predictor, restorer or None, their window, the warnings) for a codec: deadband
-    predicts with the hold; predictive with ``predictor`` (default ``codec.predictor``)."""
+    predicts with the hold; predictive with ``predictor`` (default ``codec.predictor``).
+    ``opener(est, name) -> est`` puts each on an inference backend (the CLI's ``--backend``;
+    None: as loaded)."""
     if model not in MODELS:
         raise XhapError(f"codec model must be one of {', '.join(MODELS)}, got {model!r}")
     c = cfg.codec
@@ -35,6 +37,9 @@ def receivers(cfg: Config, model: str, predictor: str | None = None,
     if rname and rname != name:
         rest, more = load_for(rname, weights_dir, ds, cfg.data.world)
         notes = notes + more
+    if opener is not None:
+        pred = opener(pred, name)
+        rest = opener(rest, rname) if rest is not None else None
     L = max(window_of(pred, cfg.data.window),
             window_of(rest, cfg.data.window) if rest is not None else 0)
     for e in (pred, rest):
@@ -48,14 +53,14 @@ def receivers(cfg: Config, model: str, predictor: str | None = None,
 def run_codec(traces, cfg: Config, model: str, predictor: str | None = None,
               restorer: str | None = None, k=None, snr_db: float | None = None,
               samples: int | None = None, weights_dir=None, ds=None, stream: str = "codec",
-              ks=None) -> dict:
+              ks=None, opener=None) -> dict:
     """Code the sessions ``traces`` (the first ``samples`` of each; default
     ``codec.samples``, 0: all) and score them. ``snr_db``: losses from the configured loss
     model at that mean SNR (None: no loss; a loss model that is not SNR-driven ignores it).
     ``ks``: several Weber fractions at once (the streams are batched); the result then has
-    one entry per k under ``"by_k"``."""
+    one entry per k under ``"by_k"``. ``opener``: see :func:`receivers`."""
     c = cfg.codec
-    pred, rest, L, notes = receivers(cfg, model, predictor, restorer, weights_dir, ds)
+    pred, rest, L, notes = receivers(cfg, model, predictor, restorer, weights_dir, ds, opener)
     n = c.samples if samples is None else samples
     parts = [t if n == 0 or len(t) <= n else t.slice(0, n) for t in traces]
     if any(len(t) <= L + 1 for t in parts):

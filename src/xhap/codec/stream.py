@@ -180,13 +180,14 @@ def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a:
     rx = CodedReceiver(force[:, :L], T, heartbeat, rest) if lossy else None
     for t in range(L, T):
         o = operator[:, t - L + 1:t + 1]
-        if lossy:                       # the replica's and the receiver's predictions at once
-            both = _finite(predictor.predict(
-                np.concatenate([rep[:, t - L:t], rx.window(t)]), np.concatenate([o, o])),
-                np.concatenate([rep[:, t - 1], rx.hist[:, t - 1]]))
-            p, est = both[:S], both[S:]
-        else:
-            p = _finite(predictor.predict(rep[:, t - L:t], o), rep[:, t - 1])
+        p = _finite(predictor.predict(rep[:, t - L:t], o), rep[:, t - 1])
+        if lossy:                       # the receiver predicts again only where it has parted
+            rw = rx.window(t)
+            apart = np.any(rw != rep[:, t - L:t], axis=(1, 2))
+            est = p.copy()
+            if apart.any():
+                est[apart] = _finite(predictor.predict(rw[apart], o[apart]),
+                                     rx.hist[apart, t - 1])
         kt = k + k_vel * speed[:, t]
         upd = _send(force[:, t], p, kt, a)
         ka = ~upd & (t - last >= heartbeat)           # a keep-alive (flagged in the packet)

@@ -35,17 +35,45 @@ from ..codec.stream import CodedReceiver
 
 
 class RawBackward:
-    """A packet every tick (see the module's docstring). ``lost``: [n] bool by sending tick."""
+    """A packet every tick (see the module's docstring). ``lost``: [n] bool by sending tick.
 
-    def __init__(self, lost, restorer):
+    The receiver runs as the streaming :class:`~xhap.realtime.Restorer` does (tested equal to
+    it), on the session's arrays instead of its ring buffers: every tick adds one force to the
+    history (the one received, or the estimate, or 0 before the window has filled), so the
+    window of a lost sample j is the history's rows j-L..j-1 and the operator's rows
+    j-L+1..j; the estimator runs only for a lost packet. A force that is not finite is taken as
+    lost; an estimate that is not finite shows the last force instead."""
+
+    def __init__(self, lost, estimator, window: int):
         self.lost = np.asarray(lost, bool)
-        self.restorer = restorer
-        self.sent = np.ones(self.lost.size, bool)
+        n = self.lost.size
+        self.est, self.L = estimator, int(window)
+        self.sent = np.ones(n, bool)
+        self.f = np.zeros((n, 3), np.float32)     # the history: what was shown, as float32
+        self.o = np.zeros((n, 6), np.float32)     # the operator's states by sample
+        self.filled = False
+        self.received = self.estimated = self.zeros = 0
 
     def step(self, j, force, op):
-        lost = bool(self.lost[j])
-        est = self.restorer.step(None if lost else force[j], op)
-        return (est if lost else force[j]), lost, not lost
+        self.o[j] = op
+        fj = force[j]
+        if not self.lost[j] and math.isfinite(fj[0] + fj[1] + fj[2]):
+            self.f[j] = fj
+            self.received += 1
+            if j + 1 >= self.L:
+                self.filled = True
+            return fj, False, True
+        if not self.filled:
+            self.zeros += 1
+            return self.f[j], True, False             # zeros
+        L = self.L
+        out = np.asarray(self.est.predict(self.f[None, j - L:j], self.o[None, j - L + 1:j + 1])
+                         [0], np.float32)
+        self.estimated += 1
+        if not np.isfinite(out).all():                # hold the last force shown
+            out = self.f[j - 1]
+        self.f[j] = out
+        return self.f[j].copy(), True, False
 
     def acked(self, i: int) -> int:
         return 0

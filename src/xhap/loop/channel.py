@@ -62,8 +62,8 @@ class LinkChannel:
         fmax: the device's peak force (N).
         lost_back, lost_fwd: [n] bool, the packets of each direction that are lost (by the
             tick they were sent at).
-        restorer: a :class:`~xhap.realtime.Restorer` for the raw backward stream (unused when
-            ``backward`` is given).
+        estimator, window: the operator's receiver on the raw backward stream and its window
+            (:class:`~.backward.RawBackward`; unused when ``backward`` is given).
         passivity: a registered passivity controller (``none``, ``tdpa``).
         dt: the tick (s).
         command: a registered command policy (``hold``, ``extrapolate``).
@@ -79,15 +79,16 @@ class LinkChannel:
     """
 
     def __init__(self, n: int, d_back: int, d_fwd: int, fmax: float, lost_back, lost_fwd,
-                 restorer, passivity: str = "none", dt: float = 1e-3, command: str = "hold",
-                 backward=None, horizon_ms: float = 20.0):
+                 estimator, window: int, passivity: str = "none", dt: float = 1e-3,
+                 command: str = "hold", backward=None, horizon_ms: float = 20.0):
         if d_back < 1 or d_fwd < 0:
             raise ValueError(f"delays must be >= 1 (backward) and >= 0 samples, got "
                              f"{d_back}, {d_fwd}")
         self.n, self.db, self.df, self.fmax = n, int(d_back), int(d_fwd), float(fmax)
         self.lost_b = np.asarray(lost_back, bool)
         self.lost_f = np.asarray(lost_fwd, bool)
-        self.back = backward if backward is not None else RawBackward(self.lost_b, restorer)
+        self.back = backward if backward is not None else RawBackward(self.lost_b, estimator,
+                                                                      window)
         self.ctl = PASSIVITY.get(passivity)(n, float(dt), self.fmax)
         self.policy = COMMANDS.get(command)(float(dt), horizon_ms)
         self.dt = float(dt)

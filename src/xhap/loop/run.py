@@ -33,7 +33,6 @@ import numpy as np
 from ..codec.stream import heartbeat_samples
 from ..errors import ConfigError
 from ..estimators.classical import ZeroOrderHold
-from ..realtime.restorer import Restorer
 from ..traces.dataset import _one
 from .backward import DeadbandBackward
 from .channel import LinkChannel, PerfectChannel
@@ -149,9 +148,8 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
             c = cfg.codec
             back = DeadbandBackward(lb, est, window, c.k, c.a_n,
                                     heartbeat_samples(c.heartbeat_ms, p.rate_hz), ack, d, d, lf)
-        made["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf,
-                                     Restorer(est, window), passivity, p.dt, command,
-                                     back, lc.horizon_ms)
+        made["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf, est, window,
+                                      passivity, p.dt, command, back, lc.horizon_ms)
         return ch
 
     tr = _simulate(cfg, activity, repetition, factory)

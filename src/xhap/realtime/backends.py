@@ -65,14 +65,19 @@ def _open_onnx(est, model: str, weights, world=None):
 OPENERS = {"native": _open_native, "onnx": _open_onnx}
 
 
+def on_backend(est, model: str, backend: str = "auto", weights=None, world: str | None = None):
+    """``est`` (``model`` as loaded) run on ``backend`` (``auto``: the first of the model's
+    backends that works here); its ``backend`` attribute says which."""
+    b = resolve(model, backend)
+    if b in OPENERS:
+        est = OPENERS[b](est, model, weights, world)
+    est.backend = b
+    return est
+
+
 def open_estimator(model: str, backend: str = "auto", weights=None, world: str | None = None):
     """``model``'s estimator (weights from ``weights``, else the ones shipped for ``world``) on
     ``backend``; the returned object's ``backend`` attribute says which one runs it."""
     from ..estimators import load
 
-    b = resolve(model, backend)
-    est = load(model, weights, world)
-    if b in OPENERS:
-        est = OPENERS[b](est, model, weights, world)
-    est.backend = b
-    return est
+    return on_backend(load(model, weights, world), model, backend, weights, world)
