@@ -60,6 +60,6 @@ QUICK = {
     "experiments.horizon_stride": 500,
     "experiments.train_budget_min": 0.25, "codec.samples": 1500,
     "codec.k_grid": [0.05, 0.1, 0.2],
-    "loop.duration_s": 4.0, "loop.seeds": 1, "loop.activities": ["dyn_push", "rb_push_hold"],
+    "loop.duration_s": 8.0, "loop.seeds": 1, "loop.activities": ["dyn_push"],
     "loop.snr_below_db": [3.0], "loop.delays_ms": [5.0, 20.0],
 }

@@ -298,7 +298,8 @@ class ClosedLoopResult:
                 c1 = self.cell(best, s, d, "tdpa", "rms_n")[0]
                 out.append(f"Its cost: {best}'s transparency RMS at {s:g} dB, {d:g} ms goes "
                            f"from {c0:.4f} N to {c1:.4f} N.")
-        for f, lim, what in (("jnd_inside", 1.0, "inside the JND all the time"),
+        for f, lim, what in (("rms_n", 0.0, "exactly transparent"),
+                             ("jnd_inside", 1.0, "inside the JND all the time"),
                              ("contact_losses", 0.0, "without a contact loss")):
             at_lim = [(s, d) for s, d in self._points()
                       if all(self.cell(n, s, d, "none", f)[0] == lim for n in self.models)]
