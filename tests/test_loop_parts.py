@@ -196,3 +196,45 @@ def test_raw_stream_restores_as_the_streaming_restorer():
         assert np.array_equal(np.asarray(shown, np.float32), want), j
         assert was_lost == (lost[j] or j == 150)
     assert raw.estimated == ref.estimated > 50 and raw.zeros == ref.zeros > 0
+
+
+def test_predictive_coding_in_the_loop_sends_what_the_offline_coder_sends():
+    """Over a perfect link (5 ms each way) the far side's predictive coder, reading the
+    operator's states one forward delay late, decides exactly as xhap.codec.code does on the
+    run's own force stream with the operator's states shifted by that delay; the operator is
+    shown the coder's display."""
+    from xhap.estimators.loading import load_for
+
+    cfg = _cfg()
+    ridge, _ = load_for("ridge", None, None, "virtual")
+    L = ridge.window
+    run = run_loop(cfg, "dyn_push", 1, ridge, L, lossless=True, delay_ms=5.0,
+                   codec="predictive", predictor=ridge)
+    c, n, d = cfg.codec, run.t.size, run.delay
+    ops = np.concatenate([run.pos, run.vel], axis=1).astype(np.float32)
+    shifted = ops[np.maximum(np.arange(n) - d, 0)]
+    from xhap.loop.backward import Plausible
+
+    ref = code(run.force.astype(np.float32)[None], shifted[None],
+               Plausible(ridge, cfg.data.max_force_n), L, c.k, c.a_n,
+               heartbeat_samples(c.heartbeat_ms, 1000.0))
+    assert np.array_equal(run.sent_backward, ref.sent[0])
+    assert run.sent_backward.mean() < 0.5
+    shown = run.channel.shown[d:]
+    assert np.allclose(shown, ref.displayed[0, :n - d], atol=1e-6)
+    assert np.abs(shown).max() <= cfg.data.max_force_n          # nothing runs away
+
+
+def test_plausible_holds_a_runaway_estimate():
+    from xhap.loop.backward import Plausible
+
+    class Wild:
+        window = None
+
+        def predict(self, f, o):
+            return np.array([[1e12, 0, 0], [0.5, 0, 0], [np.nan, 0, 0]], np.float32)
+
+    f = np.zeros((3, 4, 3), np.float32)
+    f[:, -1] = [[1, 2, 3], [4, 5, 6], [7, 8, 9]]
+    out = Plausible(Wild(), 100.0).predict(f, np.zeros((3, 4, 6), np.float32))
+    assert out.tolist() == [[1, 2, 3], [0.5, 0, 0], [7, 8, 9]]

@@ -165,8 +165,9 @@ class LoopConfig:
     passivity: str = "none"           # a registered passivity controller: none, tdpa
     command: str = "hold"             # what the far side does on a lost command: hold, extrapolate
     horizon_ms: float = field(default=20.0, metadata=_range(0.0, 1e4))   # extrapolate's longest
-    # the backward stream: a packet per tick, or deadband-coded (codec.k, codec.a_n, heartbeat)
-    codec: str = field(default="none", metadata=_choice("none", "deadband"))
+    # the backward stream: a packet per tick, or deadband- or predictive-coded (codec.k,
+    # codec.a_n, codec.heartbeat_ms; predictive with codec.predictor)
+    codec: str = field(default="none", metadata=_choice("none", "deadband", "predictive"))
     ack: bool = False                 # commands acknowledge the coded stream (resend on a loss)
     # the closed-loop experiment: sessions of duration_s, loop.seeds root seeds (seed + s: the
     # session and the draws), the activities (empty: all five), operating points at the lowest

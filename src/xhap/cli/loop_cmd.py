@@ -37,8 +37,9 @@ def register(sub) -> None:
     p.add_argument("--command", metavar="NAME",
                    help="what the far side acts on while commands are lost (loop.command: "
                         "hold, extrapolate)")
-    p.add_argument("--codec", choices=["none", "deadband"],
-                   help="the force stream: a packet per tick, or deadband-coded (loop.codec)")
+    p.add_argument("--codec", choices=["none", "deadband", "predictive"],
+                   help="the force stream: a packet per tick, or deadband- or predictive-coded "
+                        "(loop.codec; predictive with codec.predictor)")
     p.add_argument("--ack", action="store_true", default=None,
                    help="commands acknowledge the coded stream; the far side resends a lost "
                         "update (loop.ack)")
@@ -76,7 +77,8 @@ def run_loop_cmd(args) -> int:
     get(args.model)                                  # a known receiver, before any work
     PASSIVITY.get(cfg.loop.passivity), COMMANDS.get(cfg.loop.command)
     if cfg.loop.ack and cfg.loop.codec == "none":
-        raise XhapError("--ack acknowledges the coded stream: it needs --codec deadband")
+        raise XhapError("--ack acknowledges the coded stream: it needs --codec deadband or "
+                        "predictive")
     loss = None
     if loss_name != "none":
         cfg = cfg.replace(**{"link.loss.model": loss_name})

@@ -10,11 +10,12 @@
   lossless loop.
 """
 
-from .backward import DeadbandBackward, RawBackward
+from .backward import DeadbandBackward, PredictiveBackward, RawBackward
 from .channel import LinkChannel, PerfectChannel
 from .control import COMMANDS, PASSIVITY
 from .metrics import compare, task
 from .run import LoopRun, run_loop
 
 __all__ = ["LinkChannel", "PerfectChannel", "LoopRun", "run_loop", "compare", "task",
-           "PASSIVITY", "COMMANDS", "RawBackward", "DeadbandBackward"]
+           "PASSIVITY", "COMMANDS", "RawBackward", "DeadbandBackward",
+           "PredictiveBackward"]

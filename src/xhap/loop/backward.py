@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..codec.stream import CodedReceiver
+from ..codec.stream import CodedReceiver, _finite, _send
 
 
 class RawBackward:
@@ -126,8 +126,8 @@ class DeadbandBackward:
         dv = f - self._val
         upd = math.sqrt(dv @ dv) > self.k * math.sqrt(self._val @ self._val) + self.a
         ka = not upd and not nack and j - self._tick >= self.hb
-        if nack and not upd:
-            self.resent[j] = True
+        if nack and not upd:                 # a resend is flagged like a keep-alive
+            self.resent[j] = ka = True
         return upd or nack or ka, ka
 
     def step(self, j, force, op):
@@ -160,3 +160,97 @@ class DeadbandBackward:
         i = j + self.db
         if i < self._n:
             self.seen[i] = self.seq if self.rx is None else int(self.rx.seen_seq[0])
+
+
+class Plausible:
+    """An estimator whose estimates beyond ``bound`` N on an axis (``data.max_force_n``) or not
+    finite are replaced by the hold (the window's last force): an autoregressive predictor
+    that runs away (ridge's can reach 1e12 N within a keep-alive period) must not fill the
+    coded stream's windows with forces no sensor measures. Both sides of the loop's coded
+    stream predict through it, so they stay alike."""
+
+    def __init__(self, estimator, bound: float):
+        self.estimator, self.bound = estimator, float(bound)
+        self.window = getattr(estimator, "window", None)
+
+    def predict(self, force, operator):
+        out = np.asarray(self.estimator.predict(force, operator), np.float32)
+        bad = ~(np.abs(out) <= self.bound).all(axis=1)
+        if bad.any():
+            out = np.where(bad[:, None], np.asarray(force, np.float32)[:, -1], out)
+        return out
+
+
+class PredictiveBackward(DeadbandBackward):
+    """Predictive coding in the loop: both sides run the same predictor on what the receiver
+    displays, and the far side sends a force when it leaves the deadband of the prediction
+    (|F - p| > k |p| + a), as :func:`xhap.codec.stream.code` does.
+
+    The predictor reads the operator's states, which reach the far side one forward delay
+    late and may be lost: its window for sample j is the newest L commands the far side can
+    hold, the operator's states of ticks j-d_fwd-L+1 .. j-d_fwd (the state of tick 0 before the
+    first arrives). The far side predicts from the commands it received (the last one held
+    over a lost one); the operator side from its own states of those ticks, as sent. They
+    differ only while a lost command is inside the window (at most L samples after it), and a
+    keep-alive restarts both windows of forces (tested: over a perfect link the far side sends
+    exactly what the offline coder sends on the same streams).
+
+    Args beyond :class:`DeadbandBackward`'s: ``predictor`` (an estimator; its window is L);
+    ``estimator`` is the operator's restorer once it knows of a loss.
+    """
+
+    def __init__(self, lost, estimator, window: int, k: float, a: float, heartbeat: int,
+                 ack: bool, d_back: int, d_fwd: int, lost_fwd, predictor):
+        super().__init__(lost, estimator, window, k, a, heartbeat, ack, d_back, d_fwd,
+                         lost_fwd)
+        n = self._n
+        self.pred = predictor
+        self.rep = np.zeros((n, 3), np.float32)    # the far side's replica of the display
+        self.so = np.zeros((n, 6), np.float32)     # the commands as the far side holds them
+        self.ro = np.zeros((n, 6), np.float32)     # the same ticks' states, as sent
+        self.kf = np.array([self.k])
+
+    def _views(self, j):
+        """The operator window of sample j on both sides (see the class docstring)."""
+        k = j - self.df
+        own = self._ops[max(k, 0)]
+        self.ro[j] = own
+        self.so[j] = own if k <= 0 or not self.lost_fwd[k] else self.so[j - 1]
+
+    def step(self, j, force, op):
+        f32 = np.asarray(force[j], np.float32)
+        self._ops[j] = op
+        self._views(j)
+        L = self.L
+        if j < L:                              # the window fills: taken as delivered
+            self.rep[j] = f32
+            return super().step(j, force, op)
+        rw, so = self.rep[None, j - L:j], self.so[None, j - L + 1:j + 1]
+        p = _finite(self.pred.predict(rw, so), self.rep[None, j - 1])
+        k = j - self.df                        # the newest command the far side can have
+        if k >= 0 and not self.lost_fwd[k]:
+            self._sack = int(self.seen[k])
+        nack = (self.ack and self._tick >= 0 and self._tick + self.db <= k
+                and self._sack < self.seq)
+        upd = bool(_send(f32[None], p, self.kf, self.a)[0])
+        ka = not upd and not nack and j - self._tick >= self.hb
+        if nack and not upd:                 # a resend restarts both windows at it
+            self.resent[j] = ka = True
+        s = upd or nack or ka
+        self.rep[j] = f32 if s else p[0]
+        if ka:                                 # both sides restart their windows flat at it
+            self.rep[j - L:j] = f32
+        if s:
+            self.sent[j], self._tick = True, j
+            self.seq += 1
+        arr = s and not self.lost[j]
+        rx = self.rx
+        win, ro = rx.window(j), self.ro[None, j - L + 1:j + 1]
+        if np.array_equal(win, rw) and np.array_equal(ro, so):
+            est = p                            # the receiver's prediction is the replica's
+        else:
+            est = _finite(self.pred.predict(win, ro), rx.hist[:, j - 1])
+        shown = rx.step(j, est, np.array([arr]), f32[None], np.array([self.seq]),
+                        np.array([ka]), self._ops[None, j - L + 1:j + 1])
+        self._note(j)
+        return shown[0].astype(float), bool(s and self.lost[j]), arr

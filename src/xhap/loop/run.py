@@ -33,8 +33,9 @@ import numpy as np
 from ..codec.stream import heartbeat_samples
 from ..errors import ConfigError
 from ..estimators.classical import ZeroOrderHold
+from ..estimators.loading import load_for
 from ..traces.dataset import _one
-from .backward import DeadbandBackward
+from .backward import DeadbandBackward, Plausible, PredictiveBackward
 from .channel import LinkChannel, PerfectChannel
 from .control import COMMANDS, PASSIVITY
 
@@ -111,16 +112,17 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
              snr_db: float | None = None, delay_ms: float | None = None,
              lossless: bool = False, passivity: str | None = None,
              command: str | None = None, codec: str | None = None,
-             ack: bool | None = None) -> LoopRun:
+             ack: bool | None = None, predictor=None) -> LoopRun:
     """One session in the loop. ``loss``: a loss model (:func:`xhap.link.loss.loss_model`;
     None: nothing lost), its draws for the backward and the forward packets from their own
     streams of ``cfg.seed``; ``delay_ms``: the one-way delay of each direction (None:
     ``loop.delay_ms``, whose 0 is the world's, drawn per session); ``passivity``, ``command``:
     registered components (:mod:`.control`; None: ``loop.passivity``, ``loop.command``);
-    ``codec``: the backward stream, ``none`` or ``deadband`` (:mod:`.backward`; None:
-    ``loop.codec``), ``ack`` its acknowledgment; ``lossless``: the perfect channel instead (with
-    a controller or a codec: a link that loses nothing, under the same control and coding:
-    the loop a run is compared with)."""
+    ``codec``: the backward stream, ``none``, ``deadband`` or ``predictive`` (:mod:`.backward`;
+    None: ``loop.codec``), ``ack`` its acknowledgment, ``predictor`` predictive coding's
+    predictor (None: ``codec.predictor``, loaded; its window is the loop's); ``lossless``: the
+    perfect channel instead (with a controller or a codec: a link that loses nothing, under the
+    same control and coding: the loop a run is compared with)."""
     lc = cfg.loop
     passivity = lc.passivity if passivity is None else passivity
     command = lc.command if command is None else command
@@ -131,6 +133,11 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
     PASSIVITY.get(passivity), COMMANDS.get(command)          # known, before any work
     if codec not in CODECS:
         raise ConfigError("loop.codec", f"must be one of {', '.join(CODECS)}, got {codec!r}")
+    if codec == "predictive" and predictor is None:
+        predictor, _ = load_for(cfg.codec.predictor, None, None, cfg.data.world)
+    if predictor is not None and getattr(predictor, "window", None) not in (None, window):
+        raise ConfigError("codec.predictor", f"its window is {predictor.window}, the "
+                                             f"loop's receiver's {window}: use one window")
     made: dict = {}
 
     def factory(p, d_world):
@@ -144,10 +151,16 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
         lf = _mask(p.n, None if lossless else loss, cfg.seed, f"loop-forward:{tag}", snr_db)
         est = estimator or ZeroOrderHold()
         back = None
-        if codec == "deadband":
+        if codec != "none":
             c = cfg.codec
-            back = DeadbandBackward(lb, est, window, c.k, c.a_n,
-                                    heartbeat_samples(c.heartbeat_ms, p.rate_hz), ack, d, d, lf)
+            args = (lb, est, window, c.k, c.a_n, heartbeat_samples(c.heartbeat_ms, p.rate_hz),
+                    ack, d, d, lf)
+            if codec == "deadband":
+                back = DeadbandBackward(*args)
+            else:                      # both sides predict through the same plausibility
+                bound = cfg.data.max_force_n
+                args = (lb, Plausible(est, bound), *args[2:])
+                back = PredictiveBackward(*args, Plausible(predictor, bound))
         made["ch"] = ch = LinkChannel(p.n, d, d, p.device_max_force_n, lb, lf, est, window,
                                       passivity, p.dt, command, back, lc.horizon_ms)
         return ch
@@ -165,7 +178,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
                    box=ch.box, sent_backward=sent, channel=ch)
 
 
-CODECS = ("none", "deadband")
+CODECS = ("none", "deadband", "predictive")
 
 
 class _Logged:
