@@ -238,3 +238,35 @@ def test_plausible_holds_a_runaway_estimate():
     f[:, -1] = [[1, 2, 3], [4, 5, 6], [7, 8, 9]]
     out = Plausible(Wild(), 100.0).predict(f, np.zeros((3, 4, 6), np.float32))
     assert out.tolist() == [[1, 2, 3], [0.5, 0, 0], [7, 8, 9]]
+
+
+def test_cli_coded_loop_and_its_errors(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    def xhap(*a):
+        return subprocess.run([sys.executable, "-m", "xhap", *a], capture_output=True,
+                              text=True)
+
+    r = xhap("loop", "run", "--duration-s", "4", "--model", "zoh", "--snr-db", "14",
+             "--codec", "deadband", "--ack", "--command", "extrapolate", "--json")
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert (res["codec"], res["ack"], res["command"]) == ("deadband", True, "extrapolate")
+    assert res["packets"]["sent"] < res["packets"]["sent_forward"]      # it codes
+    assert res["task"]["kind"] == "push" and "within_10pct" not in res["task"]
+    for args, msg in ((["--ack"], "needs --codec"), (["--passivity", "nope"], "loop.passivity"),
+                      (["--command", "nope"], "loop.command")):
+        bad = xhap("loop", "run", "--duration-s", "4", *args)
+        assert bad.returncode == 2 and msg in bad.stderr and "Traceback" not in bad.stderr
+    g = xhap("data", "generate", "--out", str(tmp_path / "d"), "--activities", "dyn_tap",
+             "--repetitions", "1", "--duration-s", "3")
+    assert g.returncode == 0, g.stderr
+    trace = next((tmp_path / "d").glob("*.npz"))
+    bad = xhap("codec", "run", str(trace), "--model", "predictive", "--predictor", "linear",
+               "--backend", "nope")
+    assert bad.returncode == 2 and "unknown backend" in bad.stderr
+    ok = xhap("codec", "run", str(trace), "--model", "predictive", "--predictor", "linear",
+              "--backend", "auto", "--json")
+    assert ok.returncode == 0 and json.loads(ok.stdout)["backend"] == "auto", ok.stderr
