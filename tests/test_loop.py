@@ -54,7 +54,8 @@ def test_perfect_link_invariant_every_activity(world, profile):
 
 
 class _Every:
-    """A loss model losing every k-th packet from ``offset`` (its own per stream)."""
+    """A loss model losing every k-th packet from ``offset`` (its own per stream; None: none
+    of that direction)."""
 
     snr_driven = False
 
@@ -63,6 +64,8 @@ class _Every:
 
     def lost_steps(self, steps, seed, stream, snr_db=None):
         off = self.offsets["backward" if "backward" in stream else "forward"]
+        if off is None:
+            return np.zeros(0, np.int64)
         return np.arange(off, steps, self.k, dtype=np.int64)
 
 

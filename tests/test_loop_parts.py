@@ -5,6 +5,7 @@ arrays, and the closed-loop experiment's operating points, passivity and sentenc
 
 import numpy as np
 import pytest
+from test_loop import _Every  # the loss model of the loop's tests
 
 from xhap.codec.stream import code, heartbeat_samples
 from xhap.config import Config
@@ -17,21 +18,6 @@ DUR = 6.0
 
 def _cfg(**kw):
     return Config().replace(**{"data.duration_s": DUR, **kw})
-
-
-class _Every:
-    """Loses every k-th packet from ``offset`` (its own per direction)."""
-
-    snr_driven = False
-
-    def __init__(self, k, offsets):
-        self.k, self.offsets = k, offsets
-
-    def lost_steps(self, steps, seed, stream, snr_db=None):
-        off = self.offsets["backward" if "backward" in stream else "forward"]
-        if off is None:
-            return np.zeros(0, np.int64)
-        return np.arange(off, steps, self.k, dtype=np.int64)
 
 
 class _Burst:

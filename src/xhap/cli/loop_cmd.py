@@ -23,6 +23,9 @@ def register(sub) -> None:
     p.add_argument("--model", default="ridge",
                    help="the operator's receiver on the force stream (default ridge)")
     p.add_argument("--weights-dir", metavar="DIR", help="weights from DIR (xhap train --out)")
+    p.add_argument("--backend", default="auto",
+                   help="the receiver's inference backend: auto (default: xhap on the native "
+                        "C kernel where a compiler is), torch, onnx, native, numpy")
     p.add_argument("--snr-db", type=finite("--snr-db", -50.0, 100.0),
                    help="mean SNR of the snr loss model (each direction its own draws)")
     p.add_argument("--loss", metavar="MODEL",
@@ -70,9 +73,8 @@ def run_loop_cmd(args) -> int:
         if not args.out.endswith(".npz"):
             raise XhapError(f"--out {args.out}: the arrays are written as .npz")
     from ..estimators import get, window_of
-    from ..estimators.loading import load_for
     from ..link.loss import loss_model
-    from ..loop import COMMANDS, PASSIVITY, compare, run_loop
+    from ..loop import COMMANDS, PASSIVITY, compare, load_receiver, run_loop
 
     get(args.model)                                  # a known receiver, before any work
     PASSIVITY.get(cfg.loop.passivity), COMMANDS.get(cfg.loop.command)
@@ -83,7 +85,7 @@ def run_loop_cmd(args) -> int:
     if loss_name != "none":
         cfg = cfg.replace(**{"link.loss.model": loss_name})
         loss = loss_model(cfg.link)
-    est, notes = load_for(args.model, args.weights_dir, None, cfg.data.world)
+    est, notes = load_receiver(args.model, args.weights_dir, cfg.data.world, args.backend)
     for n in notes:
         warn(n)
     window = window_of(est, cfg.data.window)
@@ -91,7 +93,8 @@ def run_loop_cmd(args) -> int:
     run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db)
     lc = cfg.loop
     res = {"world": cfg.data.world, "activity": args.activity, "repetition": rep,
-           "model": args.model, "loss": loss_name, "snr_db": args.snr_db,
+           "model": args.model, "backend": getattr(est, "backend", args.backend),
+           "loss": loss_name, "snr_db": args.snr_db,
            "passivity": lc.passivity, "command": lc.command, "codec": lc.codec, "ack": lc.ack,
            "delay_ms": run.delay * 1e3 * float(run.t[1] - run.t[0]),
            **compare(run, ref, cfg.codec.k_jnd, cfg.codec.a_n)}

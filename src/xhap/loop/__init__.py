@@ -14,8 +14,9 @@ from .backward import DeadbandBackward, PredictiveBackward, RawBackward
 from .channel import LinkChannel, PerfectChannel
 from .control import COMMANDS, PASSIVITY
 from .metrics import compare, task
-from .run import LoopRun, run_loop
+from .run import LoopRun, load_receiver, run_loop
 
-__all__ = ["LinkChannel", "PerfectChannel", "LoopRun", "run_loop", "compare", "task",
+__all__ = ["LinkChannel", "PerfectChannel", "LoopRun", "run_loop", "load_receiver", "compare",
+           "task",
            "PASSIVITY", "COMMANDS", "RawBackward", "DeadbandBackward",
            "PredictiveBackward"]

@@ -33,7 +33,8 @@ import numpy as np
 from ..codec.stream import heartbeat_samples
 from ..errors import ConfigError
 from ..estimators.classical import ZeroOrderHold
-from ..estimators.loading import load_for
+from ..estimators.loading import load_for, weights_path
+from ..realtime.backends import on_backend
 from ..traces.dataset import _one
 from .backward import DeadbandBackward, Plausible, PredictiveBackward
 from .channel import LinkChannel, PerfectChannel
@@ -179,6 +180,14 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
 
 
 CODECS = ("none", "deadband", "predictive")
+
+
+def load_receiver(name: str, weights_dir=None, world: str | None = None,
+                  backend: str = "auto"):
+    """(the receiver ``name`` with its weights, on ``backend``, the warnings): ``auto`` runs
+    xhap on the native C kernel where a compiler is (:mod:`xhap.realtime.backends`)."""
+    est, notes = load_for(name, weights_dir, None, world)
+    return on_backend(est, name, backend, weights_path(name, weights_dir)[0], world), notes
 
 
 class _Logged:
