@@ -52,6 +52,12 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
     for e in left_out if not only else ():
         warn(f"experiment {e.name!r} searches or sweeps the mean SNR: left out under "
              f"link.loss.model = {cfg.link.loss.model!r} ('losses' runs instead)")
+    if cfg.data.source and not only:
+        for e in EXPERIMENTS:
+            if e.builtin_only and e.key in default:
+                default.discard(e.key)       # not a fault of the user's: a note, not a warning
+                progress(f"experiment {e.name!r} re-simulates the built-in world's "
+                         f"sessions: left out on a recorded dataset")
     todo = plan(EXPERIMENTS, set(only) if only else default, snr, cfg.link.loss.model)
     with run_folder(out, force) as tmp:      # (an unknown experiment is refused before this)
         return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, todo, progress, command)

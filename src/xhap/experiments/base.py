@@ -65,6 +65,9 @@ class Experiment:
     needs_snr: bool = False
     # not in the default set under an SNR-driven loss model (it then adds nothing new)
     optional: bool = False
+    # it re-simulates the built-in world's sessions: not in the default set on a recorded
+    # dataset (data.source), refused there when asked for
+    builtin_only: bool = False
 
 
 def default_set(experiments, snr_driven: bool = True) -> tuple[set[str], list[Experiment]]:

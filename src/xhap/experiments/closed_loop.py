@@ -337,4 +337,4 @@ class ClosedLoopResult:
 
 
 EXPERIMENT = Experiment("closed-loop", "closed_loop", "the receivers in the closed loop", run,
-                        needs=("min_snr", "model_table"), needs_snr=True)
+                        needs=("min_snr", "model_table"), needs_snr=True, builtin_only=True)
