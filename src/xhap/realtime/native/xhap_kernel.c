@@ -22,7 +22,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-#ifdef __AVX512F__
+#if defined(__AVX512F__) || (defined(__AVX2__) && defined(__FMA__))
 #include <immintrin.h>
 #endif
 
@@ -167,6 +167,41 @@ static inline __m512 tanh512(__m512 x) { /* tanh x = 2 sigmoid(2x) - 1 */
 }
 #endif
 
+#if !defined(__AVX512F__) && defined(__AVX2__) && defined(__FMA__)
+#define XHAP_AVX2 1
+/* The AVX-512 path's exp, sigmoid and tanh on 8 lanes (2^n built in the exponent bits: the
+ * clamp keeps n in [-126, 126]). */
+static inline __m256 exp256(__m256 x) {
+    x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-87.0f)), _mm256_set1_ps(87.0f));
+    __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                               _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693145751953125f), x);
+    r = _mm256_fnmadd_ps(n, _mm256_set1_ps(1.428606765330187045e-06f), r);
+    __m256 y = _mm256_set1_ps(1.0f / 720.0f);
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.0f / 120.0f));
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.0f / 24.0f));
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.0f / 6.0f));
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(0.5f));
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.0f));
+    y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.0f));
+    __m256i e = _mm256_slli_epi32(
+        _mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+    return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
+}
+static inline __m256 recip256(__m256 d) { /* the 12-bit estimate and one Newton step */
+    __m256 y = _mm256_rcp_ps(d);
+    return _mm256_mul_ps(y, _mm256_fnmadd_ps(d, y, _mm256_set1_ps(2.0f)));
+}
+static inline __m256 sigmoid256(__m256 x) {
+    __m256 one = _mm256_set1_ps(1.0f);
+    return recip256(_mm256_add_ps(one, exp256(_mm256_sub_ps(_mm256_setzero_ps(), x))));
+}
+static inline __m256 tanh256(__m256 x) {
+    __m256 s = sigmoid256(_mm256_add_ps(x, x));
+    return _mm256_sub_ps(_mm256_add_ps(s, s), _mm256_set1_ps(1.0f));
+}
+#endif
+
 static inline float sigmoidf(float x) { return 1.0f / (1.0f + expf(-x)); }
 
 /* ---- one GRU step: h <- GRU(gi, h), gi = W_ih x_t + b_ih ----------------------------------- */
@@ -207,6 +242,37 @@ static void recurrent(const Gru *g, const float *h, float *gh, int rev) {
         _mm512_storeu_ps(y + 80, a5);
         _mm512_storeu_ps(y + 96, a6);
         _mm512_storeu_ps(y + 112, a7);
+#elif defined(XHAP_AVX2)
+        /* 16 ymm registers: the block's 128 outputs in two passes of 64 (8 accumulators),
+         * each pass reading its half of every weight row once */
+        const float *b = g->bh_pad + c * BLK;
+        for (int half = 0; half < BLK; half += 64) {
+            const float *ww = w + half;
+            __m256 a0 = _mm256_loadu_ps(b + half), a1 = _mm256_loadu_ps(b + half + 8),
+                   a2 = _mm256_loadu_ps(b + half + 16), a3 = _mm256_loadu_ps(b + half + 24),
+                   a4 = _mm256_loadu_ps(b + half + 32), a5 = _mm256_loadu_ps(b + half + 40),
+                   a6 = _mm256_loadu_ps(b + half + 48), a7 = _mm256_loadu_ps(b + half + 56);
+            for (int k = 0, j = rev ? D - 1 : 0; k < D; k++, j += dj, ww += dw) {
+                __m256 hj = _mm256_broadcast_ss(h + j);
+                a0 = _mm256_fmadd_ps(_mm256_load_ps(ww + 0), hj, a0);
+                a1 = _mm256_fmadd_ps(_mm256_load_ps(ww + 8), hj, a1);
+                a2 = _mm256_fmadd_ps(_mm256_load_ps(ww + 16), hj, a2);
+                a3 = _mm256_fmadd_ps(_mm256_load_ps(ww + 24), hj, a3);
+                a4 = _mm256_fmadd_ps(_mm256_load_ps(ww + 32), hj, a4);
+                a5 = _mm256_fmadd_ps(_mm256_load_ps(ww + 40), hj, a5);
+                a6 = _mm256_fmadd_ps(_mm256_load_ps(ww + 48), hj, a6);
+                a7 = _mm256_fmadd_ps(_mm256_load_ps(ww + 56), hj, a7);
+            }
+            float *yy = y + half;
+            _mm256_storeu_ps(yy + 0, a0);
+            _mm256_storeu_ps(yy + 8, a1);
+            _mm256_storeu_ps(yy + 16, a2);
+            _mm256_storeu_ps(yy + 24, a3);
+            _mm256_storeu_ps(yy + 32, a4);
+            _mm256_storeu_ps(yy + 40, a5);
+            _mm256_storeu_ps(yy + 48, a6);
+            _mm256_storeu_ps(yy + 56, a7);
+        }
 #else
         float acc[BLK];
         memcpy(acc, g->bh_pad + c * BLK, sizeof acc);
@@ -231,6 +297,16 @@ static void gates(int D, const float *gi, const float *gh, float *h) {
                                            _mm512_loadu_ps(gi + 2 * D + k)));
         __m512 hp = _mm512_loadu_ps(h + k);
         _mm512_storeu_ps(h + k, _mm512_fmadd_ps(z, _mm512_sub_ps(hp, n), n));
+    }
+#elif defined(XHAP_AVX2)
+    for (; k + 8 <= D; k += 8) {
+        __m256 r = sigmoid256(_mm256_add_ps(_mm256_loadu_ps(gi + k), _mm256_loadu_ps(gh + k)));
+        __m256 z = sigmoid256(
+            _mm256_add_ps(_mm256_loadu_ps(gi + D + k), _mm256_loadu_ps(gh + D + k)));
+        __m256 n = tanh256(_mm256_fmadd_ps(r, _mm256_loadu_ps(gh + 2 * D + k),
+                                           _mm256_loadu_ps(gi + 2 * D + k)));
+        __m256 hp = _mm256_loadu_ps(h + k);
+        _mm256_storeu_ps(h + k, _mm256_fmadd_ps(z, _mm256_sub_ps(hp, n), n));
     }
 #endif
     for (; k < D; k++) {
