@@ -25,9 +25,9 @@ from typing import ClassVar
 import numpy as np
 
 from ..activities import ACTIVITIES
-from ..errors import XhapError
+from ..errors import ConfigError, XhapError
 from ..link.loss import loss_model
-from ..loop import compare, run_loop
+from ..loop import PASSIVITY, compare, run_loop
 from ..plotting import save_figure
 from ..report.figures import color
 from ..report.html import para, section, table
@@ -117,6 +117,10 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> ClosedLoopR
         raise XhapError("the closed-loop experiment sweeps the mean SNR: it needs an "
                         "SNR-driven loss model")
     lc = rt.cfg.loop
+    bad = [x for x in lc.passivities if x not in PASSIVITY]
+    if bad:                                   # named before any point runs
+        raise ConfigError("loop.passivities", f"must name passivity controllers "
+                                              f"({', '.join(PASSIVITY.names())}), got {bad[0]!r}")
     ex = executor or Executor(1)
     snrs, own = operating_points(rt, done)
     delays = list(lc.delays_ms)

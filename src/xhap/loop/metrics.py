@@ -68,7 +68,7 @@ def own(run) -> dict:
     dt = float(run.t[1] - run.t[0])
     e = run.channel_energy_j
     exchanged = float(np.abs((run.felt * run.vel_port).sum(1))[on].sum() * dt)
-    gen = float(-min(0.0, e.min())) if e.size else 0.0
+    gen = float(max(0.0, -e.min())) if e.size else 0.0   # never -0.0
     err = np.linalg.norm(run.felt - _delayed(run), axis=1)[on]
     d = run.delay
     contact_before = np.zeros(run.t.size, bool)
