@@ -27,6 +27,11 @@ from xhap.link.loss import loss_model
 from xhap.loop import compare, run_loop
 
 
+def _v(x) -> float:
+    """A figure, NaN where the run had nothing to judge (None)."""
+    return float("nan") if x is None else float(x)
+
+
 def _runs(cfg, models, seeds, **kw):
     out = {}
     for name in models:
@@ -62,7 +67,7 @@ def main() -> None:
         longest = float(np.max([m["outage_ms_max"] for _, m in rows]))
         print(f"deadband ack={ack}: sent {sent} lost {lost} ({lost / max(sent, 1):.2%}), "
               f"worst session p99 outage {p99:.1f} ms, longest {longest:.1f} ms, JND inside "
-              f"{np.mean([m['jnd_inside'] for _, m in rows]):.4f}")
+              f"{np.nanmean([_v(m['jnd_inside']) for _, m in rows]):.4f}")
     # 2. the moonshot: 1 % bursty loss, mean burst 3, 10 ms each way
     pb = 1.0 / 3.0
     burst = base.replace(**{"link.loss.p_bg": pb, "link.loss.p_gb": 0.01 * pb / 0.99,
@@ -73,8 +78,8 @@ def main() -> None:
         for name, rows in res.items():
             lost = np.mean([r.lost_backward.mean() for r, _ in rows])
             print(f"bursty 1 %, 10 ms, {name}, {pas}: lost {lost:.2%}, JND inside "
-                  f"{np.mean([m['jnd_inside'] for _, m in rows]):.4f} (worst session "
-                  f"{np.min([m['jnd_inside'] for _, m in rows]):.4f}), contact losses "
+                  f"{np.nanmean([_v(m['jnd_inside']) for _, m in rows]):.4f} (worst session "
+                  f"{np.nanmin([_v(m['jnd_inside']) for _, m in rows]):.4f}), contact losses "
                   f"{sum(m['contact_losses'] for _, m in rows)}, transparency RMS "
                   f"{np.mean([m['transparency']['rms_n'] for _, m in rows]):.4f} N, "
                   f"generated {np.mean([m['energy']['generated_j'] for _, m in rows]):.2e} J")

@@ -56,15 +56,17 @@ def test_deadband_in_the_loop_sends_what_the_offline_coder_sends():
 
 def test_ack_resends_a_lost_update_one_round_trip_later():
     """A lost packet that no later one supersedes within a round trip is sent again exactly
-    one round trip after it left (the far side reads the operator's acknowledgment from the
-    newest command); without the acknowledgment it waits for the next change or keep-alive."""
+    one round trip after it left, flagged as a resend, and (the round trip, 4 ticks, not a
+    multiple of the loss period, 3) the resend arrives; without the acknowledgment nothing is
+    resent. Lost commands alone (no force packet lost) never cause a resend: the far side
+    judges by the newest command it received, not the newest that could have come."""
     cfg = _cfg()
     loss = _Every(3, {"backward": 1, "forward": None})
-    d_ms = 3.0
+    d_ms = 2.0
     runs = {a: run_loop(cfg, "dyn_push", 2, ZeroOrderHold(), 20, loss=loss, delay_ms=d_ms,
                         codec="deadband", ack=a) for a in (False, True)}
     rtt = 2 * int(d_ms)
-    hits = misses_without = 0
+    hits = arrived = 0
     for ack, run in runs.items():
         back = run.channel.back
         sent, lost = back.sent, back.lost
@@ -73,11 +75,13 @@ def test_ack_resends_a_lost_update_one_round_trip_later():
                 continue
             if ack:
                 assert sent[ts + rtt], ts           # resent (or superseded) at one RTT
-                hits += 1
-            elif not sent[ts + rtt]:
-                misses_without += 1
-    assert hits > 5 and misses_without > 0
-    assert runs[True].channel.back.resent.sum() > 0 == runs[False].channel.back.resent.sum()
+                hits += int(back.resent[ts + rtt])
+                arrived += int(back.resent[ts + rtt] and not lost[ts + rtt])
+    assert hits > 5 and arrived > 0
+    assert runs[False].channel.back.resent.sum() == 0
+    fwd = run_loop(cfg, "dyn_push", 2, ZeroOrderHold(), 20, delay_ms=d_ms, codec="deadband",
+                   ack=True, loss=_Every(3, {"backward": None, "forward": 1}))
+    assert fwd.lost_forward.sum() > 100 and fwd.channel.back.resent.sum() == 0
 
 
 def test_extrapolate_dead_reckons_lost_commands_for_its_horizon():
@@ -256,3 +260,46 @@ def test_cli_coded_loop_and_its_errors(tmp_path):
     ok = xhap("codec", "run", str(trace), "--model", "predictive", "--predictor", "linear",
               "--backend", "auto", "--json")
     assert ok.returncode == 0 and json.loads(ok.stdout)["backend"] == "auto", ok.stderr
+
+
+def _row(model, seed, rms, gen=0.0, passivity="none", snr=10.0, delay=5.0):
+    from xhap.experiments.closed_loop import FIELDS, Row
+
+    vals = {f: 0.0 for f in FIELDS}
+    vals.update(rms_n=rms, generated_beyond_j=gen, jnd_inside=0.9)
+    return Row(model, "dyn_push", seed, snr, delay, passivity, **vals)
+
+
+def test_closed_loop_sentences_from_hand_made_rows():
+    """The sentences name what the numbers say: the lowest transparency, Kendall's tau against
+    an open-loop ranking (here reversed: -1), the hold and the best apart beyond their seed
+    spreads (means 0.10 and 0.02, spreads 0.01: apart in RMS; generated energy equal: not)."""
+    from xhap.experiments.closed_loop import ClosedLoopResult
+
+    rows = (_row("zoh", 0, 0.09), _row("zoh", 1, 0.11), _row("xhap", 0, 0.01),
+            _row("xhap", 1, 0.03), _row("ridge", 0, 0.05), _row("ridge", 1, 0.05))
+    res = ClosedLoopResult(("zoh", "xhap", "ridge"), ("dyn_push",), 2, (10.0,), (5.0,),
+                           ("none",), 10.0, 5.0, 10.0, rows,
+                           {"minimum SNR": {"zoh": 1.0, "ridge": 2.0, "xhap": 3.0}})
+    out = res.summary()
+    assert out[0].startswith("In the loop the lowest transparency RMS") and "xhap's (0.0200 N)" \
+        in out[0]
+    assert "Kendall's tau is -1.00" in out[1]
+    assert "in 1 of 2 (operating point, metric) pairs" in out[2]
+    assert res.cell("zoh", 10.0, 5.0, "none", "rms_n") == pytest.approx((0.10, 0.01))
+
+
+def test_task_outcomes_with_nothing_to_compare():
+    """No hold in the lossless loop, a box that stayed: None, not a perfect score; and the
+    experiment's score falls with the deviation either way."""
+    from xhap.experiments.closed_loop import _task_score
+
+    n = 500
+    c, f = np.zeros(n), np.zeros((n, 3))
+    assert task(_fake("rb_push_hold", f, c), _fake("rb_push_hold", f, c))["within_10pct"] is None
+    box = np.zeros(n)
+    p = task(_fake("dyn_push", f, c, box + np.linspace(0, 0.01, n)), _fake("dyn_push", f, c, box))
+    assert p["ratio"] is None and np.isnan(_task_score(p))
+    for r in (0.5, 1.5):
+        assert _task_score({"kind": "push", "ratio": r}) == pytest.approx(0.5)
+    assert _task_score({"kind": "taps", "strikes": 6, "lossless": 4}) == pytest.approx(0.5)

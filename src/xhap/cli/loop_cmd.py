@@ -89,8 +89,14 @@ def run_loop_cmd(args) -> int:
     for n in notes:
         warn(n)
     window = window_of(est, cfg.data.window)
-    ref = run_loop(cfg, args.activity, rep, None, window, lossless=True)
-    run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db)
+    pred = None
+    if cfg.loop.codec == "predictive":        # the same weights folder and backend
+        pred, more = load_receiver(cfg.codec.predictor, args.weights_dir, cfg.data.world,
+                                   args.backend)
+        for n in more:
+            warn(n)
+    ref = run_loop(cfg, args.activity, rep, None, window, lossless=True, predictor=pred)
+    run = run_loop(cfg, args.activity, rep, est, window, loss, args.snr_db, predictor=pred)
     lc = cfg.loop
     res = {"world": cfg.data.world, "activity": args.activity, "repetition": rep,
            "model": args.model, "backend": getattr(est, "backend", args.backend),

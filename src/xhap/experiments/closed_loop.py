@@ -41,15 +41,24 @@ _REFS: dict = {}                  # per worker: the lossless loops already run
 
 
 def _task_score(t: dict) -> float:
-    """One number per task outcome, 1 for the lossless loop's own."""
+    """One number per task outcome: 1 for the lossless loop's own, falling with the deviation
+    from it (1 - |1 - ratio|, at least 0; a ratio of 0.5 and one of 1.5 both score 0.5), NaN
+    where the lossless loop has nothing to compare with (no hold, a box that stayed, no
+    strike, no contact)."""
     k = t["kind"]
     if k == "hold":
-        return t["within_10pct"]
+        return float("nan") if t["within_10pct"] is None else t["within_10pct"]
     if k == "push":
-        return t["ratio"]
-    if k == "taps":
-        return t["strikes"] / t["lossless"] if t["lossless"] else 1.0
-    return t["contact_s"] / t["lossless_s"] if t["lossless_s"] else 1.0
+        r = t["ratio"]
+    elif k == "taps":
+        r = t["strikes"] / t["lossless"] if t["lossless"] else None
+    else:
+        r = t["contact_s"] / t["lossless_s"] if t["lossless_s"] else None
+    return float("nan") if r is None else max(0.0, 1.0 - abs(1.0 - r))
+
+
+def _num(x) -> float:
+    return float("nan") if x is None else float(x)
 
 
 def _cfg(rt: Runtime, seed_index: int):
@@ -130,10 +139,11 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> ClosedLoopR
     s_mid = below[len(below) // 2]
     acts = list(lc.activities or ACTIVITIES)
     grid = [(s, d_mid) for s in snrs] + [(s_mid, d) for d in delays if d != d_mid]
-    tasks = [(n, a, k, s, d, pas) for n in rt.names for pas in lc.passivities
-             for s, d in grid for a in acts for k in range(lc.seeds)]
+    # the receivers innermost: consecutive tasks share their lossless loop (_REFS)
+    tasks = [(n, a, k, s, d, pas) for pas in lc.passivities for s, d in grid for a in acts
+             for k in range(lc.seeds) for n in rt.names]
     vals = ex.map(point, rt.spec, tasks)
-    rows = tuple(Row(*t, **{f: float(v[f]) for f in FIELDS}) for t, v in zip(tasks, vals))
+    rows = tuple(Row(*t, **{f: _num(v[f]) for f in FIELDS}) for t, v in zip(tasks, vals))
     ranks = {}
     mt = (done or {}).get("model_table")
     if mt is not None:
@@ -201,9 +211,14 @@ class ClosedLoopResult:
         """(mean over activities and seeds, std over the seeds of the activity means)."""
         rs = [r for r in self.rows if (r.model, r.snr_db, r.delay_ms, r.passivity)
               == (model, snr, delay, passivity)]
-        if not rs:
+        per = []
+        for k in range(self.seeds):        # NaN (nothing to judge) is left out of the means
+            v = [getattr(r, f) for r in rs if r.seed == k]
+            v = [x for x in v if np.isfinite(x)]
+            if v:
+                per.append(float(np.mean(v)))
+        if not per:
             return float("nan"), float("nan")
-        per = [np.mean([getattr(r, f) for r in rs if r.seed == k]) for k in range(self.seeds)]
         return float(np.mean(per)), float(np.std(per))
 
     def closed_ranking(self, f: str = "rms_n") -> dict:
@@ -216,7 +231,8 @@ class ClosedLoopResult:
                 "delays_ms": list(self.delays_ms), "passivities": list(self.passivities),
                 "snr_mid_db": self.snr_mid_db, "delay_mid_ms": self.delay_mid_ms,
                 "duration_s": self.duration_s, "open_loop": self.open_loop or {},
-                "rows": [r.__dict__ for r in self.rows]}
+                "rows": [{k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                          for k, v in r.__dict__.items()} for r in self.rows]}
 
     def table(self) -> Table:
         return Table("closed_loop", tuple(Row.__dataclass_fields__),
@@ -265,7 +281,9 @@ class ClosedLoopResult:
     def summary(self) -> list[str]:
         """The report's sentences, computed from the rows."""
         out = []
-        closed = self.closed_ranking()
+        closed = {n: v for n, v in self.closed_ranking().items() if np.isfinite(v)}
+        if not closed:
+            return ["No receiver has a transparency figure at the middle point."]
         best = min(closed, key=closed.get)
         at = f"at {self.snr_mid_db:g} dB and {self.delay_mid_ms:g} ms without control"
         out.append(f"In the loop the lowest transparency RMS {at} is {best}'s "
@@ -297,11 +315,12 @@ class ClosedLoopResult:
             worst = min(r.min_energy_j for r in t)
             out.append(f"Under tdpa the lowest channel energy over all {len(t)} runs is "
                        f"{worst:.2e} J (a passive channel keeps it at or above 0).")
-            for s, d in self._points()[:1]:
-                c0 = self.cell(best, s, d, "none", "rms_n")[0]
-                c1 = self.cell(best, s, d, "tdpa", "rms_n")[0]
-                out.append(f"Its cost: {best}'s transparency RMS at {s:g} dB, {d:g} ms goes "
-                           f"from {c0:.4f} N to {c1:.4f} N.")
+            s, d = self.snr_mid_db, self.delay_mid_ms
+            c0 = self.cell(best, s, d, "none", "rms_n")[0]
+            c1 = self.cell(best, s, d, "tdpa", "rms_n")[0]
+            if np.isfinite(c0) and np.isfinite(c1):
+                out.append(f"With tdpa, {best}'s transparency RMS at {s:g} dB and {d:g} ms is "
+                           f"{c1:.4f} N against {c0:.4f} N without control.")
         for f, lim, what in (("rms_n", 0.0, "exactly transparent"),
                              ("jnd_inside", 1.0, "inside the JND all the time"),
                              ("contact_losses", 0.0, "without a contact loss")):

@@ -48,7 +48,7 @@ class RawBackward:
         self.lost = np.asarray(lost, bool)
         n = self.lost.size
         self.est, self.L = estimator, int(window)
-        self.sent = np.ones(n, bool)
+        self.sent = np.zeros(n, bool)             # by sample, as the coded streams count
         self.f = np.zeros((n, 3), np.float32)     # the history: what was shown, as float32
         self.o = np.zeros((n, 6), np.float32)     # the operator's states by sample
         self.filled = False
@@ -56,6 +56,7 @@ class RawBackward:
 
     def step(self, j, force, op):
         self.o[j] = op
+        self.sent[j] = True
         fj = force[j]
         if not self.lost[j] and math.isfinite(fj[0] + fj[1] + fj[2]):
             self.f[j] = fj
@@ -109,6 +110,7 @@ class DeadbandBackward:
         self._tick = -1                            # its tick
         self.seq = -1                              # its sequence number
         self._sack = -1                            # the ack the sender knows
+        self._sack_k = -1                          # the tick of the command that carried it
         self._n = n
         self._ops = np.zeros((n, 6), np.float32)   # the operator states by sample
 
@@ -116,13 +118,20 @@ class DeadbandBackward:
         """The sequence number forward packet i carries."""
         return int(self.seen[i])
 
+    def _nack(self, j) -> bool:
+        """Whether the far side, deciding sample j, knows its last packet lost: the newest
+        command it has received (k = j - d_fwd if that one arrived) acknowledges less than
+        the packet's number, and that command left at least d_back ticks after the packet
+        (so the packet, had it arrived, would be acknowledged in it)."""
+        k = j - self.df
+        if k >= 0 and not self.lost_fwd[k]:
+            self._sack, self._sack_k = int(self.seen[k]), k
+        return (self.ack and self._tick >= 0 and self._tick + self.db <= self._sack_k
+                and self._sack < self.seq)
+
     def _send(self, j, f) -> tuple[bool, bool]:
         """The sender's decision for sample j: (send, keep-alive)."""
-        k = j - self.df                        # the newest command the far side can have
-        if k >= 0 and not self.lost_fwd[k]:
-            self._sack = int(self.seen[k])
-        nack = (self.ack and self._tick >= 0 and self._tick + self.db <= k
-                and self._sack < self.seq)
+        nack = self._nack(j)
         dv = f - self._val
         upd = math.sqrt(dv @ dv) > self.k * math.sqrt(self._val @ self._val) + self.a
         ka = not upd and not nack and j - self._tick >= self.hb
@@ -227,11 +236,7 @@ class PredictiveBackward(DeadbandBackward):
             return super().step(j, force, op)
         rw, so = self.rep[None, j - L:j], self.so[None, j - L + 1:j + 1]
         p = _finite(self.pred.predict(rw, so), self.rep[None, j - 1])
-        k = j - self.df                        # the newest command the far side can have
-        if k >= 0 and not self.lost_fwd[k]:
-            self._sack = int(self.seen[k])
-        nack = (self.ack and self._tick >= 0 and self._tick + self.db <= k
-                and self._sack < self.seq)
+        nack = self._nack(j)
         upd = bool(_send(f32[None], p, self.kf, self.a)[0])
         ka = not upd and not nack and j - self._tick >= self.hb
         if nack and not upd:                 # a resend restarts both windows at it

@@ -84,19 +84,19 @@ def own(run) -> dict:
                              if c_on.any() else 0.0},
             "contact_breaks": falls,
             "oscillation_5_30hz": _band_power(run.felt[on], 1.0 / dt),
-            "packets": {"sent": int(run.t.size if run.sent_backward is None
+            "packets": {"sent": int(run.t.size - run.delay if run.sent_backward is None
                                     else run.sent_backward.sum()),
                         "sent_forward": int(run.t.size),
                         "lost_backward": int(run.lost_backward.sum()),
                         "lost_forward": int(run.lost_forward.sum())}}
 
 
-def _outages(out: np.ndarray, mask: np.ndarray, dt_ms: float) -> tuple[float, float, float]:
+def _outages(out: np.ndarray, mask: np.ndarray, dt_ms: float):
     """(share of ``mask`` inside, p99 and longest of the runs outside in ms) of a per-tick
-    ``out``."""
+    ``out``; the share is None without any tick in ``mask`` (no contact: nothing judged)."""
     out = out & mask
     runs = _runs(out)
-    return (float(1.0 - out.sum() / mask.sum()) if mask.any() else 1.0,
+    return (float(1.0 - out.sum() / mask.sum()) if mask.any() else None,
             float(np.percentile(runs, 99) * dt_ms) if runs.size else 0.0,
             float(runs.max() * dt_ms) if runs.size else 0.0)
 
@@ -118,10 +118,12 @@ def compare(run, ref, k_jnd: float = 0.1, a_n: float = 0.02) -> dict:
     d = run.delay
     contact = np.zeros(run.t.size, bool)
     contact[d:] = run.contact[:run.t.size - d] > 0
-    inside, p99, longest = _outages(outside_jnd(run.felt, _delayed(run), k_jnd, a_n), contact & on,
-                           dt_ms)
+    inside, p99, longest = _outages(outside_jnd(run.felt, _delayed(run), k_jnd, a_n),
+                                    contact & on, dt_ms)
+    c0 = np.zeros(ref.t.size, bool)      # the lossless loop's far side in contact one delay
+    c0[ref.delay:] = ref.contact[:ref.t.size - ref.delay] > 0      # earlier (as it is felt)
     inside0, p990, _ = _outages(outside_jnd(run.felt, ref.felt, k_jnd, a_n),
-                             (ref.contact > 0) & _enabled(ref), dt_ms)
+                                c0 & _enabled(ref), dt_ms)
     return {**mine,
             "jnd_inside": inside, "outage_ms_p99": p99, "outage_ms_max": longest,
             "jnd_inside_lossless": inside0, "outage_ms_p99_lossless": p990,
@@ -149,7 +151,8 @@ def task(run, ref) -> dict:
     0.3 s, without their first and last fifth: the approach and the release) in which the far
     side's force stays within +-10 % of the lossless loop's, tick by tick; the box push, the
     box's displacement over the session against the lossless loop's; the taps, the strikes
-    landed (contacts of at least 5 ms); the free interaction, the time in contact."""
+    landed (contacts of at least 5 ms); the free interaction, the time in contact. A figure
+    whose lossless reference is empty (no hold, a box that did not move) is None."""
     a = run.meta.get("activity", "")
     on = _enabled(ref)
     dt = float(run.t[1] - run.t[0])
@@ -163,7 +166,7 @@ def task(run, ref) -> dict:
         f0 = np.linalg.norm(ref.force, axis=1)[mask]
         inside = np.abs(f - f0) <= 0.1 * f0
         return {"kind": "hold", "hold_s": float(mask.sum() * dt),
-                "within_10pct": float(inside.mean()) if inside.size else 1.0}
+                "within_10pct": float(inside.mean()) if inside.size else None}
     if a == "dyn_push" and run.box is not None and ref.box is not None:
         idx = np.flatnonzero(on)
         def moved(r):
@@ -171,7 +174,7 @@ def task(run, ref) -> dict:
             return float(b[-1] - b[0]) if b.size and np.isfinite(b).all() else 0.0
         got, want = moved(run), moved(ref)
         return {"kind": "push", "box_displacement_m": got, "lossless_m": want,
-                "ratio": got / want if abs(want) > 1e-9 else 1.0}
+                "ratio": got / want if abs(want) > 1e-6 else None}   # a box that stayed
     if a.endswith("tap"):
         def strikes(r):
             return sum(1 for s, e in _contact_runs(r.contact, on) if (e - s) * dt >= STRIKE_MIN_S)
