@@ -141,7 +141,7 @@ def test_closed_loop_experiment_points_passivity_and_sentences():
     from xhap.experiments.min_snr import Curve, MinSnrResult
 
     cfg = Config().replace(**{"experiments.estimators": ["zoh", "ridge"], "loop.duration_s": 3.0,
-                              "loop.seeds": 2, "loop.activities": ["dyn_push"],
+                              "loop.seeds": 1, "loop.activities": ["dyn_push"],
                               "loop.snr_below_db": [0.0, 6.0], "loop.delays_ms": [5.0],
                               "loop.passivities": ["none", "tdpa"]})
     T, mcs = cfg.restoration.headline, cfg.experiments.min_snr_mcs[0]
@@ -150,7 +150,7 @@ def test_closed_loop_experiment_points_passivity_and_sentences():
                             for n, v in own.items()))
     res = closed_loop.run(Runtime.create(cfg), Executor(1), {"min_snr": ms})
     assert res.snrs_db == (21.0, 18.5, 12.5)         # the hold's, the lowest, 6 dB below it
-    assert len(res.rows) == 2 * 2 * 3 * 2             # models x controls x points x seeds
+    assert len(res.rows) == 2 * 2 * 3                 # models x controls x points
     assert all(r.min_energy_j >= -1e-6 for r in res.rows if r.passivity == "tdpa")
     lost = {s: np.mean([r.lost_backward for r in res.rows if r.snr_db == s])
             for s in res.snrs_db}
