@@ -244,20 +244,24 @@ class ClosedLoopResult:
 
     def figures(self, out: Path) -> list[Path]:
         paths = []
+        # log axes: TDPA's cost (tenths of a newton) would hide the receivers' differences
+        # (thousandths) on a linear one; the energy beyond the lossless loop's may be negative
         for f, name, ylab, log in (("rms_n", "closed_loop_transparency", "transparency RMS (N)",
-                                    False),
+                                    "log"),
                                    ("generated_beyond_j", "closed_loop_energy",
                                     "energy generated beyond the lossless loop's (J)",
-                                    False)):
+                                    "symlog")):
             def draw(ax, f=f, ylab=ylab, log=log):
                 for n in self.models:
                     for pas, ls in zip(self.passivities, ("-", "--", ":", "-.")):
                         y = [self.cell(n, s, self.delay_mid_ms, pas, f)[0]
                              for s in self.snrs_db]
-                        ax.plot(self.snrs_db, np.maximum(y, 1e-9) if log else y, ls=ls,
-                                marker="o", ms=3, color=color(n), label=f"{n} ({pas})")
-                if log:
+                        ax.plot(self.snrs_db, np.maximum(y, 1e-9) if log == "log" else y,
+                                ls=ls, marker="o", ms=3, color=color(n), label=f"{n} ({pas})")
+                if log == "log":
                     ax.set_yscale("log")
+                else:
+                    ax.set_yscale("symlog", linthresh=1e-6)
                 ax.set_xlabel(f"mean SNR (dB), one-way delay {self.delay_mid_ms:g} ms")
                 ax.set_ylabel(ylab)
                 ax.grid(alpha=0.3)
@@ -269,8 +273,9 @@ class ClosedLoopResult:
                 for pas, ls in zip(self.passivities, ("-", "--", ":", "-.")):
                     y = [self.cell(n, self.snr_mid_db, d, pas, "rms_n")[0]
                          for d in self.delays_ms]
-                    ax.plot(self.delays_ms, y, ls=ls, marker="o", ms=3, color=color(n),
-                            label=f"{n} ({pas})")
+                    ax.plot(self.delays_ms, np.maximum(y, 1e-9), ls=ls, marker="o", ms=3,
+                            color=color(n), label=f"{n} ({pas})")
+            ax.set_yscale("log")
             ax.set_xlabel(f"one-way delay (ms), mean SNR {self.snr_mid_db:g} dB")
             ax.set_ylabel("transparency RMS (N)")
             ax.grid(alpha=0.3)
