@@ -279,3 +279,28 @@ def test_a_truncated_cached_kernel_is_rebuilt_not_loaded(tmp_path, monkeypatch, 
     f, o = _inputs(5, 20, seed=4)
     ref = est.predict(f, o)
     assert np.abs(nat.predict(f, o) - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
+
+
+def test_a_window_that_is_not_finite_gives_nan_as_torch_does():
+    """The kernel's SIMD exp clamps its argument (a NaN becomes finite there); the estimate of
+    a window with a NaN is still NaN, as torch's, so that the Restorer holds the last force."""
+    torch_est = load("xhap")
+    nat = native.NativeXHap.from_estimator(torch_est)
+    L = nat.window
+    rng = np.random.default_rng(5)
+    f = rng.normal(0, 0.3, (2, L, 3)).astype(np.float32)
+    o = rng.normal(0, 0.01, (2, L, 6)).astype(np.float32)
+    o[1, -1, 4] = np.nan
+    for est in (torch_est, nat):
+        out = est.predict(f, o)
+        assert np.isfinite(out[0]).all() and not np.isfinite(out[1]).any()
+        assert not np.isfinite(est.predict(f[1:], o[1:])).any()      # the one-window path
+    nat.prepare(f[0], o[0, :-1])
+    assert not np.isfinite(nat.finish(o[1, -1])).any()
+    r = Restorer(nat, L)
+    for t in range(L):
+        r.step(f[0, t], o[0, t])
+    bad = o[0, -1].copy()
+    bad[2] = np.nan
+    assert np.array_equal(r.step(None, bad), f[0, -1])               # the hold
+    assert r.nonfinite == 1

@@ -196,6 +196,16 @@ PARAM_ORDER = (
 )
 
 
+def _poison(out: np.ndarray, force: np.ndarray, operator: np.ndarray) -> np.ndarray:
+    """NaN in the rows whose window is not finite, as the torch model gives: the kernel's SIMD
+    exp clamps its argument, which turns a NaN into a finite value, and a caller's "not finite
+    -> hold" guard (the Restorer's) must still see it."""
+    bad = ~(np.isfinite(force).all(axis=(1, 2)) & np.isfinite(operator).all(axis=(1, 2)))
+    if bad.any():
+        out[bad] = np.nan
+    return out
+
+
 class NativeXHap:
     """xHAP through the C kernel: ``predict(force [B, L, 3], operator [B, L, 6]) -> [B, 3]``,
     physical units, one window at a time on the calling thread. The kernel keeps its scratch
@@ -239,6 +249,7 @@ class NativeXHap:
             self._ridge = tuple(np.asarray(state[f"anchor.{k}"], np.float64)
                                 for k in ("mean", "std", "W", "b"))
         self._last = None
+        self._prepared_finite = True
 
     def _ridge_window(self, L: int) -> None:
         if self._ridge is not None and self._ridge[0].size != 9 * L + 3:
@@ -285,7 +296,7 @@ class NativeXHap:
             out = np.empty((1, self._dt), np.float32)
             self._lib.xhapk_forward(self._h, force.ctypes.data, operator.ctypes.data,
                                    force.shape[1], out.ctypes.data)
-            return self._undelta(out, self._anchor(force, operator))
+            return _poison(self._undelta(out, self._anchor(force, operator)), force, operator)
         f = self._check(force, self._dt, "force")
         o = self._check(operator, self._dop, "operator")
         if f.shape[:2] != o.shape[:2]:
@@ -296,7 +307,7 @@ class NativeXHap:
         if f.shape[0] and self._lib.xhapk_forward_batch(self._h, f.ctypes.data, o.ctypes.data,
                                                        f.shape[0], f.shape[1], out.ctypes.data):
             raise XhapError("native kernel: window out of range")
-        return self._undelta(out, self._anchor(f, o))
+        return _poison(self._undelta(out, self._anchor(f, o)), f, o)
 
     # -- split forward for the 1 kHz loop: prepare in the slack, finish at the deadline --------
 
@@ -314,6 +325,7 @@ class NativeXHap:
                             f"[L-1, {self._dop}], got {list(f.shape)} and {list(o.shape)}")
         self._ridge_window(L)
         self._lib.xhapk_prepare(self._h, f.ctypes.data, o.ctypes.data, L)
+        self._prepared_finite = bool(np.isfinite(f).all() and np.isfinite(o).all())
         self._last = f[-1].copy()
         if self._ridge is not None:         # every ridge term but the newest state's
             mean, std, W, b = self._ridge
@@ -343,7 +355,10 @@ class NativeXHap:
             mean, std, W, _ = self._ridge
             last = (last + ((o.astype(np.float64) - mean[-6:]) / std[-6:]) @ W[-6:]).astype(
                 np.float32)
-        return self._undelta(out, last)
+        out = self._undelta(out, last)
+        if not (self._prepared_finite and np.isfinite(o).all()):
+            out[:] = np.nan                     # as torch: see _poison
+        return out
 
     def _undelta(self, out: np.ndarray, last: np.ndarray) -> np.ndarray:
         """The kernel's output as the estimate: unchanged for an absolute model, else (in
