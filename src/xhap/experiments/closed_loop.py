@@ -98,8 +98,9 @@ def point(rt: Runtime, name: str, activity: str, seed_index: int, snr_db: float,
             "min_energy_j": float(run.channel_energy_j.min())}
 
 
-def operating_points(rt: Runtime, done: dict) -> tuple[list[float], dict]:
-    """(the SNRs, each receiver's open-loop minimum SNR) from the ``min_snr`` result."""
+def operating_points(rt: Runtime, done: dict) -> tuple[list[float], float, dict]:
+    """(the SNRs, the middle one of those below the lowest minimum SNR, each receiver's
+    open-loop minimum SNR) from the ``min_snr`` result."""
     ms = (done or {}).get("min_snr")
     if ms is None:
         raise XhapError("the closed-loop experiment needs the min_snr experiment's result")
@@ -112,10 +113,9 @@ def operating_points(rt: Runtime, done: dict) -> tuple[list[float], dict]:
     if not own:
         raise XhapError(f"the min_snr result has no receiver at T = {T:g} N for {mcs}")
     lo = min(own.values())
-    pts = [round(lo - b, 2) for b in rt.cfg.loop.snr_below_db]
-    if "zoh" in own:
-        pts.append(round(own["zoh"], 2))
-    return sorted(set(pts), reverse=True), own
+    below = sorted({round(lo - b, 2) for b in rt.cfg.loop.snr_below_db}, reverse=True)
+    pts = set(below) | ({round(own["zoh"], 2)} if "zoh" in own else set())
+    return sorted(pts, reverse=True), below[len(below) // 2], own
 
 
 def run(rt: Runtime, executor: Executor | None = None, done=None) -> ClosedLoopResult:
@@ -131,12 +131,9 @@ def run(rt: Runtime, executor: Executor | None = None, done=None) -> ClosedLoopR
         raise ConfigError("loop.passivities", f"must name passivity controllers "
                                               f"({', '.join(PASSIVITY.names())}), got {bad[0]!r}")
     ex = executor or Executor(1)
-    snrs, own = operating_points(rt, done)
+    snrs, s_mid, own = operating_points(rt, done)
     delays = list(lc.delays_ms)
     d_mid = delays[len(delays) // 2]
-    below = sorted(set(round(min(own.values()) - b, 2) for b in lc.snr_below_db),
-                   reverse=True)
-    s_mid = below[len(below) // 2]
     acts = list(lc.activities or ACTIVITIES)
     grid = [(s, d_mid) for s in snrs] + [(s_mid, d) for d in delays if d != d_mid]
     # the receivers innermost: consecutive tasks share their lossless loop (_REFS)

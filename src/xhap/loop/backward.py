@@ -1,14 +1,15 @@
 """The backward (force) stream of the loop: what reaches the operator of the far side's force.
 
-Two streams, one interface: ``step(j, force, operator)`` handles the sample of tick j (due at
-the operator d_back ticks later) and returns ``(shown, lost, arrived)``: the force to display
-before saturation, whether a packet sent for it was lost, whether one arrived (the passivity
-controller takes the energy figure it carries).
+Three streams, one interface: ``step(j, force, operator)`` handles the sample of tick j (due
+at the operator d_back ticks later) and returns ``(shown, lost, arrived)``: the force to
+display before saturation, whether a packet sent for it was lost, whether one arrived (the
+passivity controller takes the energy figure it carries).
 
-* :class:`RawBackward`: a packet every tick; a lost one restored by the receiver through the
-  streaming :class:`~xhap.realtime.Restorer` (its window holds the float32 forces, as on the
-  wire, and the operator's own states of each packet's tick). A delivered force is shown as
-  computed (float64), so that a link that loses nothing equals the perfect one exactly.
+* :class:`RawBackward`: a packet every tick; a lost one restored by the receiver as the
+  streaming :class:`~xhap.realtime.Restorer` restores it (its window holds the float32 forces,
+  as on the wire, and the operator's own states of each packet's tick). A delivered force is
+  shown as computed (float64), so that a link that loses nothing equals the perfect one
+  exactly.
 * :class:`DeadbandBackward`: the coded stream of :mod:`xhap.codec` (deadband, IEEE 1918.1.1
   style): the far side sends a force when it leaves the deadband of the last one it sent
   (|F - F_sent| > k |F_sent| + a), a keep-alive after ``heartbeat`` samples of silence, and,
@@ -16,13 +17,16 @@ controller takes the energy figure it carries).
   The operator side is the codec's :class:`~xhap.codec.stream.CodedReceiver`: it holds the
   last force received until it learns of a loss (a sequence gap, an overdue keep-alive), and
   from then on shows its restorer's estimate until a packet arrives.
+* :class:`PredictiveBackward`: the same against a predictor's estimate instead of the last
+  force sent (predictive coding).
 
 The acknowledgment (``codec.ack``): each forward command packet carries the sequence number of
 the last backward packet the operator had received at its tick. The far side reads it from
 the newest command it has received; when its own last packet should have arrived by then (sent
 at least d_back ticks before that command left) and the acknowledged number is below it, that
-packet was lost, and it sends the current value again: a lost update is known one round trip
-after it was sent, instead of at the next keep-alive.
+packet was lost, and it sends the current value again, flagged like a keep-alive (both sides
+restart their predictors' windows flat at it): a lost update is known one round trip after it
+was sent, instead of at the next keep-alive.
 """
 
 from __future__ import annotations
@@ -76,9 +80,6 @@ class RawBackward:
         self.f[j] = out
         return self.f[j].copy(), True, False
 
-    def acked(self, i: int) -> int:
-        return 0
-
 
 class DeadbandBackward:
     """Deadband coding with loss detection, restoration and an optional acknowledgment.
@@ -114,10 +115,6 @@ class DeadbandBackward:
         self._n = n
         self._ops = np.zeros((n, 6), np.float32)   # the operator states by sample
 
-    def acked(self, i: int) -> int:
-        """The sequence number forward packet i carries."""
-        return int(self.seen[i])
-
     def _nack(self, j) -> bool:
         """Whether the far side, deciding sample j, knows its last packet lost: the newest
         command it has received (k = j - d_fwd if that one arrived) acknowledges less than
@@ -129,15 +126,19 @@ class DeadbandBackward:
         return (self.ack and self._tick >= 0 and self._tick + self.db <= self._sack_k
                 and self._sack < self.seq)
 
-    def _send(self, j, f) -> tuple[bool, bool]:
-        """The sender's decision for sample j: (send, keep-alive)."""
+    def _decide(self, j, upd: bool) -> tuple[bool, bool]:
+        """The sender's decision for sample j given its coder's ``upd`` (the force left the
+        deadband): (send, flagged like a keep-alive). A resend on a negative acknowledgment
+        is flagged like a keep-alive; a packet sent takes the next sequence number."""
         nack = self._nack(j)
-        dv = f - self._val
-        upd = math.sqrt(dv @ dv) > self.k * math.sqrt(self._val @ self._val) + self.a
         ka = not upd and not nack and j - self._tick >= self.hb
-        if nack and not upd:                 # a resend is flagged like a keep-alive
+        if nack and not upd:
             self.resent[j] = ka = True
-        return upd or nack or ka, ka
+        s = upd or nack or ka
+        if s:
+            self.sent[j], self._tick = True, j
+            self.seq += 1
+        return s, ka
 
     def step(self, j, force, op):
         f = np.asarray(force[j], float)
@@ -152,10 +153,11 @@ class DeadbandBackward:
                 self.rx.seen_seq[:] = self.seq
             self._note(j)
             return f, False, True
-        s, ka = self._send(j, f)
+        dv = f - self._val
+        s, ka = self._decide(j, math.sqrt(dv @ dv) > self.k * math.sqrt(self._val @ self._val)
+                             + self.a)
         if s:
-            self.sent[j], self._val, self._tick = True, f, j
-            self.seq += 1
+            self._val = f
         arr = s and not self.lost[j]
         rx = self.rx
         hold = rx.hist[:, j - 1]                    # the deadband's predictor: the hold
@@ -236,18 +238,10 @@ class PredictiveBackward(DeadbandBackward):
             return super().step(j, force, op)
         rw, so = self.rep[None, j - L:j], self.so[None, j - L + 1:j + 1]
         p = _finite(self.pred.predict(rw, so), self.rep[None, j - 1])
-        nack = self._nack(j)
-        upd = bool(_send(f32[None], p, self.kf, self.a)[0])
-        ka = not upd and not nack and j - self._tick >= self.hb
-        if nack and not upd:                 # a resend restarts both windows at it
-            self.resent[j] = ka = True
-        s = upd or nack or ka
+        s, ka = self._decide(j, bool(_send(f32[None], p, self.kf, self.a)[0]))
         self.rep[j] = f32 if s else p[0]
         if ka:                                 # both sides restart their windows flat at it
             self.rep[j - L:j] = f32
-        if s:
-            self.sent[j], self._tick = True, j
-            self.seq += 1
         arr = s and not self.lost[j]
         rx = self.rx
         win, ro = rx.window(j), self.ro[None, j - L + 1:j + 1]

@@ -135,7 +135,7 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
     if codec not in CODECS:
         raise ConfigError("loop.codec", f"must be one of {', '.join(CODECS)}, got {codec!r}")
     if codec == "predictive" and predictor is None:
-        predictor, _ = load_for(cfg.codec.predictor, None, None, cfg.data.world)
+        predictor, _ = load_receiver(cfg.codec.predictor, None, cfg.data.world)
     if predictor is not None and getattr(predictor, "window", None) not in (None, window):
         raise ConfigError("codec.predictor", f"its window is {predictor.window}, the "
                                              f"loop's receiver's {window}: use one window")
