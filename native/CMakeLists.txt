@@ -6,7 +6,7 @@
 # The sources are the Python package's (src/xhap/realtime/native/): the same files the package
 # compiles on first use, so the library and `xhap` agree bit for bit.
 cmake_minimum_required(VERSION 3.16)
-project(xhap VERSION 0.2.0 DESCRIPTION "haptic packet-loss restoration for 1 kHz loops"
+project(xhap VERSION 0.3.0 DESCRIPTION "haptic packet-loss restoration for 1 kHz loops"
         LANGUAGES C)
 
 set(XHAP_ARCH "native" CACHE STRING

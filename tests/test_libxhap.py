@@ -170,6 +170,51 @@ def test_decoder_equals_coded_receiver(session, tmp_path):
     assert ways == {"gap": True, "overdue": True}                 # both detections exercised
 
 
+@needs_cc
+def test_hand_over_in_c_equals_python(session, tmp_path):
+    """The receiver and the decoder hand over as the Python paths do, bit for bit: the bundle
+    carries the choice (here set by hand), xhap_set_handover overrides it, and deep into a
+    burst with n = 0, m = 0 the display is the last force received."""
+    from xhap.codec.stream import code
+    from xhap.estimators.handover import NONE, Handover
+
+    tr, _, lost, _ = session
+    for ho in (Handover(3, 5), Handover(0, 0), Handover(7, 0)):
+        est = load("ridge")
+        est.handover = ho
+        r = libxhap.CReceiver(encode(from_receiver(est)))
+        assert (r.info()["handover_n"], r.info()["handover_m"]) == (ho.n, ho.m)
+        got = np.array([r.step(None if lost[i] else tr.force[i], tr.operator[i])
+                        for i in range(len(tr))])
+        assert np.array_equal(got, _reference(est, tr, lost)), ho
+        est.handover = NONE
+        r.reset()
+        r.set_handover(None)
+        got = np.array([r.step(None if lost[i] else tr.force[i], tr.operator[i])
+                        for i in range(len(tr))])
+        assert np.array_equal(got, _reference(est, tr, lost)), ho
+    s = np.flatnonzero(lost[1:] & ~lost[:-1])[-1]            # the last burst's start
+    deep = np.flatnonzero(~lost[s + 1:])[0]                  # its length
+    est.handover = Handover(0, 0)
+    r = libxhap.CReceiver(encode(from_receiver(est)))
+    got = [r.step(None if lost[i] else tr.force[i], tr.operator[i]) for i in range(len(tr))]
+    assert deep > 1 and np.array_equal(got[s + deep], np.float32(tr.force[s]))
+    # the decoder: predictive coding with a restorer that hands over after 2
+    F, O = tr.force[None].astype(np.float32), tr.operator[None].astype(np.float32)
+    drop = np.zeros((1, len(tr)), bool)
+    drop[0, np.random.default_rng(5).random(len(tr)) < 0.5] = True
+    rest = load("kalman")
+    rest.handover = Handover(2, 3)
+    c = code(F, O, load("ridge"), 20, 0.1, 0.02, 5, drop, rest)
+    plain = code(F, O, load("ridge"), 20, 0.1, 0.02, 5, drop, load("kalman"))
+    assert not np.array_equal(c.displayed, plain.displayed)     # the hand-over shows
+    csv = _coded_csv(tr, c, tmp_path / "coded.csv")
+    got, _ = libxhap.replay(write_bundle(load("ridge"), tmp_path / "ridge.bundle"), csv,
+                            "--decoder", "5", "--restorer",
+                            str(write_bundle(rest, tmp_path / "kalman.bundle")))
+    assert np.array_equal(got, c.displayed[0])
+
+
 def test_bundle_round_trip(tmp_path):
     """The format itself (no compiler needed)."""
     for m in MODELS:
@@ -213,8 +258,13 @@ def test_the_c_reader_refuses_each_corruption_with_its_message(tmp_path):
     b.norm = b.norm.copy()
     b.norm[14] = 0.0                               # an operator std of zero
     cases["normaliser std is not positive"] = encode(b)
+    for bad in ([-2.0, 0.0], [1.5, 0.0], [3.0, np.nan]):
+        b = from_receiver(load("ridge"))
+        b.tensors["handover"] = np.array(bad, "<f8")
+        cases[f"hand-over ({bad[0]:g}, {bad[1]:g}) is not two whole"] = encode(b)
     for want, data in cases.items():
-        with pytest.raises(XhapError, match=want.replace("[", r"\[").replace("]", r"\]")):
+        with pytest.raises(XhapError, match=want.replace("[", r"\[").replace("]", r"\]")
+                           .replace("(", r"\(").replace(")", r"\)")):
             libxhap.CReceiver(data)
     with pytest.raises(XhapError, match="No such file"):
         libxhap.CReceiver(tmp_path / "none.bundle")
@@ -310,7 +360,7 @@ def _cmake():
 
 CONSUMER = """cmake_minimum_required(VERSION 3.16)
 project(consumer C)
-find_package(xhap 0.2 REQUIRED)
+find_package(xhap 0.3 REQUIRED)
 add_executable(consumer main.c)
 target_link_libraries(consumer PRIVATE xhap::xhap)
 """
@@ -361,7 +411,7 @@ def test_cmake_build_install_consumers_and_examples(tmp_path, session):
         rows = run(nm, "-D", "--defined-only", str(lib)).stdout.splitlines()
         exported = {r.split()[-1] for r in rows if r.split()[-2] in "TDRB"}
         linker = {"_init", "_fini", "_edata", "_end", "__bss_start"}
-        assert len(api) == 15 and exported - linker == api, exported ^ api
+        assert len(api) == 16 and exported - linker == api, exported ^ api
     bundle = write_bundle(load("xhap"), tmp_path / "xhap.bundle")
     # the installed xhap-replay (the library as users build it) equals Restorer.step
     tr, trace, lost, mask = session
@@ -378,7 +428,7 @@ def test_cmake_build_install_consumers_and_examples(tmp_path, session):
     run(cmake, "--build", str(tmp_path / "cb"))
     env = {**os.environ, "LD_LIBRARY_PATH": str(prefix / "lib")}
     out = run(str(tmp_path / "cb" / "consumer"), str(bundle), env=env).stdout.split()
-    assert out[:2] == ["0.2.0", "xhap"] and out[3] == "5"
+    assert out[:2] == ["0.3.0", "xhap"] and out[3] == "5"
     # a pkg-config consumer: the flags of the installed .pc file, from pkg-config itself where
     # it is installed, else by expanding the file's variables as pkg-config does
     pcdir = prefix / "lib" / "pkgconfig"

@@ -167,6 +167,7 @@ def test_raw_stream_restores_as_the_streaming_restorer():
     """The loop's receiver on the session's arrays shows what the streaming Restorer (ring
     buffers, the realtime path) shows, tick by tick: ridge, a third of the packets lost, a
     non-finite force among them, before and after the window fills."""
+    from xhap.estimators.handover import NONE, Handover
     from xhap.estimators.loading import load_for
     from xhap.loop.backward import RawBackward
     from xhap.realtime.restorer import Restorer
@@ -179,13 +180,20 @@ def test_raw_stream_restores_as_the_streaming_restorer():
     force[150] = np.nan                               # taken as lost by both
     ops = rng.normal(0, 0.01, (n, 6)).astype(np.float32)
     lost = rng.random(n) < 0.33
-    raw, ref = RawBackward(lost, est, L), Restorer(est, L)
-    for j in range(n):
-        shown, was_lost, _ = raw.step(j, force, ops[j])
-        want = ref.step(None if lost[j] else force[j], ops[j])
-        assert np.array_equal(np.asarray(shown, np.float32), want), j
-        assert was_lost == (lost[j] or j == 150)
-    assert raw.estimated == ref.estimated > 50 and raw.zeros == ref.zeros > 0
+    lost[200:230] = lost[300:306] = True              # bursts deep enough to hand over
+    for ho in (NONE, Handover(2, 3), Handover(0, 0)):
+        est.handover = ho
+        raw, ref = RawBackward(lost, est, L), Restorer(est, L)
+        for j in range(n):
+            shown, was_lost, _ = raw.step(j, force, ops[j])
+            want = ref.step(None if lost[j] else force[j], ops[j])
+            assert np.array_equal(np.asarray(shown, np.float32), want), (j, ho)
+            assert was_lost == (lost[j] or j == 150)
+            if j == 305:
+                deep = want
+        assert raw.estimated == ref.estimated > 50 and raw.zeros == ref.zeros > 0
+    held = force[np.flatnonzero(~lost[:300])[-1]]            # the last force received
+    assert np.array_equal(deep, np.float32(held))            # Handover(0, 0): the hold
 
 
 def test_predictive_coding_in_the_loop_sends_what_the_offline_coder_sends():

@@ -21,6 +21,7 @@ from . import configschema
 from .activities import ACTIVITIES
 from .config_link import (  # noqa: F401  (the link sections, re-exported)
     MCS_BITS,
+    CodecConfig,
     CoverageConfig,
     FecConfig,
     LinkConfig,
@@ -182,8 +183,17 @@ class RestorationConfig:
     capacity: float = 0.1
     mcs: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 0.8)
     burst: tuple[float, ...] = (0.1, 0.2)
+    # deep into a burst, hand over from the receiver to the hold (xhap.estimators.handover):
+    # "auto" (n, m chosen per receiver on the selection split), "none", or "N" (after N
+    # losses, blended over handover_blend samples)
+    handover: str = "auto"
+    handover_blend: int = field(default=0, metadata=_range(0, 10**6))
 
     def validate(self, prefix: str) -> None:
+        h = self.handover
+        if h not in ("auto", "none") and not (h.isdigit() and h.isascii()):
+            raise ConfigError(f"{prefix}.handover", f'must be "auto", "none" or a number of '
+                              f'losses such as "10", got {h!r}')
         grid = set(self.thresholds)
         for key in ("min_snr", "deployable", "mcs", "burst", "capacity"):
             v = getattr(self, key)
@@ -268,40 +278,6 @@ class ExecutorConfig:
 
     workers: int = field(default=1, metadata=_range(0, 4096))
     scheduler: str = ""
-
-
-@dataclass(frozen=True)
-class CodecConfig:
-    """Perceptual coding of the force stream (:mod:`xhap.codec`; docs/codec.md): ``none`` (one
-    packet per sample, the paper's), ``deadband`` (send when the force leaves ``k |F_sent| +
-    a``) or ``predictive`` (sender and receiver run ``predictor``; send when its estimate
-    leaves the deadband). A keep-alive every ``heartbeat_ms``; the receiver restores with
-    ``restorer`` once it knows of a loss ("": the hold for deadband, the predictor for
-    predictive). Perceptual error: ``|F^ - F| > k_jnd |F| + a_n``. The ``codec`` experiment
-    sweeps ``k_grid`` over the first ``samples`` of each reported session (0: all)."""
-
-    model: str = field(default="none", metadata=_choice("none", "deadband", "predictive"))
-    k: float = field(default=0.1, metadata=_range(0.0, 10.0))
-    a_n: float = field(default=0.02, metadata=_range(0.0, 100.0))
-    k_vel: float = field(default=0.0, metadata=_range(0.0, 100.0))
-    heartbeat_ms: int = field(default=20, metadata=_range(1, 10_000))
-    predictor: str = "ridge"
-    restorer: str = ""
-    k_jnd: float = field(default=0.1, metadata=_range(0.0, 10.0))
-    k_grid: tuple[float, ...] = field(default=(0.025, 0.05, 0.1, 0.15, 0.2),
-                                      metadata=_range(0.0, 10.0))
-    # predictors of the codec experiment's predictive rows (empty: experiments.estimators)
-    predictors: tuple[str, ...] = ()
-    samples: int = field(default=5_000, metadata=_range(0, 10**9))
-    snr_db: float = field(default=20.0, metadata=_range(-50.0, 100.0))
-    # the codec experiment's minimum SNR: loss-induced outage share (outside the JND under
-    # loss, inside without) at most this, bisected to search_tol_db
-    outage_target: float = field(default=1e-3, metadata=_range(0.0, 1.0, lo_open=True))
-    search_tol_db: float = field(default=0.1, metadata=_range(1e-3, 5.0))
-    # capacity with coded traffic: users dropped per cell (more than experiments.capacity_users:
-    # coded users cost a fraction of a slot), and the share of packets that may miss their slot
-    capacity_users: int = field(default=1500, metadata=_range(1, 10**6))
-    delay_target: float = field(default=1e-3, metadata=_range(0.0, 1.0))
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """The link sections of the configuration: ``[link]`` (with ``[link.fec]`` and ``[link.loss]``),
-``[search]`` and ``[coverage]`` (paper Sec. III and VI-A, Table III defaults), and the link's
-receiving end, ``[teleop]`` (the operator's packet clock).
+``[search]`` and ``[coverage]`` (paper Sec. III and VI-A, Table III defaults), the link's
+receiving end, ``[teleop]`` (the operator's packet clock), what crosses it, ``[codec]`` (the
+perceptually coded stream), and the loop closed over it, ``[loop]``.
 
 Component names (``link.snr_process``, ``link.fec.model``, ``link.loss.model``) are checked
 against their registries (:mod:`xhap.link.components`) where a config enters a command, so a
@@ -190,3 +191,37 @@ class LoopConfig:
         for key in ("snr_below_db", "delays_ms", "passivities"):
             if not getattr(self, key):
                 raise ConfigError(f"{prefix}.{key}", "must not be empty")
+
+
+@dataclass(frozen=True)
+class CodecConfig:
+    """Perceptual coding of the force stream (:mod:`xhap.codec`; docs/codec.md): ``none`` (one
+    packet per sample, the paper's), ``deadband`` (send when the force leaves ``k |F_sent| +
+    a``) or ``predictive`` (sender and receiver run ``predictor``; send when its estimate
+    leaves the deadband). A keep-alive every ``heartbeat_ms``; the receiver restores with
+    ``restorer`` once it knows of a loss ("": the hold for deadband, the predictor for
+    predictive). Perceptual error: ``|F^ - F| > k_jnd |F| + a_n``. The ``codec`` experiment
+    sweeps ``k_grid`` over the first ``samples`` of each reported session (0: all)."""
+
+    model: str = field(default="none", metadata=_choice("none", "deadband", "predictive"))
+    k: float = field(default=0.1, metadata=_range(0.0, 10.0))
+    a_n: float = field(default=0.02, metadata=_range(0.0, 100.0))
+    k_vel: float = field(default=0.0, metadata=_range(0.0, 100.0))
+    heartbeat_ms: int = field(default=20, metadata=_range(1, 10_000))
+    predictor: str = "ridge"
+    restorer: str = ""
+    k_jnd: float = field(default=0.1, metadata=_range(0.0, 10.0))
+    k_grid: tuple[float, ...] = field(default=(0.025, 0.05, 0.1, 0.15, 0.2),
+                                      metadata=_range(0.0, 10.0))
+    # predictors of the codec experiment's predictive rows (empty: experiments.estimators)
+    predictors: tuple[str, ...] = ()
+    samples: int = field(default=5_000, metadata=_range(0, 10**9))
+    snr_db: float = field(default=20.0, metadata=_range(-50.0, 100.0))
+    # the codec experiment's minimum SNR: loss-induced outage share (outside the JND under
+    # loss, inside without) at most this, bisected to search_tol_db
+    outage_target: float = field(default=1e-3, metadata=_range(0.0, 1.0, lo_open=True))
+    search_tol_db: float = field(default=0.1, metadata=_range(1e-3, 5.0))
+    # capacity with coded traffic: users dropped per cell (more than experiments.capacity_users:
+    # coded users cost a fraction of a slot), and the share of packets that may miss their slot
+    capacity_users: int = field(default=1500, metadata=_range(1, 10**6))
+    delay_target: float = field(default=1e-3, metadata=_range(0.0, 1.0))

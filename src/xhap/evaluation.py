@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Config
+from .estimators import handover as _ho
+from .estimators.handover import of
 from .estimators.spec import window_of
 from .metrics import ABS_KEYS, TABLE_THRESHOLDS, abs_error, by_activity
 from .windows import Split, WindowSet
@@ -127,10 +129,13 @@ def block_spread(a: dict, b: dict) -> float:
 HORIZON_STEPS = (1, 2, 5, 10, 20, 50)
 
 
-def rollout(est, force: np.ndarray, operator: np.ndarray, steps: int) -> np.ndarray:
+def rollout(est, force: np.ndarray, operator: np.ndarray, steps: int,
+            handover=None) -> np.ndarray:
     """Fill a burst of ``steps`` lost samples autoregressively (paper Algorithm 2, deployable):
     force [B, L, 3] the received history, operator [B, L + steps - 1, 6] the true operator
-    states; each estimate is pushed into the force window for the next. -> [B, steps, 3]."""
+    states; each estimate is pushed into the force window for the next. -> [B, steps, 3],
+    what is shown: the estimates after the hand-over (:mod:`xhap.estimators.handover`; None:
+    the estimator's own; the window keeps the estimates)."""
     L = force.shape[1]
     window = np.array(force, np.float32)
     out = np.empty((force.shape[0], steps, 3), np.float32)
@@ -138,7 +143,8 @@ def rollout(est, force: np.ndarray, operator: np.ndarray, steps: int) -> np.ndar
         p = est.predict(window, np.ascontiguousarray(operator[:, h:h + L], np.float32))
         out[:, h] = p
         window = np.concatenate([window[:, 1:], p[:, None].astype(np.float32)], axis=1)
-    return out
+    ho = of(est) if handover is None else handover
+    return ho.show(out, np.asarray(force, np.float32)[:, -1:], np.arange(1, steps + 1)[None])
 
 
 def horizon(est, traces, default_window: int, steps=HORIZON_STEPS, stride: int = 100) -> dict:
@@ -212,7 +218,8 @@ def best_receivers(results: dict, kinds: dict) -> dict:
 
 
 def select_best(ds, weights_dir: str | None = None, world: str | None = None,
-                default_window: int = 20, stride: int = 20, names=None) -> tuple[str, dict]:
+                default_window: int = 20, stride: int = 20, names=None,
+                handover: tuple = ("auto", 0)) -> tuple[str, dict]:
     """The receiver the *selection* split favours (``ds.split.val``, never the reported one):
     every estimator (or ``names``) with its weights from ``weights_dir`` (else the shipped
     ones), scored one step ahead on every ``stride``-th selection window; the choice is
@@ -222,11 +229,43 @@ def select_best(ds, weights_dir: str | None = None, world: str | None = None,
     split, e.g. a user's dataset with two repetitions per activity; the built-in data is split
     three ways), the selection and the reported sessions are the same; callers say so
     (``teleop --model best`` warns)."""
-    from .estimators import get, resolve
+    from .estimators import resolve
     from .estimators.loading import load_for
 
-    ests = {n: load_for(n, weights_dir, ds, world)[0] for n in resolve(names)}
-    w = windows_for(ests.values(), ds.split.val, default_window, stride=stride)
-    rows = {n: evaluate(e, w, default_window=default_window) for n, e in ests.items()}
-    verdict = best_receivers(rows, {n: get(n).kind for n in rows})
+    ests = {n: load_for(n, weights_dir, ds, world, *handover)[0] for n in resolve(names)}
+    verdict = selection_verdict(ests, ds.split, default_window, stride)
     return verdict["overall"], verdict
+
+
+def selection_verdict(ests: dict, split: Split, default_window: int = 20,
+                      stride: int = 20) -> dict:
+    """:func:`best_receivers` over the receivers ``ests`` ({name: estimator}) on every
+    ``stride``-th window of ``split``'s selection sessions, scored as the run reports them
+    (Table II's criterion, restoration at 0.05 N, then MSE) on what each shows for an
+    isolated loss (one step ahead, after its hand-over: :mod:`xhap.estimators.handover`).
+    The verdict says which split and horizon it ranked on."""
+    from .estimators import REGISTRY
+
+    w = windows_for(ests.values(), split.val, default_window, stride=stride)
+    rows = {}
+    for n, e in ests.items():
+        hold = w.last(window_of(e, default_window)).force[:, -1]
+        pred = of(e).show(predict(e, w, default_window), hold, np.ones(len(hold)))
+        rows[n] = score(e, pred, w, default_window=default_window)
+    verdict = best_receivers(rows, {n: REGISTRY[n].kind for n in rows if n in REGISTRY})
+    verdict.update(split="test (the dataset has no selection sessions of its own)"
+                   if split.val_is_test else "val",
+                   horizon="one step ahead (an isolated loss, k = 1)", windows=len(w.target))
+    return verdict
+
+
+def choose_handover(est, traces, window: int, threshold: float = _ho.THRESHOLD,
+                    horizon: int = _ho.HORIZON, stride: int = _ho.STRIDE):
+    """(the hand-over, its record) of :func:`xhap.estimators.handover.choose` on bursts of
+    ``horizon`` losses from every ``stride``-th window of the selection sessions ``traces``
+    (the burst horizon metric's rollouts, the receiver alone)."""
+    ws = horizon_windows(traces, window, (horizon,), stride)
+    xt, xo, y = ws.gather(np.arange(len(ws)))
+    pred = rollout(est, xt, xo, horizon, handover=_ho.NONE)
+    choice, rec = _ho.choose(pred, xt[:, -1], y, threshold)
+    return choice, {**rec, "stride": stride}

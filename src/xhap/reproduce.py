@@ -124,6 +124,7 @@ def auto_train(cfg: Config, weights_dir: str, step) -> str:
     from .datasets import open_dataset
     from .estimators import get
     from .training import train_into, trainable
+    from .training.workflow import fixed_handovers
 
     budget = cfg.experiments.train_budget_min
     c = cfg.replace(**{"train.budget_min": budget})
@@ -133,6 +134,7 @@ def auto_train(cfg: Config, weights_dir: str, step) -> str:
         step(f"training {n} on {ds.name} ({get(n).kind}"
              f"{f', at most {budget:g} min' if get(n).kind == 'learned' else ''})")
         train_into(n, ds, c, weights_dir)
+    fixed_handovers(ds, c, weights_dir)          # the receivers without weights, alike
     return (f"trained here on this dataset into {weights_dir} (default recipe, at most "
             f"{budget:g} min per learned model)")
 

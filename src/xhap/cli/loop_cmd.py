@@ -85,14 +85,15 @@ def run_loop_cmd(args) -> int:
     if loss_name != "none":
         cfg = cfg.replace(**{"link.loss.model": loss_name})
         loss = loss_model(cfg.link)
-    est, notes = load_receiver(args.model, args.weights_dir, cfg.data.world, args.backend)
+    ho = (cfg.restoration.handover, cfg.restoration.handover_blend)
+    est, notes = load_receiver(args.model, args.weights_dir, cfg.data.world, args.backend, *ho)
     for n in notes:
         warn(n)
     window = window_of(est, cfg.data.window)
     pred = None
     if cfg.loop.codec == "predictive":        # the same weights folder and backend
         pred, more = load_receiver(cfg.codec.predictor, args.weights_dir, cfg.data.world,
-                                   args.backend)
+                                   args.backend, *ho)
         for n in more:
             warn(n)
     ref = run_loop(cfg, args.activity, rep, None, window, lossless=True, predictor=pred)

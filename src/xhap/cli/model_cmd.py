@@ -118,7 +118,7 @@ def run_models(args) -> int:
 def run_train(args) -> int:
     from ..datasets import open_dataset
     from ..training import train_into, trainable
-    from ..training.workflow import check_out, train_all
+    from ..training.workflow import check_out, fixed_handovers, train_all
 
     if args.budget_min is not None and args.budget_min <= 0:
         raise XhapError(f"--budget-min must be positive, got {args.budget_min:g}")
@@ -138,11 +138,13 @@ def run_train(args) -> int:
                           args.scheduler, force=args.force)
         for n, path in zip(names, paths):
             print(f"{n}: {path}")
-        return 0
-    for n in names:
-        path = train_into(n, ds, cfg, args.out, epochs=args.epochs, resume=args.resume,
-                          tensorboard=args.tensorboard, force=args.force)
-        print(f"{n}: {path}")
+    else:
+        for n in names:
+            path = train_into(n, ds, cfg, args.out, epochs=args.epochs, resume=args.resume,
+                              tensorboard=args.tensorboard, force=args.force)
+            print(f"{n}: {path}")
+    # the receivers without weights get their hand-over on the same selection split
+    print(f"hand-over of the receivers without weights: {fixed_handovers(ds, cfg, args.out)}")
     return 0
 
 
@@ -165,7 +167,7 @@ def _evaluate_configs(args) -> list:
 def run_evaluate(args) -> int:
     from ..estimators import get, resolve
     from ..estimators.loading import weights_path
-    from ..evaluation import best_receivers
+    from ..evaluation import selection_verdict
     from ..experiments.scoring import Scoring, score_datasets
     from ..io import write_csv, write_json
     from ..metrics import TABLE_KEYS
@@ -189,7 +191,8 @@ def run_evaluate(args) -> int:
     for cfg, r in zip(cfgs, runs):
         if cfg.codec.model != "none":
             _codec_columns(r.models, cfg, r.ds, args.weights_dir)
-        best = best_receivers(r.models, {n: get(n).kind for n in r.models})
+        # the verdict on the selection sessions, never on the reported ones
+        best = selection_verdict(r.ests, r.ds.split, cfg.data.window)
         o = {"dataset": r.ds.name, "split": "test", "models": r.models, "best": best}
         if len(cfgs) > 1:      # the world picks the shipped weights, also for a user's data
             o = {"dataset": r.ds.name, "world": cfg.data.world, **o}
@@ -239,7 +242,8 @@ def _print_evaluation(o: dict, cfg, horizon_stride: int) -> None:
               f"perceptual error")
         for n, m in models.items():
             print(f"  {n:<13} {m['codec']['rate_hz']:6.0f} {m['codec']['perceptual_error']:7.2%}")
-    print(f"best receiver (restoration at 0.05 N, then MSE): {best['overall']}; per "
+    print(f"best receiver (restoration at 0.05 N, then MSE, {best['horizon']}, on the "
+          f"{best['split']} split): {best['overall']}; per "
           f"activity: " + ", ".join(f"{a} {n}" for a, n in best["per_activity"].items()))
     if "best_learned" in best:
         verdict = "beats" if best["learned_beats_classical"] else "does not beat"

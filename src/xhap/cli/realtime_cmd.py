@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ..errors import XhapError
+from ..errors import XhapError, warn
 from ..outputs import check_file
 from .common import add_json_arg, emit, finite, positive_int
 
@@ -80,7 +80,8 @@ def run_export(args) -> int:
 def _export_bundle(args, folder) -> int:
     from pathlib import Path
 
-    from ..estimators import get, resolve
+    from ..estimators import get, handover, resolve
+    from ..estimators.spec import shipped_path
     from ..io import atomic_path
     from ..realtime.bundle import MODELS, encode, from_receiver
 
@@ -91,6 +92,12 @@ def _export_bundle(args, folder) -> int:
     if folder.exists() and not folder.is_dir() or not (folder.is_dir() or args.parents):
         raise XhapError(f"--out {folder}: no such folder (--parents creates it)")
     est = get(name).load(args.weights)                 # every input checked before a write
+    # the hand-over chosen on its selection split travels in the bundle
+    wdir = Path(args.weights).parent if args.weights else shipped_path(name, None).parent
+    ho, why = handover.resolve("auto", 0, est, name, wdir)
+    if why:
+        warn(why)
+    handover.attach(est, ho)
     own = getattr(est, "window", None)
     if own and args.window not in (None, own):
         raise XhapError(f"{name} was trained with window {own}; --window is for receivers "

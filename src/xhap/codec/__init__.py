@@ -32,10 +32,11 @@ def receivers(cfg: Config, model: str, predictor: str | None = None,
     c = cfg.codec
     name = "zoh" if model == "deadband" else (predictor or c.predictor)
     rname = restorer if restorer is not None else c.restorer
-    pred, notes = load_for(name, weights_dir, ds, cfg.data.world)
+    ho = (cfg.restoration.handover, cfg.restoration.handover_blend)
+    pred, notes = load_for(name, weights_dir, ds, cfg.data.world, *ho)
     rest = None
     if rname and rname != name:
-        rest, more = load_for(rname, weights_dir, ds, cfg.data.world)
+        rest, more = load_for(rname, weights_dir, ds, cfg.data.world, *ho)
         notes = notes + more
     if opener is not None:
         pred = opener(pred, name)

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..estimators.handover import of
+
 
 @dataclass
 class Coded:
@@ -101,10 +103,17 @@ class CodedReceiver:
     restarted flat on a resync); the caller predicts ``est`` from it and hands the sample's
     arrivals to :meth:`step`, which detects losses, restores, and records the display."""
 
-    def __init__(self, first: np.ndarray, T: int, heartbeat: int, restorer=None):
-        """``first``: [S, L, 3] the window's fill (taken as delivered); T: samples."""
+    def __init__(self, first: np.ndarray, T: int, heartbeat: int, restorer=None,
+                 handover=None):
+        """``first``: [S, L, 3] the window's fill (taken as delivered); T: samples;
+        ``handover`` (:mod:`xhap.estimators.handover`; None: none): after n samples of
+        restoring, the display moves to the last force received (the window keeps the
+        estimates)."""
         S, L, _ = first.shape
         self.L, self.heartbeat, self.restorer = L, int(heartbeat), restorer
+        self.handover = handover or of(None)
+        self.run = np.zeros(S, np.int64)           # samples restored since the loss was known
+        self.held = np.array(first[:, -1], np.float32)    # the last force received
         self.disp = np.zeros((S, T, 3), np.float32)
         self.disp[:, :L] = first
         self.hist = self.disp.copy()
@@ -134,9 +143,16 @@ class CodedReceiver:
             est = np.where(self.knows[:, None], _finite(
                 self.restorer.predict(self.window(t), operator), self.hist[:, t - 1]), est)
         self.restoring[:, t] = self.knows
-        shown = np.where(arr[:, None], value, est)
+        kept = np.where(arr[:, None], value, est)
+        shown = kept
+        if self.handover.active:
+            self.run = np.where(self.knows, self.run + 1, 0)
+            if self.knows.any():
+                shown = np.where(arr[:, None], value, self.handover.show(
+                    np.asarray(est, np.float32), self.held, self.run))
+            self.held = np.where(arr[:, None], value, self.held)
         self.disp[:, t] = shown
-        self.hist[:, t] = shown
+        self.hist[:, t] = kept
         flat = gap | (arr & keepalive)          # resynced after a loss, or a keep-alive
         if flat.any():
             self.hist[flat, t - self.L:t] = value[flat][:, None]
@@ -177,7 +193,9 @@ def _code(force: np.ndarray, operator: np.ndarray, predictor, window: int, k, a:
     last = np.full(S, L - 1)              # the sender's last packet
     seq = np.full(S, L - 1)               # and its sequence number
     rest = restorer if restorer is not None and restorer is not predictor else None
-    rx = CodedReceiver(force[:, :L], T, heartbeat, rest) if lossy else None
+    rx = (CodedReceiver(force[:, :L], T, heartbeat, rest,
+                        of(restorer if restorer is not None else predictor))
+          if lossy else None)
     for t in range(L, T):
         o = operator[:, t - L + 1:t + 1]
         p = _finite(predictor.predict(rep[:, t - L:t], o), rep[:, t - 1])

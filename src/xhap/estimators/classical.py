@@ -16,6 +16,8 @@ from .spec import FittedSpec, FixedSpec
 
 
 class ZeroOrderHold(FixedReceiver):
+    is_hold = True          # its own hand-over in a burst (xhap.estimators.handover)
+
     def predict(self, force, operator):
         # a copy, never a view of the caller's window (callers push the result back into it)
         return np.array(force[:, -1], dtype=np.float32)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
+from .handover import attach, resolve
 from .registry import get
 from .spec import shipped_path
 
@@ -47,13 +48,20 @@ def weights_path(name: str, weights_dir: str | Path | None) -> tuple[Path | None
     return path, []
 
 
-def load_for(name: str, weights_dir=None, ds=None, world: str | None = None):
+def load_for(name: str, weights_dir=None, ds=None, world: str | None = None,
+             handover: str = "auto", blend: int = 0):
     """(``name`` with weights from ``weights_dir`` or shipped for ``world``, the warnings to
-    print: a missing file, or weights trained on other data than ``ds``)."""
+    print: a missing file, or weights trained on other data than ``ds``). The estimator
+    carries its hand-over in a burst (``restoration.handover``, ``handover_blend``:
+    :func:`xhap.estimators.handover.resolve`; "auto" reads the choice recorded in its
+    manifest, or for a receiver without weights in the folder's ``handover.json``)."""
     path, notes = weights_path(name, weights_dir)
     est = get(name).load(path, world)
     w = foreign_weights(name, est, ds) if ds is not None else None
-    return est, notes + ([w] if w else [])
+    folder = Path(weights_dir) if weights_dir else shipped_path(name, world).parent
+    ho, why = resolve(handover, blend, est, name, folder)
+    attach(est, ho)
+    return est, notes + ([w] if w else []) + ([why] if why else [])
 
 
 def not_trained(name: str, weights_dir=None, world: str | None = None) -> str | None:

@@ -19,7 +19,14 @@ import numpy as np
 
 from ..activities import ACTIVITY_LABELS
 from ..estimators import window_of
-from ..evaluation import VAL_STRIDE, best_receivers, horizon, restored_blocks, windows_for
+from ..evaluation import (
+    VAL_STRIDE,
+    best_receivers,
+    horizon,
+    restored_blocks,
+    selection_verdict,
+    windows_for,
+)
 from ..metrics import TABLE_KEYS, by_activity, easy_hard, restoration_curve, rolling_mse
 from ..realtime.cost import gpu_memory_mb, latency, peak_rss_mb
 from ..report import compare, paper
@@ -153,11 +160,12 @@ def run(rt: Runtime, executor=None, done=None, latency_calls: int | None = None,
         if hs:
             figs[name]["horizon"] = horizon_scores(cache, est, rt.reported, on_val, rt.L, hs)
     rate = rt.reported[0].rate_hz if rt.reported else 1000.0
+    verdict = selection_verdict(ests, rt.split, rt.L)      # never on the reported sessions
     return ModelTableResult(rows, figs, tuple(CURVE_T.tolist()), stride,
                             stride * ROLLING_KEEP / rate,
                             _excerpt(rt, figs.get("xhap", {}).get("easy_hard", {}).get(
                                 "threshold", 0.05)), peak_rss_mb(),
-                            int(y.shape[0]))
+                            int(y.shape[0]), verdict)
 
 
 @dataclass(frozen=True)
@@ -172,6 +180,7 @@ class ModelTableResult:
     excerpt: dict | None = None
     peak_rss_mb: float = 0.0
     windows: int = 0
+    verdict: dict = field(default_factory=dict)         # which receiver, on the selection split
 
     def to_json(self) -> dict:
         figs = {"curve_thresholds": list(self.curve_thresholds), "stride": self.stride,
@@ -179,7 +188,7 @@ class ModelTableResult:
         if self.excerpt:
             figs["excerpt"] = self.excerpt
         return {"table": self.table_rows, "figures": figs, "peak_rss_mb": self.peak_rss_mb,
-                "windows": self.windows}
+                "windows": self.windows, "verdict": self.verdict}
 
     def table(self) -> Table:
         return Table("model_table", ("model", *TABLE_KEYS, "params", "window",
@@ -258,17 +267,23 @@ class ModelTableResult:
              "hard rate (N/step)", "hard jerk (N/step^2)"], rows) + para(s))
 
     def best(self) -> dict:
+        """The verdict on the selection split; a result without one (made by hand, or before
+        it was kept) ranks the reported rows and says so."""
         from ..estimators import REGISTRY
 
-        return best_receivers(self.table_rows, {n: REGISTRY[n].kind for n in self.table_rows
-                                                if n in REGISTRY})
+        if self.verdict:
+            return self.verdict
+        return {**best_receivers(self.table_rows, {n: REGISTRY[n].kind for n in self.table_rows
+                                                   if n in REGISTRY}),
+                "split": "test", "horizon": "one step ahead (an isolated loss, k = 1)"}
 
     def horizon_summary(self) -> str:
         """Which receiver to use, and who holds up longest during a burst."""
         if not self.table_rows:
             return ""
         b = self.best()
-        s = (f"Which receiver to use (restoration at 0.05 N, then MSE, on the reported split): "
+        s = (f"Which receiver to use (restoration at 0.05 N, then MSE, {b['horizon']}, on "
+             f"the {'selection' if b['split'] == 'val' else b['split']} split): "
              f"<b>{b['overall']}</b> overall; per activity " + ", ".join(
                  f"{ACTIVITY_LABELS.get(a, a)} {n}" for a, n in b["per_activity"].items()) + ".")
         if "best_learned" in b:

@@ -72,8 +72,10 @@ class Runtime:
         """``name`` with weights from the weights folder (``NAME.safetensors``), else the
         shipped ones; weights trained on other data than this dataset's add a warning."""
         if name not in self._est:
+            r = self.cfg.restoration
             self._est[name], notes = load_for(name, self.spec.weights_dir, self.dataset,
-                                              self.cfg.data.world)
+                                              self.cfg.data.world, r.handover,
+                                              r.handover_blend)
             self.warnings.extend(notes)
         return self._est[name]
 

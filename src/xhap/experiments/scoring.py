@@ -17,7 +17,7 @@ scores are kept in the score cache under the same keys as a serial run's.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -63,6 +63,7 @@ class Scored:
 
     ds: object                  # the opened dataset (xhap.datasets.Dataset)
     models: dict
+    ests: dict = field(default_factory=dict)     # the receivers scored, as loaded
 
 
 class _Dataset:
@@ -77,7 +78,9 @@ class _Dataset:
         self.notes: list[str] = []
         self.ests = {}
         for n in names:
-            self.ests[n], notes = load_for(n, weights_dir, self.ds, cfg.data.world)
+            self.ests[n], notes = load_for(n, weights_dir, self.ds, cfg.data.world,
+                                           cfg.restoration.handover,
+                                           cfg.restoration.handover_blend)
             self.notes.extend(notes)
         self.test = self.ds.split.test
         self.L_all = max(window_of(e, self.L) for e in self.ests.values())
@@ -227,7 +230,7 @@ def score_datasets(cfgs: list[Config], names, weights_dir: str | None = None,
             if s.horizon_stride:
                 m["horizon"] = done[i][n, "horizon"]
             models[n] = m
-        runs.append(Scored(d.ds, models))
+        runs.append(Scored(d.ds, models, d.ests))
     return runs
 
 

@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 from ..codec.stream import CodedReceiver, _finite, _send
+from ..estimators.handover import of
 
 
 class RawBackward:
@@ -53,10 +54,12 @@ class RawBackward:
         n = self.lost.size
         self.est, self.L = estimator, int(window)
         self.sent = np.zeros(n, bool)             # by sample, as the coded streams count
-        self.f = np.zeros((n, 3), np.float32)     # the history: what was shown, as float32
+        self.f = np.zeros((n, 3), np.float32)     # the window: received, or estimated (f32)
         self.o = np.zeros((n, 6), np.float32)     # the operator's states by sample
         self.filled = False
         self.received = self.estimated = self.zeros = 0
+        self.handover = of(estimator)
+        self._run, self._hold = 0, None          # losses since the last force received
 
     def step(self, j, force, op):
         self.o[j] = op
@@ -67,7 +70,9 @@ class RawBackward:
             self.received += 1
             if j + 1 >= self.L:
                 self.filled = True
+            self._run, self._hold = 0, j
             return fj, False, True
+        self._run += 1
         if not self.filled:
             self.zeros += 1
             return self.f[j], True, False             # zeros
@@ -78,6 +83,9 @@ class RawBackward:
         if not np.isfinite(out).all():                # hold the last force shown
             out = self.f[j - 1]
         self.f[j] = out
+        if self.handover.active:
+            return self.handover.show1(self.f[j].copy(), self.f[self._hold],
+                                       self._run), True, False
         return self.f[j].copy(), True, False
 
 
@@ -149,7 +157,7 @@ class DeadbandBackward:
             self.seq += 1
             if j == L - 1:
                 self.rx = CodedReceiver(np.asarray(force[:L], np.float32)[None], self._n,
-                                        self.hb, self.est)
+                                        self.hb, self.est, of(self.est))
                 self.rx.seen_seq[:] = self.seq
             self._note(j)
             return f, False, True
@@ -183,6 +191,7 @@ class Plausible:
     def __init__(self, estimator, bound: float):
         self.estimator, self.bound = estimator, float(bound)
         self.window = getattr(estimator, "window", None)
+        self.handover = of(estimator)
 
     def predict(self, force, operator):
         out = np.asarray(self.estimator.predict(force, operator), np.float32)

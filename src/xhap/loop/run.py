@@ -135,7 +135,8 @@ def run_loop(cfg, activity: str, repetition: int, estimator, window: int, loss=N
     if codec not in CODECS:
         raise ConfigError("loop.codec", f"must be one of {', '.join(CODECS)}, got {codec!r}")
     if codec == "predictive" and predictor is None:
-        predictor, _ = load_receiver(cfg.codec.predictor, None, cfg.data.world)
+        predictor, _ = load_receiver(cfg.codec.predictor, None, cfg.data.world, "auto",
+                                     cfg.restoration.handover, cfg.restoration.handover_blend)
     if predictor is not None and getattr(predictor, "window", None) not in (None, window):
         raise ConfigError("codec.predictor", f"its window is {predictor.window}, the "
                                              f"loop's receiver's {window}: use one window")
@@ -183,10 +184,11 @@ CODECS = ("none", "deadband", "predictive")
 
 
 def load_receiver(name: str, weights_dir=None, world: str | None = None,
-                  backend: str = "auto"):
-    """(the receiver ``name`` with its weights, on ``backend``, the warnings): ``auto`` runs
-    xhap on the native C kernel where a compiler is (:mod:`xhap.realtime.backends`)."""
-    est, notes = load_for(name, weights_dir, None, world)
+                  backend: str = "auto", handover: str = "auto", blend: int = 0):
+    """(the receiver ``name`` with its weights and hand-over, on ``backend``, the warnings):
+    ``auto`` runs xhap on the native C kernel where a compiler is
+    (:mod:`xhap.realtime.backends`)."""
+    est, notes = load_for(name, weights_dir, None, world, handover, blend)
     return on_backend(est, name, backend, weights_path(name, weights_dir)[0], world), notes
 
 

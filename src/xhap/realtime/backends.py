@@ -70,7 +70,10 @@ def on_backend(est, model: str, backend: str = "auto", weights=None, world: str 
     backends that works here); its ``backend`` attribute says which."""
     b = resolve(model, backend)
     if b in OPENERS:
+        ho = getattr(est, "handover", None)
         est = OPENERS[b](est, model, weights, world)
+        if ho is not None:                 # the hand-over goes with it
+            est.handover = ho
     est.backend = b
     return est
 

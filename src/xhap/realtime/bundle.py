@@ -8,8 +8,9 @@ What it holds per model: ``zoh`` / ``linear`` only their window; ``ridge`` ``mea
 ``W``, ``b`` (float64, as fitted); ``kalman`` ``gains`` [L, 2] (float64); ``xhap`` the
 core's tensors (float32, torch's names and shapes), the normaliser and its output mode (absolute,
 delta on the last force, delta on a ridge base with ``anchor.*``) in the header. Every bundle
-carries its weights manifest as the uint8 tensor ``manifest.json``. Other models are refused:
-libxhap does not run them (their portable export is ONNX).
+carries its weights manifest as the uint8 tensor ``manifest.json``, and a receiver with a
+hand-over in a burst (:mod:`xhap.estimators.handover`) the float64 tensor ``handover`` (n, m).
+Other models are refused: libxhap does not run them (their portable export is ONNX).
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def from_receiver(est, window: int | None = None) -> Bundle:
     else:
         raise XhapError(f"libxhap runs {', '.join(MODELS)}; {name or cls} is not one of them "
                         f"(export it with --format onnx)")
+    ho = getattr(est, "handover", None)
+    if ho is not None and ho.active:     # the hand-over in a burst (-1: never)
+        b.tensors["handover"] = np.array([ho.n, ho.m], "<f8")
     b.dataset = str(man.get("dataset") or "")[:63]
     man.setdefault("model", b.model)
     man.setdefault("window", L)

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..codec.metrics import stream_metrics
 from ..codec.stream import CodedReceiver, _finite, code
+from ..estimators.handover import of
 from . import wire
 from .teleop import TICK_S, _sleep_until, recv_before, with_peer
 
@@ -53,7 +54,8 @@ def _replay(first, T, operator, predictor, restorer, window, heartbeat, arrived,
             packets, keepalive) -> np.ndarray:
     """The display of a receiver given these arrivals: [T, 3]."""
     L = window
-    rx = CodedReceiver(first[None], T, heartbeat, restorer)
+    rx = CodedReceiver(first[None], T, heartbeat, restorer,
+                       of(restorer if restorer is not None else predictor))
     for t in range(L, T):
         o = operator[None, t - L + 1:t + 1]
         arr = np.array([arrived[t]])
@@ -119,7 +121,8 @@ def operate_coded(sock, operator, predictor, restorer, window: int, heartbeat: i
             shown[tick] = values[tick]
             continue
         if rx is None:
-            rx = CodedReceiver(shown[None, :L], T, heartbeat, restorer)
+            rx = CodedReceiver(shown[None, :L], T, heartbeat, restorer,
+                               of(restorer if restorer is not None else predictor))
         o = operator[None, tick - L + 1:tick + 1]
         est = values[None, tick] if got is not None else _finite(
             predictor.predict(rx.window(tick), o), rx.hist[:, tick - 1])

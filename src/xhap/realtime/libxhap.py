@@ -92,7 +92,8 @@ class _Info(ctypes.Structure):
                 ("can_prepare", ctypes.c_int), ("bundle_version", ctypes.c_int),
                 ("version", ctypes.c_char_p), ("received", ctypes.c_uint64),
                 ("estimated", ctypes.c_uint64), ("zeros", ctypes.c_uint64),
-                ("rejected", ctypes.c_uint64), ("held", ctypes.c_uint64)]
+                ("rejected", ctypes.c_uint64), ("held", ctypes.c_uint64),
+                ("handover_n", ctypes.c_int), ("handover_m", ctypes.c_int)]
 
 
 _lib = None
@@ -120,6 +121,8 @@ def library() -> ctypes.CDLL:
         lib.xhap_version.restype = ctypes.c_char_p
         lib.xhap_set_max_force.argtypes = [P, ctypes.c_double]
         lib.xhap_set_max_force.restype = I
+        lib.xhap_set_handover.argtypes = [P, I, I]
+        lib.xhap_set_handover.restype = I
         _lib = lib
     return _lib
 
@@ -158,6 +161,12 @@ class CReceiver:
     def set_max_force(self, newtons: float) -> None:
         if self._lib.xhap_set_max_force(self._h, float(newtons)):
             raise XhapError(f"libxhap: max force must be > 0 and finite, got {newtons}")
+
+    def set_handover(self, n: int | None, m: int = 0) -> None:
+        """The hand-over in a burst (``xhap_set_handover``; None: never)."""
+        if self._lib.xhap_set_handover(self._h, -1 if n is None else int(n), int(m)):
+            raise XhapError(f"libxhap: a hand-over needs n >= 0 (or never) and m >= 0, got "
+                            f"{n}, {m}")
 
     def reset(self) -> None:
         self._lib.xhap_reset(self._h)

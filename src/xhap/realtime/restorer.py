@@ -7,7 +7,9 @@
 The restorer keeps its own ring buffers (the last L forces it rendered, the last L operator
 states). A missing packet before the buffer has filled renders zero; afterwards the estimator
 predicts from the buffer and the operator states t-L+1 .. t, and the estimate is both rendered
-and pushed (autoregressive over consecutive losses). Equal to
+and pushed (autoregressive over consecutive losses); with a hand-over
+(:mod:`xhap.estimators.handover`) what is rendered deep into a burst moves to the last force
+received, and the estimate is still what is pushed. Equal to
 ``restore_loop(..., mode="deployable").stream`` on a whole trace (tested).
 
 Speculation: with an estimator that splits its forward into ``prepare(force [L, 3],
@@ -22,14 +24,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..estimators.handover import of
+
 
 class Restorer:
-    def __init__(self, estimator, window: int | None = None):
+    def __init__(self, estimator, window: int | None = None, handover=None):
         """``window``: for estimators that take any window (default 20); a trained one runs
-        with its own, and a different ``window`` is refused."""
+        with its own, and a different ``window`` is refused. ``handover``
+        (:mod:`xhap.estimators.handover`; None: the estimator's own): deep into a burst the
+        rendered force hands over to the last one received; the window keeps the estimates."""
         from ..estimators.spec import require_window, window_of
 
         self.estimator = estimator
+        self.handover = of(estimator) if handover is None else handover
+        self._run = 0                # consecutive losses so far
+        self._hold = np.zeros(3, np.float32)     # the last force received
         self.L = require_window(estimator, window) if window else window_of(estimator, 20)
         L = self.L
         # doubled ring buffers: the window is always the contiguous slice [head, head + L)
@@ -81,7 +90,9 @@ class Restorer:
             if self._nf >= self.L:
                 self.filled = True
             self.received += 1
+            self._run, self._hold = 0, out.copy()
             return out
+        self._run += 1
         if not self.filled:
             out = np.zeros(3, np.float32)
             self.zeros += 1
@@ -100,6 +111,8 @@ class Restorer:
             out = self._f[(self._nf - 1) % self.L].copy()
         self._push(self._f, self._nf, out)
         self._nf += 1
+        if self.filled and self.handover.active:
+            return self.handover.show1(out, self._hold, self._run)
         return out
 
     def prepare_next(self) -> bool:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..estimators.handover import of
 from .algorithm import MODES
 from .stream import Stream
 
@@ -112,7 +113,7 @@ def _first_fill(lost_local: np.ndarray, n_steps: int, L: int) -> int:
 
 def _restore(force, operator, pos, chain_start, early, L, thresholds, mode, estimator,
              cache=None, want_pushed=False, memo: ChainMemo | None = None,
-             allow: float | None = None):
+             allow: float | None = None, handover=None):
     """Core of the engine over many independent streams at once.
 
     pos [K]: positions of the losses in ``force``/``operator`` (sorted within each stream);
@@ -129,11 +130,20 @@ def _restore(force, operator, pos, chain_start, early, L, thresholds, mode, esti
     ``memo`` keeps the estimates of chained losses (see :class:`ChainMemo`), so a chain that
     an SNR search meets again (common random numbers), or another threshold or mode that
     pushed the same values before, costs no model call.
+
+    ``handover`` (:mod:`.handover`; None: the estimator's own) decides what is shown and
+    scored (the values returned for the streams are the shown ones); the chains' windows keep
+    the estimator's own values, as :func:`~.algorithm.restore_loop`'s buffer does.
     """
     K = pos.size
     ar = np.arange(K)
     first = np.maximum.accumulate(np.where(chain_start, ar, 0))
     rank = ar - first
+    ho = of(estimator) if handover is None else handover
+    if ho.active:     # each loss's place in its run of consecutive losses, and the force held
+        new_run = chain_start | np.concatenate([[True], np.diff(pos) != 1])
+        run_k = ar - np.maximum.accumulate(np.where(new_run, ar, 0)) + 1
+        hold_at = pos - run_k
     order = np.argsort(rank, kind="stable")
     rs = rank[order]
     cuts = np.flatnonzero(np.diff(rs)) + 1
@@ -152,13 +162,14 @@ def _restore(force, operator, pos, chain_start, early, L, thresholds, mode, esti
 
     def run(push_T, ts):
         """One pass; push_T: the threshold that decides the pushes (None: push every
-        estimate); returns the pushed values and the failures at each of ``ts``."""
+        estimate); returns the shown values and the failures at each of ``ts``."""
         pushed = np.zeros((K, 3), dtype=np.float32)
+        shown = pushed if not ho.active else np.zeros((K, 3), dtype=np.float32)
         kept = np.zeros(K, bool)            # pushed its estimate (early losses push zero)
         nodes = np.empty(K, np.int64) if memo is not None else None
         fails = np.full(len(ts), n_early, dtype=np.int64)
         if stop(fails):
-            return pushed, fails
+            return shown, fails
         for p, lv in levels():
             if nodes is not None:
                 nodes[lv] = (-1 - pos[lv]) if p == 0 else memo.extend(nodes[lv - 1],
@@ -188,10 +199,15 @@ def _restore(force, operator, pos, chain_start, early, L, thresholds, mode, esti
             keep = np.ones(sel.size, bool) if push_T is None else e <= push_T
             pushed[sel] = np.where(keep[:, None], est, 0.0)
             kept[sel] = keep
+            if ho.active:               # scored, and shown, is the handed-over value
+                sh = ho.show(est, force[hold_at[sel]], run_k[sel])
+                e = np.abs(sh.astype(np.float64) - force[i]).mean(axis=1)
+                ok = np.ones(sel.size, bool) if push_T is None else e <= push_T
+                shown[sel] = np.where(ok[:, None], sh, 0.0)
             fails += [int(np.count_nonzero(~(e <= T))) for T in ts]
             if stop(fails):
                 break
-        return pushed, fails
+        return shown, fails
 
     failed = np.zeros(thresholds.size, dtype=np.int64)
     all_pushed = []
@@ -220,12 +236,14 @@ def _predict_chained(force, operator, pos, sel, p, L, offs, pushed, estimator):
 
 
 def restore_batched(force, operator, lost_idx, n_steps: int, estimator, L: int, thresholds,
-                    mode: str = "paper", cache=None, return_stream: bool = False):
+                    mode: str = "paper", cache=None, return_stream: bool = False,
+                    handover=None):
     """Restore the losses ``lost_idx`` (sorted local indices < n_steps) of one stream.
 
     Returns (lost, restored [len(thresholds)]) and, with ``return_stream``, the rendered force
     stream of each threshold ([len(thresholds), n_steps, 3]). ``cache(i)`` may return the
     one-step predictions at positions i (rank-0 losses then need no model call).
+    ``handover``: see :func:`_restore`.
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}")
@@ -242,7 +260,7 @@ def restore_batched(force, operator, lost_idx, n_steps: int, estimator, L: int, 
     early = idx < _first_fill(idx, n_steps, L)
     chain_start = np.concatenate([[True], np.diff(idx) > L])
     failed, pushed = _restore(force, operator, idx, chain_start, early, L, thresholds, mode,
-                              estimator, cache, want_pushed=True)
+                              estimator, cache, want_pushed=True, handover=handover)
     restored = K - failed
     if return_stream:
         for t in range(thresholds.size):

@@ -19,6 +19,10 @@ from pathlib import Path
 from ..config import Config
 from ..datasets.provenance import provenance
 from ..errors import XhapError
+from ..estimators.handover import FILE
+from ..estimators.spec import window_of
+from ..evaluation import choose_handover
+from ..io import write_json
 
 
 def trainable(names=None) -> tuple[str, ...]:
@@ -106,7 +110,8 @@ def _train_locked(spec, ds, cfg: Config, out: Path, epochs, resume: bool, progre
     if spec.kind == "fitted":
         est = fit(name, ds.split, cfg)
         return spec.save(est, target, {**prov, "seed": cfg.seed, "val_stride": VAL_STRIDE,
-                                       "metrics": evaluate(est, val)})
+                                       "metrics": evaluate(est, val),
+                                       "handover": handover_record(est, ds, cfg)})
     work, done = out / f"{name}.partial", out / name
     if not (resume and (work / "last.safetensors").is_file()):
         shutil.rmtree(work, ignore_errors=True)       # checked: --force, or nothing there
@@ -117,9 +122,29 @@ def _train_locked(spec, ds, cfg: Config, out: Path, epochs, resume: bool, progre
     est = spec.load(work / "best.safetensors")
     man = {k: v for k, v in est.manifest.items() if k not in ("format",)}
     man.update({"val_stride": VAL_STRIDE, "metrics": evaluate(est, val),
-                "history": r.history, "train_seconds": r.seconds})
+                "history": r.history, "train_seconds": r.seconds,
+                "handover": handover_record(est, ds, cfg)})
     path = spec.save(est, target, man)                # the model first, then its checkpoints
     replace_folder(work, done)
+    return path
+
+
+def handover_record(est, ds, cfg: Config) -> dict:
+    """The hand-over in a burst chosen for ``est`` on ``ds``'s selection split
+    (:func:`xhap.evaluation.choose_handover`), as its manifest records it."""
+    _, rec = choose_handover(est, ds.split.val, window_of(est, cfg.data.window))
+    return {**rec, "dataset": ds.fingerprint, "split": "val"}
+
+
+def fixed_handovers(ds, cfg: Config, out: str | Path) -> Path:
+    """``out/handover.json``: the hand-over chosen for each receiver without weights (they
+    have no manifest) on ``ds``'s selection split, beside the trained ones."""
+    from ..estimators import get, names
+
+    table = {n: handover_record(get(n).load(), ds, cfg) for n in names("fixed")}
+    path = Path(out) / FILE
+    write_json(path, {"dataset": ds.fingerprint, "dataset_name": ds.name, "split": "val",
+                      "receivers": table})
     return path
 
 

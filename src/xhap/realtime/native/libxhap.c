@@ -131,6 +131,8 @@ struct xhap_receiver {
     double max_force;           /* |force| above this on an axis is not physical (N) */
     int prepared;               /* prepare_next ran for the tick after `prepared_for` pushes */
     uint64_t prepared_for, prepared_ticket;
+    uint64_t run;               /* consecutive losses so far */
+    float hold[3];              /* the last force received */
 };
 
 /* every axis finite and within `limit` (NaN compares false) */
@@ -189,7 +191,8 @@ int xhap_reset(xhap_receiver *r) {
     if (!r) return XHAP_E_ARG;
     memset(r->f, 0, (size_t)6 * r->L * sizeof(float));
     memset(r->o, 0, (size_t)12 * r->L * sizeof(float));
-    r->nf = r->no = 0;
+    r->nf = r->no = r->run = 0;
+    memset(r->hold, 0, sizeof r->hold);
     r->filled = r->prepared = 0;
     r->received = r->estimated = r->zeros = r->rejected = r->held = 0;
     return 0;
@@ -216,7 +219,10 @@ int xhap_step(xhap_receiver *r, const double force[3], const double op[6], doubl
         push(r->f, r->nf++, L, 3, y);
         if (r->nf >= (uint64_t)L) r->filled = 1;
         r->received++;
+        r->run = 0;
+        memcpy(r->hold, y, sizeof y);
     } else {
+        r->run++;
         if (!r->filled) {
             y[0] = y[1] = y[2] = 0.0f;
             r->zeros++;
@@ -233,8 +239,15 @@ int xhap_step(xhap_receiver *r, const double force[3], const double op[6], doubl
             r->held++;
         }
         push(r->f, r->nf++, L, 3, y); /* autoregressive: the estimate joins the window */
+        if (r->filled) xm_handover(&r->m, r->run, y, r->hold, y); /* what is shown */
     }
     for (int c = 0; c < 3; c++) out[c] = y[c];
+    return 0;
+}
+
+int xhap_set_handover(xhap_receiver *r, int n, int m) {
+    if (!r || n < -1 || m < 0) return XHAP_E_ARG;
+    r->m.ho_n = n, r->m.ho_m = m;
     return 0;
 }
 
@@ -270,6 +283,7 @@ int xhap_info(const xhap_receiver *r, xhap_info_t *info) {
     info->version = XHAP_VERSION;
     info->received = r->received, info->estimated = r->estimated, info->zeros = r->zeros;
     info->rejected = r->rejected, info->held = r->held;
+    info->handover_n = r->m.ho_n, info->handover_m = r->m.ho_m;
     return 0;
 }
 
@@ -282,6 +296,8 @@ struct xhap_decoder {
     float *hist, *o;            /* the last L displayed values [2L][3], operator states [2L][6] */
     int64_t got, seen;          /* the tick of the last arrival, its packet number */
     int knows;                  /* a loss detected, no packet since */
+    uint64_t run;               /* ticks restored since the loss was known */
+    float held[3];              /* the last force received (the fill's last value at first) */
 };
 
 xhap_decoder *xhap_decoder_open(const char *predictor, const char *restorer, int heartbeat,
@@ -339,6 +355,8 @@ int xhap_decoder_reset(xhap_decoder *d) {
     d->t = 0;
     d->got = d->seen = d->L - 1; /* the fill: packets 0 .. L-1, taken as delivered */
     d->knows = 0;
+    d->run = 0;
+    memset(d->held, 0, sizeof d->held);
     return 0;
 }
 
@@ -357,7 +375,7 @@ int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6],
     if (rejected) p = NULL; /* a force that is not physical never reaches the display */
     const int L = d->L;
     const int64_t t = (int64_t)d->t;
-    float o[6], value[3] = {0, 0, 0}, shown[3];
+    float o[6], value[3] = {0, 0, 0}, shown[3], kept[3];
     for (int c = 0; c < 6; c++) o[c] = (float)op[c];
     if (p)
         for (int c = 0; c < 3; c++) value[c] = (float)p->force[c];
@@ -365,6 +383,8 @@ int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6],
     int detected = 0;
     if (t < L) { /* the window's fill: what arrived of it */
         memcpy(shown, value, sizeof shown);
+        memcpy(kept, value, sizeof kept);
+        memcpy(d->held, value, sizeof value);
     } else {
         float *hist = window(d->hist, d->t, L, 3), *ops = window(d->o, d->t + 1, L, 6);
         const int gap = p && (int64_t)p->packet > d->seen + 1;
@@ -378,13 +398,18 @@ int xhap_decoder_step(xhap_decoder *d, const xhap_packet *p, const double op[6],
             estimate(&d->rest, hist, ops, est);
         else
             estimate(&d->pred, hist, ops, est);
-        memcpy(shown, p ? value : est, sizeof shown);
+        memcpy(kept, p ? value : est, sizeof kept);
+        memcpy(shown, kept, sizeof shown);
+        d->run = d->knows ? d->run + 1 : 0;
+        if (d->knows) /* deep into a restoration, hand over to the last force received */
+            xm_handover(d->has_rest ? &d->rest : &d->pred, d->run, est, d->held, shown);
+        if (p) memcpy(d->held, value, sizeof value);
         if (gap || (p && p->keepalive)) { /* resynced: the window restarts flat at the value */
             for (int i = 0; i < 2 * L; i++) memcpy(d->hist + 3 * i, value, sizeof value);
         }
         if (p) d->got = t, d->seen = (int64_t)p->packet;
     }
-    push(d->hist, d->t, L, 3, shown);
+    push(d->hist, d->t, L, 3, kept); /* the window keeps the estimate */
     d->t++;
     for (int c = 0; c < 3; c++) out[c] = shown[c];
     if (flags) *flags = detected | (d->knows && t >= L) << 1 | rejected << 2;

@@ -184,6 +184,25 @@ static int xhap_open_kernel(xm_model *m, const xb_bundle *b, xhap_error *err) {
     return 0;
 }
 
+/* the optional tensor "handover" (float64 [2]: n, m; n = -1 never): whole numbers in range */
+static int handover_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
+    m->ho_n = -1, m->ho_m = 0;
+    for (uint32_t i = 0; i < b->n_tensors; i++)
+        if (!strcmp(b->tensors[i].name, "handover")) {
+            const uint32_t shape[1] = {2};
+            const xb_tensor *t = xb_get(b, "handover", XB_F64, 1, shape, err);
+            if (!t) return XHAP_E_FORMAT;
+            double v[2];
+            memcpy(v, t->data, sizeof v);
+            if (!(v[0] >= -1 && v[0] <= 1e9 && v[0] == floor(v[0]) && v[1] >= 0 &&
+                  v[1] <= 1e9 && v[1] == floor(v[1])))
+                return xb_fail(err, XHAP_E_FORMAT, "bundle hand-over (%g, %g) is not two whole "
+                               "numbers n >= -1, m >= 0", v[0], v[1]);
+            m->ho_n = (int)v[0], m->ho_m = (int)v[1];
+        }
+    return 0;
+}
+
 int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
     static const char *names[] = {"zoh", "linear", "ridge", "kalman", "xhap"};
     memset(m, 0, sizeof *m);
@@ -214,8 +233,21 @@ int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
     } else if (m->kind == XM_XHAP) {
         rc = xhap_open_kernel(m, b, err);
     }
+    if (!rc) rc = handover_open(m, b, err);
     if (rc) xm_close(m);
     return rc;
+}
+
+void xm_handover(const xm_model *m, uint64_t k, const float *est, const float *hold,
+                 float *out) {
+    if (m->ho_n < 0 || k <= (uint64_t)m->ho_n) {
+        memcpy(out, est, 3 * sizeof(float));
+    } else if (m->ho_m == 0 || k - (uint64_t)m->ho_n >= (uint64_t)m->ho_m) {
+        memcpy(out, hold, 3 * sizeof(float));
+    } else {
+        const double w = (double)(k - (uint64_t)m->ho_n) / (double)m->ho_m;
+        for (int c = 0; c < 3; c++) out[c] = (float)((1.0 - w) * (double)est[c] + w * hold[c]);
+    }
 }
 
 void xm_close(xm_model *m) {

@@ -75,7 +75,14 @@ typedef struct {
     uint64_t ticket;               /* bumped by every kernel call that replaces the prepared */
     float last[3];                 /* the prepared estimate's anchor (or ridge partial) */
     double rpart[3];
+    int ho_n, ho_m;                /* the hand-over in a burst: after n losses (-1: never),
+                                      blended over m (the bundle's "handover" tensor) */
 } xm_model;
+
+/* What is shown at the k-th loss of a run (k >= 1): the estimate `est` until loss n, then the
+ * hold (the last force received), blended over m losses in float64 (xhap.estimators.handover).
+ * Writes `out`; the estimate stays what the window keeps. */
+void xm_handover(const xm_model *m, uint64_t k, const float *est, const float *hold, float *out);
 
 int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err);
 void xm_close(xm_model *m);

@@ -18,7 +18,8 @@
  * zero until the window is "filled": an arrival that finds at least L forces pushed (the zeros
  * and estimates of earlier losses count, as in Python, so right after a start-up outage the
  * first estimates read zero padding). Afterwards the model estimates it from the window, and
- * the estimate is rendered and pushed (autoregressive over a burst of losses).
+ * the estimate is rendered and pushed (autoregressive over a burst of losses); deep into a burst
+ * what is rendered hands over to the last force received (xhap_set_handover).
  *
  * Models: zoh, linear, ridge, kalman and xhap (the paper's estimator, native). A bundle of any
  * other model is refused by xhap_open with a clear message.
@@ -43,9 +44,9 @@ extern "C" {
 #endif
 
 #define XHAP_VERSION_MAJOR 0
-#define XHAP_VERSION_MINOR 2
+#define XHAP_VERSION_MINOR 3
 #define XHAP_VERSION_PATCH 0
-#define XHAP_VERSION "0.2.0"
+#define XHAP_VERSION "0.3.0"
 #define XHAP_BUNDLE_VERSION 1 /* the bundle format this library reads */
 
 #if defined(__GNUC__)
@@ -86,6 +87,7 @@ typedef struct {
     uint64_t rejected;       /* forces handed in that were not finite or beyond the limit
                                 (xhap_set_max_force): taken as lost, never rendered */
     uint64_t held;           /* estimates that were not finite: the last force held instead */
+    int handover_n, handover_m; /* the hand-over in a burst (-1: never; xhap_set_handover) */
 } xhap_info_t;
 
 /* The default physical bound on a force handed to xhap_step / xhap_decoder_step (N per axis;
@@ -116,6 +118,13 @@ XHAP_API int xhap_step(xhap_receiver *r, const double force[3], const double ope
  * bit, except for an xhap on a ridge base: its split sums the ridge's float64 terms in another
  * order (as the Python NativeXHap's split does), equal to the rounding (<= 1e-5 N tested). */
 XHAP_API int xhap_prepare_next(xhap_receiver *r);
+
+/* The hand-over in a burst: from the n+1-th consecutive loss on, what is rendered moves from
+ * the model's estimate to the last force received, linearly over m losses (m = 0: at once);
+ * n = -1: never. The window keeps the estimates either way, so the estimates do not change.
+ * A bundle carries the choice made on its selection split (`restoration.handover = "auto"`,
+ * docs/estimators.md); this overrides it. Returns 0 or XHAP_E_ARG (n < -1 or m < 0). */
+XHAP_API int xhap_set_handover(xhap_receiver *r, int n, int m);
 
 /* Forget the window and the counters (a new session); the model stays. */
 XHAP_API int xhap_reset(xhap_receiver *r);
