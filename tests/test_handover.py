@@ -200,3 +200,15 @@ def test_the_setting_reaches_the_receiver():
 def test_a_folder_without_a_choice_warns(tmp_path):
     est, notes = load_for("linear", weights_dir=str(tmp_path))
     assert est.handover == NONE and "no hand-over chosen" in notes[0]
+
+
+def test_scores_are_cached_per_hand_over():
+    from xhap.score_cache import receiver_hash
+
+    est = load_for("ridge", handover="none")[0]
+    plain = receiver_hash(est)
+    est.handover = Handover(3, 2)
+    assert receiver_hash(est) != plain
+    est.handover = Handover(3, 0)
+    assert receiver_hash(est) not in (plain, receiver_hash(load_for("ridge", handover="3",
+                                                                     blend=2)[0]))

@@ -4,13 +4,15 @@ receiving end, ``[teleop]`` (the operator's packet clock), what crosses it, ``[c
 perceptually coded stream), and the loop closed over it, ``[loop]``.
 
 Component names (``link.snr_process``, ``link.fec.model``, ``link.loss.model``) are checked
-against their registries (:mod:`xhap.link.components`) where a config enters a command, so a
-component registered in one file is configurable without a line here.
+against their registries (:mod:`xhap.link`) where a config enters a command, so a
+component registered in one file (or by a plugin package) is configurable without a line here;
+a loss model's own parameters are its table ``[link.loss.NAME]``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from .activities import ACTIVITIES
 from .configschema import bounds as _range
@@ -46,12 +48,22 @@ class LossConfig:
     read from a seeded circular offset. The experiments that search or sweep the mean SNR need
     an SNR-driven model; docs/link-model.md."""
 
+    COMPONENT_TABLES: ClassVar[str] = "components"
+
     model: str = "snr"              # a registered LossModel (xhap.link.loss.LOSS_MODELS)
     p_gb: float = field(default=0.002, metadata=_range(0.0, 1.0))
     p_bg: float = field(default=0.3, metadata=_range(0.0, 1.0, lo_open=True))
     loss_good: float = field(default=0.0, metadata=_range(0.0, 1.0))
     loss_bad: float = field(default=0.5, metadata=_range(0.0, 1.0))
     trace: str = ""
+    # [link.loss.NAME]: the constructor keywords of the loss model NAME (a plugin's own
+    # parameters; checked against its constructor where it is built): ((NAME, ((key, value),
+    # ...)), ...), hashable like the rest of the config
+    components: tuple = ()
+
+    def table(self, name: str) -> dict:
+        """The parameters ``[link.loss.NAME]`` sets ({} if none)."""
+        return dict(next((t for k, t in self.components if k == name), ()))
 
 
 @dataclass(frozen=True)

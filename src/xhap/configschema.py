@@ -25,18 +25,25 @@ def bounds(lo=None, hi=None, lo_open=False, hi_open=False):
 
 
 def from_dict(raw: dict[str, Any], cls: type, prefix: str = "") -> Any:
+    """``cls`` from the table ``raw``. A dataclass that names a field in ``COMPONENT_TABLES``
+    also takes sub-tables of any other name there (``[link.loss.every-tenth]``: a component's
+    own parameters, checked against its constructor where the component is built)."""
     if not isinstance(raw, dict):
         raise ConfigError(prefix or "<root>", "must be a table")
     hints = typing.get_type_hints(cls)
     names = {f.name: f for f in dataclasses.fields(cls)}
+    extra = getattr(cls, "COMPONENT_TABLES", None)
     for key in raw:
-        if key not in names:
+        if key not in names and not (extra and isinstance(raw[key], dict)):
             raise ConfigError(_join(prefix, key), f"unknown key (known: {', '.join(names)})")
     values = {}
+    if extra:        # hashable (a config is a cache key): ((name, ((key, value), ...)), ...)
+        values[extra] = tuple((k, tuple(_plain_table(_join(prefix, k), v).items()))
+                              for k, v in raw.items() if k not in names)
     for name, f in names.items():
         key = _join(prefix, name)
         typ = hints[name]
-        if name not in raw:
+        if name not in raw or name == extra:
             continue
         value = raw[name]
         if dataclasses.is_dataclass(typ):
@@ -47,6 +54,17 @@ def from_dict(raw: dict[str, Any], cls: type, prefix: str = "") -> Any:
     if hasattr(obj, "validate"):
         obj.validate(prefix or "<root>")
     return obj
+
+
+def _plain_table(key: str, table: dict) -> dict:
+    """A component's table: keys to numbers, strings, booleans or lists of them (tuples)."""
+    for k, v in table.items():
+        items = v if isinstance(v, (list, tuple)) else [v]
+        if isinstance(v, dict) or not all(isinstance(x, (int, float, str, bool))
+                                          for x in items):
+            raise ConfigError(_join(key, k), f"expected a number, string, boolean or a list "
+                                             f"of them, got {v!r}")
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
 
 
 def check_scalar(key: str, value: Any, typ: type, meta) -> Any:
@@ -85,8 +103,13 @@ def check_scalar(key: str, value: Any, typ: type, meta) -> Any:
 
 def to_dict(obj: Any) -> dict[str, Any]:
     out = {}
+    extra = getattr(type(obj), "COMPONENT_TABLES", None)
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
+        if f.name == extra:                  # the components' tables sit beside the keys
+            out.update({k: {a: list(b) if isinstance(b, tuple) else b for a, b in t}
+                        for k, t in v})
+            continue
         out[f.name] = to_dict(v) if dataclasses.is_dataclass(v) else (
             list(v) if isinstance(v, tuple) else v)
     return out
@@ -112,9 +135,13 @@ def _toml_table(lines: list[str], name: str, obj: Any) -> None:
     doc = (type(obj).__doc__ or "").strip().splitlines()
     if doc:
         lines.append(f"# {doc[0]}")
-    subs = []
+    subs, comps = [], ()
+    extra = getattr(type(obj), "COMPONENT_TABLES", None)
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
+        if f.name == extra:
+            comps = v
+            continue
         if dataclasses.is_dataclass(v):
             subs.append((f"{name}.{f.name}", v))
             continue
@@ -125,6 +152,8 @@ def _toml_table(lines: list[str], name: str, obj: Any) -> None:
         lines.append(f"{f.name} = {_toml_value(v)}{note}")
     for sub_name, sub in subs:
         _toml_table(lines, sub_name, sub)
+    for comp, table in comps:
+        lines += ["", f"[{name}.{comp}]"] + [f"{k} = {_toml_value(v)}" for k, v in table]
 
 
 def _toml_value(v: Any) -> str:

@@ -16,32 +16,49 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
-from .errors import ConfigError
+from . import plugins
+from .errors import ConfigError, warn
 
 T = TypeVar("T")
 
 
 class Registry(Generic[T]):
-    """Classes of one kind by name, in registration order."""
+    """Classes of one kind by name, in registration order; with an entry-point ``group``
+    (:mod:`xhap.plugins`), the installed packages' components of that kind join the first
+    time a name is looked up."""
 
-    def __init__(self, kind: str, key: str):
-        self.kind, self.key = kind, key          # "FEC model", its config key
-        self._items: dict[str, T] = {}
+    def __init__(self, kind: str, key: str, group: str | None = None):
+        self.kind, self.key, self.group = kind, key, group   # "FEC model", its config key
+        self._own: dict[str, T] = {}
+        self._plugged = group is None
+
+    @property
+    def _items(self) -> dict[str, T]:
+        if not self._plugged:
+            self._plugged = True
+            for name, cls in plugins.load(self.group):
+                if name in self._own:
+                    warn(f"plugin {self.kind} {name!r} ({self.group}) takes a name already "
+                         f"registered; left out")
+                    continue
+                cls.name = name
+                self._own[name] = cls
+        return self._own
 
     def register(self, name: str) -> Callable[[T], T]:
         """Class decorator: ``@REG.register("name")``; sets ``cls.name``. A name registered
         twice is a programming error (ValueError), not a user's."""
         def add(cls: T) -> T:
-            if name in self._items:
+            if name in self._own:
                 raise ValueError(f"{self.kind} {name!r} is registered twice")
             cls.name = name
-            self._items[name] = cls
+            self._own[name] = cls
             return cls
         return add
 
     def unregister(self, name: str) -> None:
         """Remove a component (for tests that register a toy one)."""
-        self._items.pop(name, None)
+        self._own.pop(name, None)
 
     def get(self, name: str) -> T:
         if name not in self._items:

@@ -63,9 +63,13 @@ def _update(h, obj) -> None:
 
 
 def receiver_hash(est) -> str:
-    """What a receiver's predictions depend on: name, class, window, weights."""
+    """What a receiver's scores depend on: name, class, window, weights, and its hand-over in a
+    burst (:mod:`xhap.estimators.handover`) where it has one."""
     h = hashlib.sha256()
     _update(h, [getattr(est, "name", ""), type(est).__qualname__, getattr(est, "window", None)])
+    ho = getattr(est, "handover", None)
+    if ho is not None and ho.n is not None:
+        _update(h, ["handover", ho.n, ho.m])
     module = getattr(est, "module", None)
     if module is not None:
         _update(h, {k: v.detach().cpu().numpy() for k, v in module.state_dict().items()})

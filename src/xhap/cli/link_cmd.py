@@ -50,9 +50,10 @@ def register(sub) -> None:
     lsub = link.add_subparsers(dest="link_cmd", required=True,
                                metavar="{plr,min-snr,bler,calibrate}")
 
-    p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR")
-    p.add_argument("--snr-db", type=finite("--snr-db", *SNR_DB), required=True,
-                   help="mean SNR (dB)")
+    p = lsub.add_parser("plr", help="simulate the packet loss rate at one mean SNR (or of "
+                        "the configured loss model, link.loss.model)")
+    p.add_argument("--snr-db", type=finite("--snr-db", *SNR_DB),
+                   help="mean SNR (dB); needed by an SNR-driven loss model (the default snr)")
     p.add_argument("--steps", type=positive_int("--steps"), default=1_000_000)
     p.add_argument("--seed", type=int, help="root seed (default: config seed)")
     _executor_options(p)
@@ -97,8 +98,22 @@ def run_plr(args) -> int:
         raise XhapError(f"--steps {args.steps:.3g} would take about {days:,.0f} days at "
                         f"~{STEPS_PER_S:.0e} steps/s; at most {MAX_STEPS:.0e}")
     cfg = _cfg(args, seed=args.seed, **_exec_override(args))
-    from ..link import analytic_plr, simulate_plr
+    from ..link import analytic_plr, loss_model, simulate_plr
     from ..link.snr_process import process_for
+
+    model = loss_model(cfg.link)
+    if cfg.link.loss.model != "snr":      # any other registered model, plugins included
+        if model.snr_driven and args.snr_db is None:
+            raise XhapError(f"the loss model {cfg.link.loss.model!r} is SNR-driven: give "
+                            f"--snr-db")
+        n = len(model.lost_steps(args.steps, cfg.seed, "plr", args.snr_db))
+        out = {"loss_model": cfg.link.loss.model, "snr_driven": bool(model.snr_driven),
+               "plr": n / args.steps, "lost": n, "steps": args.steps,
+               "snr_db": args.snr_db if model.snr_driven else None}
+        emit(args, out, list(out.items()))
+        return 0
+    if args.snr_db is None:
+        raise XhapError("--snr-db is needed: the snr loss model is driven by the mean SNR")
 
     with _executor(cfg) as ex:
         res = simulate_plr(cfg.link, args.snr_db, args.steps, cfg.seed, progress=True,

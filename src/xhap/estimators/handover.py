@@ -83,8 +83,8 @@ class Handover:
             return np.array(hold, dtype=np.asarray(pred).dtype)
         w = (k - self.n) / self.m
         p = np.asarray(pred)
-        return ((1.0 - w) * p.astype(np.float64)
-                + w * np.asarray(hold, np.float64)).astype(p.dtype)
+        h = np.asarray(hold, p.dtype).astype(np.float64)     # rounded as show() rounds it
+        return ((1.0 - w) * p.astype(np.float64) + w * h).astype(p.dtype)
 
     def to_dict(self) -> dict:
         return {"n": self.n, "m": self.m}

@@ -39,7 +39,7 @@ class Fec(Protocol):
     def per(self, snr_db: np.ndarray, link: LinkConfig) -> np.ndarray: ...
 
 
-FECS: Registry = Registry("FEC model", "link.fec.model")
+FECS: Registry = Registry("FEC model", "link.fec.model", "xhap.fec_models")
 
 
 def fec_for(link: LinkConfig) -> Fec:

@@ -7,53 +7,88 @@ UDP demo's loss emulator.
 * ``gilbert-elliott``: a two-state Markov channel (``link.loss.p_gb`` ...), not driven by SNR;
 * ``trace``: a recorded loss log (``link.loss.trace``), one 0/1 per packet.
 
-A new model is one class with ``@LOSS_MODELS.register("name")`` in its own file (and one
-import line in ``xhap/link/__init__.py``); a test registers a toy one and runs an experiment
-with it. The experiments that search or sweep the mean SNR (min SNR, FEC models, MCS, burst,
+A new model is one class (a :class:`LossModel`) with ``@LOSS_MODELS.register("name")`` in its
+own file (and one import line in ``xhap/link/__init__.py``), or in another package an entry
+point of the group ``xhap.loss_models`` (:mod:`xhap.plugins`); its constructor's keywords are
+set in ``[link.loss.NAME]``. A test registers a toy one and runs an experiment with it. The
+experiments that search or sweep the mean SNR (min SNR, FEC models, MCS, burst,
 capacity) need ``snr_driven``; the others take any model.
 """
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
-from typing import ClassVar, Protocol
+from typing import ClassVar
 
 import numpy as np
 
 from ..config import LinkConfig, rng_for
-from ..errors import XhapError
+from ..configschema import check_scalar
+from ..errors import ConfigError, XhapError
 from ..registry import Registry
 from ..resources import require_memory
 from .gilbert_elliott import gilbert_elliott
 from .simulate import lost_steps
 
 
-class LossModel(Protocol):
-    """``lost_steps(steps, seed, stream, snr_db=None) -> sorted int64 steps`` of the packets
+class LossModel:
+    """The base of every loss model (``xhap.api.LossModel``):
+    ``lost_steps(steps, seed, stream, snr_db=None) -> sorted int64 steps`` of the packets
     lost among steps ``0 .. steps-1``; every random draw from ``(seed, stream)``.
     ``snr_driven``: ``snr_db`` (the mean SNR, dB) moves the losses; a model that is not
-    ignores it. Built from the link config by ``from_config(link)``."""
+    ignores it. Its parameters are its constructor's keywords, set in its own table
+    ``[link.loss.NAME]`` (:meth:`from_config`; the built-ins also read the flat keys of
+    ``[link.loss]``)."""
 
-    name: ClassVar[str]
-    snr_driven: ClassVar[bool]
+    name: ClassVar[str] = ""
+    snr_driven: ClassVar[bool] = False
 
     @classmethod
-    def from_config(cls, link: LinkConfig) -> LossModel: ...
+    def from_config(cls, link: LinkConfig) -> LossModel:
+        return build(cls, link.loss.table(cls.name), f"link.loss.{cls.name}")
 
     def lost_steps(self, steps: int, seed: int, stream: str,
-                   snr_db: float | None = None) -> np.ndarray: ...
+                   snr_db: float | None = None) -> np.ndarray:
+        raise NotImplementedError
 
 
-LOSS_MODELS: Registry = Registry("loss model", "link.loss.model")
+LOSS_MODELS: Registry = Registry("loss model", "link.loss.model", "xhap.loss_models")
 
 
 def loss_model(link: LinkConfig) -> LossModel:
-    """The configured loss model (``link.loss.model``)."""
+    """The configured loss model (``link.loss.model``); a table ``[link.loss.NAME]`` that
+    names no loss model is one ConfigError line."""
+    for name, _ in link.loss.components:
+        if name not in LOSS_MODELS:
+            raise ConfigError(f"link.loss.{name}", f"no loss model is named {name!r} "
+                                                   f"(known: {', '.join(LOSS_MODELS.names())})")
     return LOSS_MODELS.get(link.loss.model).from_config(link)
 
 
+def build(cls, params: dict, where: str):
+    """``cls(**params)``, each key checked against the constructor (unknown keys, and values of
+    another type than the keyword's default, are one ConfigError line naming ``where.key``)."""
+    sig = inspect.signature(cls.__init__)
+    known = {p.name: p for p in sig.parameters.values() if p.name != "self"
+             and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    for k, v in params.items():
+        if k not in known:
+            raise ConfigError(f"{where}.{k}",
+                              f"unknown key (known: {', '.join(known) or 'none'})")
+        d = known[k].default
+        if d is not inspect.Parameter.empty and d is not None:
+            want = float if isinstance(d, float) else type(d)
+            params[k] = check_scalar(f"{where}.{k}", v, want, {})
+    missing = [n for n, p in known.items() if p.default is inspect.Parameter.empty
+               and n not in params]
+    if missing:
+        raise ConfigError(f"{where}.{missing[0]}", "required (no default)")
+    return cls(**params)
+
+
 @LOSS_MODELS.register("snr")
-class SnrLoss:
+class SnrLoss(LossModel):
     """The link model of paper Sec. III at mean SNR ``snr_db`` (required)."""
 
     snr_driven = True
@@ -72,7 +107,7 @@ class SnrLoss:
 
 
 @LOSS_MODELS.register("gilbert-elliott")
-class GilbertElliottLoss:
+class GilbertElliottLoss(LossModel):
     """Two-state Markov losses (:func:`~xhap.link.gilbert_elliott.gilbert_elliott`); the mean
     loss rate is ``(p_gb loss_bad + p_bg loss_good) / (p_gb + p_bg)``."""
 
@@ -97,7 +132,7 @@ class GilbertElliottLoss:
 
 
 @LOSS_MODELS.register("trace")
-class TraceLoss:
+class TraceLoss(LossModel):
     """A recorded loss log: ``link.loss.trace`` is a text file with one 0/1 per packet
     (1 = lost; ``#`` comments and blank lines skipped), e.g. a packet capture's sequence gaps
     exported per packet. A run of ``steps`` packets reads the log from an offset drawn from
