@@ -3,7 +3,7 @@
     python scripts/choose_handover.py [--world virtual] [--models xhap,ridge,...]
 
 For each receiver (its shipped weights, run alone: ``restoration.handover = none``) the
-candidates of :func:`xhap.estimators.handover.choose` are scored on bursts of 50 losses from
+candidates of :func:`xhap.handover.choose` are scored on bursts of 50 losses from
 every 100th window of the selection sessions (never the reported ones); the choice goes into the
 weights' manifest (``handover``), or for a receiver without weights into the world's
 ``handover.json``. ``xhap train`` does the same for the weights it writes.

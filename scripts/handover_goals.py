@@ -22,10 +22,10 @@ import numpy as np
 from xhap.config import Config, load
 from xhap.datasets import open_dataset
 from xhap.estimators import resolve
-from xhap.estimators.handover import NONE, THRESHOLD
 from xhap.estimators.loading import load_for
 from xhap.estimators.spec import window_of
 from xhap.evaluation import horizon_windows, rollout
+from xhap.handover import NONE, THRESHOLD
 
 
 def ok(shown, y) -> np.ndarray:

@@ -58,7 +58,7 @@ LAYERS = [
     ("xhap", "xhap.errors", "xhap.activities", "xhap.numerics", "xhap.registry",
      "xhap.configschema", "xhap.recipes", "xhap.config_link", "xhap.config", "xhap.io",
      "xhap.resources", "xhap.compute", "xhap.executor", "xhap.outputs", "xhap.plotting",
-     "xhap.metrics", "xhap.score_cache", "xhap.plugins"),
+     "xhap.metrics", "xhap.score_cache", "xhap.plugins", "xhap.handover"),
     ("xhap.traces",), ("xhap.windows", "xhap.features"), ("xhap.datasets",),
     ("xhap.estimators",), ("xhap.training", "xhap.evaluation"), ("xhap.restoration",),
     ("xhap.link", "xhap.coverage"), ("xhap.codec",), ("xhap.realtime",), ("xhap.loop",),

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from xhap.config import Config
 from xhap.errors import ConfigError
-from xhap.estimators.handover import NONE, Handover, choose
 from xhap.estimators.loading import load_for
+from xhap.handover import NONE, Handover, choose
 from xhap.realtime import Restorer
 from xhap.restoration import restore_batched, restore_loop
 

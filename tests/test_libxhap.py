@@ -176,7 +176,7 @@ def test_hand_over_in_c_equals_python(session, tmp_path):
     carries the choice (here set by hand), xhap_set_handover overrides it, and deep into a
     burst with n = 0, m = 0 the display is the last force received."""
     from xhap.codec.stream import code
-    from xhap.estimators.handover import NONE, Handover
+    from xhap.handover import NONE, Handover
 
     tr, _, lost, _ = session
     for ho in (Handover(3, 5), Handover(0, 0), Handover(7, 0)):

@@ -167,8 +167,8 @@ def test_raw_stream_restores_as_the_streaming_restorer():
     """The loop's receiver on the session's arrays shows what the streaming Restorer (ring
     buffers, the realtime path) shows, tick by tick: ridge, a third of the packets lost, a
     non-finite force among them, before and after the window fills."""
-    from xhap.estimators.handover import NONE, Handover
     from xhap.estimators.loading import load_for
+    from xhap.handover import NONE, Handover
     from xhap.loop.backward import RawBackward
     from xhap.realtime.restorer import Restorer
 

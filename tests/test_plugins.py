@@ -11,8 +11,11 @@ import sys
 import pytest
 
 PLUGIN = '''
+from dataclasses import dataclass
+from typing import ClassVar
+
 import numpy as np
-from xhap.api import LossModel, Receiver
+from xhap.api import Experiment, LossModel, Receiver, Table
 
 
 class Half(Receiver):
@@ -30,6 +33,32 @@ class EveryTenth(LossModel):
 
     def lost_steps(self, steps, seed, stream, snr_db=None):
         return np.arange(self.offset, steps, 10, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class Count:
+    key: ClassVar[str] = "plugin_count"
+    title: ClassVar[str] = "Sessions"
+    sessions: int = 0
+
+    def to_json(self):
+        return {"sessions": self.sessions}
+
+    def table(self):
+        return Table("plugin_count", ("sessions",), ((self.sessions,),))
+
+    def figures(self, out):
+        return []
+
+    def section(self, ctx):
+        return f"<h2>{self.title}</h2><p>{self.sessions} sessions reported</p>"
+
+
+def _run(rt, executor=None, done=None):
+    return Count(len(rt.reported))
+
+
+COUNT = Experiment("plugin-count", "plugin_count", "count the reported sessions", _run)
 '''
 
 ENTRY_POINTS = '''[xhap.receivers]
@@ -38,6 +67,9 @@ broken = xhap_demo_plugin_missing:Nothing
 
 [xhap.loss_models]
 every-tenth = xhap_demo_plugin:EveryTenth
+
+[xhap.experiments]
+plugin-count = xhap_demo_plugin:COUNT
 '''
 
 
@@ -92,3 +124,12 @@ def test_a_plugin_loss_model_takes_its_own_table(site, tmp_path):
                     'offset = "x"\n')
     r = _xhap(site, "link", "plr", "--steps", "100", "--json", "--config", str(conf))
     assert r.returncode == 2 and "expected an integer" in r.stderr
+
+
+def test_a_plugin_experiment_runs_like_the_built_in_ones(site, tmp_path):
+    out = tmp_path / "out"
+    r = _xhap(site, "experiment", "plugin-count", "--out", str(out), "--quick")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "results.json").read_text())["plugin_count"] == {"sessions": 5}
+    assert (out / "plugin_count.csv").read_text().splitlines() == ["sessions", "5"]
+    assert "5 sessions reported" in (out / "report.html").read_text()

@@ -28,8 +28,9 @@ model with its own parameters. The built-in components subclass the same classes
 
 from .estimators.receiver import FittedReceiver, FixedReceiver, Receiver
 from .estimators.spec import FittedSpec, FixedSpec, Spec
+from .experiments.base import Experiment, ReportContext, Table
 from .link.fec import Fec
 from .link.loss import LossModel
 
 __all__ = ["Receiver", "FixedReceiver", "FittedReceiver", "Spec", "FixedSpec", "FittedSpec",
-           "LossModel", "Fec"]
+           "LossModel", "Fec", "Experiment", "ReportContext", "Table"]

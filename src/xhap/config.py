@@ -183,7 +183,7 @@ class RestorationConfig:
     capacity: float = 0.1
     mcs: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 0.8)
     burst: tuple[float, ...] = (0.1, 0.2)
-    # deep into a burst, hand over from the receiver to the hold (xhap.estimators.handover):
+    # deep into a burst, hand over from the receiver to the hold (xhap.handover):
     # "auto" (n, m chosen per receiver on the selection split), "none", or "N" (after N
     # losses, blended over handover_blend samples)
     handover: str = "auto"

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import handover as _ho
 from .config import Config
-from .estimators import handover as _ho
-from .estimators.handover import of
 from .estimators.spec import window_of
+from .handover import of
 from .metrics import ABS_KEYS, TABLE_THRESHOLDS, abs_error, by_activity
 from .windows import Split, WindowSet
 
@@ -134,7 +134,7 @@ def rollout(est, force: np.ndarray, operator: np.ndarray, steps: int,
     """Fill a burst of ``steps`` lost samples autoregressively (paper Algorithm 2, deployable):
     force [B, L, 3] the received history, operator [B, L + steps - 1, 6] the true operator
     states; each estimate is pushed into the force window for the next. -> [B, steps, 3],
-    what is shown: the estimates after the hand-over (:mod:`xhap.estimators.handover`; None:
+    what is shown: the estimates after the hand-over (:mod:`xhap.handover`; None:
     the estimator's own; the window keeps the estimates)."""
     L = force.shape[1]
     window = np.array(force, np.float32)
@@ -242,7 +242,7 @@ def selection_verdict(ests: dict, split: Split, default_window: int = 20,
     """:func:`best_receivers` over the receivers ``ests`` ({name: estimator}) on every
     ``stride``-th window of ``split``'s selection sessions, scored as the run reports them
     (Table II's criterion, restoration at 0.05 N, then MSE) on what each shows for an
-    isolated loss (one step ahead, after its hand-over: :mod:`xhap.estimators.handover`).
+    isolated loss (one step ahead, after its hand-over: :mod:`xhap.handover`).
     The verdict says which split and horizon it ranked on."""
     from .estimators import REGISTRY
 
@@ -261,7 +261,7 @@ def selection_verdict(ests: dict, split: Split, default_window: int = 20,
 
 def choose_handover(est, traces, window: int, threshold: float = _ho.THRESHOLD,
                     horizon: int = _ho.HORIZON, stride: int = _ho.STRIDE):
-    """(the hand-over, its record) of :func:`xhap.estimators.handover.choose` on bursts of
+    """(the hand-over, its record) of :func:`xhap.handover.choose` on bursts of
     ``horizon`` losses from every ``stride``-th window of the selection sessions ``traces``
     (the burst horizon metric's rollouts, the receiver alone)."""
     ws = horizon_windows(traces, window, (horizon,), stride)

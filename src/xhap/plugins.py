@@ -8,7 +8,9 @@ A package adds a component by naming it in its metadata, one entry point per com
     [project.entry-points."xhap.loss_models"]
     every-tenth = "my_package.losses:EveryTenth"   # a xhap.api.LossModel subclass
 
-The groups: ``xhap.receivers``, ``xhap.loss_models``, ``xhap.fec_models``. The entry point's
+The groups: ``xhap.receivers``, ``xhap.loss_models``, ``xhap.fec_models`` and
+``xhap.experiments`` (an :class:`xhap.api.Experiment` with its ``run`` and typed result, which
+``xhap reproduce`` and ``xhap experiment NAME`` run like the built-in ones). The entry point's
 name is the component's name (what a config key or ``--models`` names). Entry points are read
 the first time a registry of that kind is asked for a name, not at import: a command that never
 looks up a loss model never imports a loss-model plugin. A plugin that fails to load, or whose
@@ -21,7 +23,7 @@ from importlib.metadata import entry_points
 
 from .errors import warn
 
-GROUPS = ("xhap.receivers", "xhap.loss_models", "xhap.fec_models")
+GROUPS = ("xhap.receivers", "xhap.loss_models", "xhap.fec_models", "xhap.experiments")
 
 
 def load(group: str) -> list[tuple[str, object]]:

@@ -1,5 +1,6 @@
 """``xhap reproduce``: every experiment of the paper, then report.html, results.json and one
-CSV per experiment. A loop over :data:`xhap.experiments.EXPERIMENTS`."""
+CSV per experiment. A loop over :func:`xhap.experiments.experiments` (the built-in ones and the
+installed packages')."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 from . import __version__
 from .config import QUICK, Config, to_dict
 from .errors import XhapError, warn
-from .experiments import EXPERIMENTS, Executor, ReportContext, Runtime, default_set, plan
+from .experiments import Executor, ReportContext, Runtime, default_set, experiments, plan
 from .experiments.point_cache import PointCache
 from .io import write_csv, write_json
 from .outputs import run_folder, seal
@@ -48,17 +49,18 @@ def run_all(cfg: Config, out: str | Path, quick: bool = False, scheduler: str | 
 
     check_components(cfg.link)
     snr = loss_model(cfg.link).snr_driven
-    default, left_out = default_set(EXPERIMENTS, snr)
+    every = experiments()          # the built-in ones and the installed packages'
+    default, left_out = default_set(every, snr)
     for e in left_out if not only else ():
         warn(f"experiment {e.name!r} searches or sweeps the mean SNR: left out under "
              f"link.loss.model = {cfg.link.loss.model!r} ('losses' runs instead)")
     if cfg.data.source and not only:
-        for e in EXPERIMENTS:
+        for e in every:
             if e.builtin_only and e.key in default:
                 default.discard(e.key)       # not a fault of the user's: a note, not a warning
                 progress(f"experiment {e.name!r} re-simulates the built-in world's "
                          f"sessions: left out on a recorded dataset")
-    todo = plan(EXPERIMENTS, set(only) if only else default, snr, cfg.link.loss.model)
+    todo = plan(every, set(only) if only else default, snr, cfg.link.loss.model)
     with run_folder(out, force) as tmp:      # (an unknown experiment is refused before this)
         return _run_all(cfg, out, tmp, quick, scheduler, weights_dir, todo, progress, command)
 

@@ -64,7 +64,7 @@ def _update(h, obj) -> None:
 
 def receiver_hash(est) -> str:
     """What a receiver's scores depend on: name, class, window, weights, and its hand-over in a
-    burst (:mod:`xhap.estimators.handover`) where it has one."""
+    burst (:mod:`xhap.handover`) where it has one."""
     h = hashlib.sha256()
     _update(h, [getattr(est, "name", ""), type(est).__qualname__, getattr(est, "window", None)])
     ho = getattr(est, "handover", None)

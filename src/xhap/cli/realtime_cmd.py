@@ -80,7 +80,8 @@ def run_export(args) -> int:
 def _export_bundle(args, folder) -> int:
     from pathlib import Path
 
-    from ..estimators import get, handover, resolve
+    from .. import handover
+    from ..estimators import get, resolve
     from ..estimators.spec import shipped_path
     from ..io import atomic_path
     from ..realtime.bundle import MODELS, encode, from_receiver

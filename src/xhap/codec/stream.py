@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimators.handover import of
+from ..handover import of
 
 
 @dataclass
@@ -106,7 +106,7 @@ class CodedReceiver:
     def __init__(self, first: np.ndarray, T: int, heartbeat: int, restorer=None,
                  handover=None):
         """``first``: [S, L, 3] the window's fill (taken as delivered); T: samples;
-        ``handover`` (:mod:`xhap.estimators.handover`; None: none): after n samples of
+        ``handover`` (:mod:`xhap.handover`; None: none): after n samples of
         restoring, the display moves to the last force received (the window keeps the
         estimates)."""
         S, L, _ = first.shape

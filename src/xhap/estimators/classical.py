@@ -16,7 +16,7 @@ from .spec import FittedSpec, FixedSpec
 
 
 class ZeroOrderHold(FixedReceiver):
-    is_hold = True          # its own hand-over in a burst (xhap.estimators.handover)
+    is_hold = True          # its own hand-over in a burst (xhap.handover)
 
     def predict(self, force, operator):
         # a copy, never a view of the caller's window (callers push the result back into it)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import XhapError
-from .handover import attach, resolve
+from ..handover import attach, resolve
 from .registry import get
 from .spec import shipped_path
 
@@ -53,7 +53,7 @@ def load_for(name: str, weights_dir=None, ds=None, world: str | None = None,
     """(``name`` with weights from ``weights_dir`` or shipped for ``world``, the warnings to
     print: a missing file, or weights trained on other data than ``ds``). The estimator
     carries its hand-over in a burst (``restoration.handover``, ``handover_blend``:
-    :func:`xhap.estimators.handover.resolve`; "auto" reads the choice recorded in its
+    :func:`xhap.handover.resolve`; "auto" reads the choice recorded in its
     manifest, or for a receiver without weights in the folder's ``handover.json``)."""
     path, notes = weights_path(name, weights_dir)
     est = get(name).load(path, world)

@@ -7,6 +7,8 @@ Result`` and its :class:`Experiment`; :data:`EXPERIMENTS` is the list ``xhap rep
     res.to_json(), res.table(), res.figures(out), res.section(ctx)
 """
 
+from .. import plugins
+from ..errors import warn
 from . import (
     burst,
     capacity,
@@ -29,6 +31,25 @@ EXPERIMENTS: list[Experiment] = [data_stats.EXPERIMENT, model_table.EXPERIMENT,
                                  codec.EXPERIMENT, closed_loop.EXPERIMENT, losses.EXPERIMENT]
 
 
+_PLUGGED = []
+
+
+def experiments() -> list[Experiment]:
+    """:data:`EXPERIMENTS` with the installed packages' experiments (entry points of the group
+    ``xhap.experiments``, each an :class:`Experiment`; :mod:`xhap.plugins`) appended, read
+    once; a plugin that does not load or takes a name already registered is one warning line."""
+    if not _PLUGGED:
+        _PLUGGED.append(True)
+        for name, obj in plugins.load("xhap.experiments"):
+            try:
+                if not isinstance(obj, Experiment):
+                    raise ValueError(f"{obj!r} is not an xhap.api.Experiment")
+                register(obj)
+            except ValueError as exc:
+                warn(f"plugin experiment {name!r} (xhap.experiments): {exc}; left out")
+    return EXPERIMENTS
+
+
 def register(e: Experiment) -> Experiment:
     """Add an experiment (one module with its ``run`` and ``Result``, and this one line);
     ``xhap reproduce`` and ``xhap experiment NAME`` run it like the paper's."""
@@ -43,7 +64,8 @@ def unregister(name: str) -> None:
     EXPERIMENTS[:] = [x for x in EXPERIMENTS if x.name != name]
 
 
-__all__ = ["EXPERIMENTS", "register", "unregister", "Experiment", "Result", "ReportContext",
-           "Table", "BASELINE", "plan", "default_set", "Runtime", "RuntimeSpec", "Executor",
+__all__ = ["EXPERIMENTS", "experiments", "register", "unregister", "Experiment", "Result",
+           "ReportContext", "Table", "BASELINE", "plan", "default_set", "Runtime", "RuntimeSpec",
+           "Executor",
            "losses", "model_table", "min_snr", "coverage", "mcs", "burst", "capacity",
            "data_stats", "fec_models", "codec", "closed_loop"]

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..codec.stream import CodedReceiver, _finite, _send
-from ..estimators.handover import of
+from ..handover import of
 
 
 class RawBackward:

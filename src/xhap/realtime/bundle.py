@@ -9,7 +9,7 @@ What it holds per model: ``zoh`` / ``linear`` only their window; ``ridge`` ``mea
 core's tensors (float32, torch's names and shapes), the normaliser and its output mode (absolute,
 delta on the last force, delta on a ridge base with ``anchor.*``) in the header. Every bundle
 carries its weights manifest as the uint8 tensor ``manifest.json``, and a receiver with a
-hand-over in a burst (:mod:`xhap.estimators.handover`) the float64 tensor ``handover`` (n, m).
+hand-over in a burst (:mod:`xhap.handover`) the float64 tensor ``handover`` (n, m).
 Other models are refused: libxhap does not run them (their portable export is ONNX).
 """
 

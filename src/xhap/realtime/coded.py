@@ -20,7 +20,7 @@ import numpy as np
 
 from ..codec.metrics import stream_metrics
 from ..codec.stream import CodedReceiver, _finite, code
-from ..estimators.handover import of
+from ..handover import of
 from . import wire
 from .teleop import TICK_S, _sleep_until, recv_before, with_peer
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import XhapError
-from . import native
+from . import bundle, native
 
 SRC = Path(__file__).with_name("native")
 LIB_SOURCES = ("libxhap.c", "models.c", "bundle.c")
@@ -34,7 +34,7 @@ HEADERS = tuple(sorted(str(p.relative_to(SRC)) for p in SRC.rglob("*.h")))
 PLAIN = ["-O2", "-std=c99", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
 SANITIZE = ["-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
             "-fno-sanitize-recover=all", "-std=c99", "-fPIC", "-ffp-contract=off"]
-MODELS = ("zoh", "linear", "ridge", "kalman", "xhap")
+MODELS = bundle.MODELS      # what the C library runs: the bundle format's models, one list
 
 
 def _kernel_object(cc: str, ident: str, sanitize: bool) -> Path:

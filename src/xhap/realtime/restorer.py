@@ -8,7 +8,7 @@ The restorer keeps its own ring buffers (the last L forces it rendered, the last
 states). A missing packet before the buffer has filled renders zero; afterwards the estimator
 predicts from the buffer and the operator states t-L+1 .. t, and the estimate is both rendered
 and pushed (autoregressive over consecutive losses); with a hand-over
-(:mod:`xhap.estimators.handover`) what is rendered deep into a burst moves to the last force
+(:mod:`xhap.handover`) what is rendered deep into a burst moves to the last force
 received, and the estimate is still what is pushed. Equal to
 ``restore_loop(..., mode="deployable").stream`` on a whole trace (tested).
 
@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimators.handover import of
+from ..handover import of
 
 
 class Restorer:
     def __init__(self, estimator, window: int | None = None, handover=None):
         """``window``: for estimators that take any window (default 20); a trained one runs
         with its own, and a different ``window`` is refused. ``handover``
-        (:mod:`xhap.estimators.handover`; None: the estimator's own): deep into a burst the
+        (:mod:`xhap.handover`; None: the estimator's own): deep into a burst the
         rendered force hands over to the last one received; the window keeps the estimates."""
         from ..estimators.spec import require_window, window_of
 

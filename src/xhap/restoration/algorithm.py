@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimators.handover import of
+from ..handover import of
 from ..metrics import restored_share
 
 MODES = ("paper", "deployable")

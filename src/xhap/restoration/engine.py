@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..estimators.handover import of
+from ..handover import of
 from .algorithm import MODES
 from .stream import Stream
 

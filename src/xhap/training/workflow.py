@@ -19,9 +19,9 @@ from pathlib import Path
 from ..config import Config
 from ..datasets.provenance import provenance
 from ..errors import XhapError
-from ..estimators.handover import FILE
 from ..estimators.spec import window_of
 from ..evaluation import choose_handover
+from ..handover import FILE
 from ..io import write_json
 
 

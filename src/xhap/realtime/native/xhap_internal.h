@@ -80,7 +80,7 @@ typedef struct {
 } xm_model;
 
 /* What is shown at the k-th loss of a run (k >= 1): the estimate `est` until loss n, then the
- * hold (the last force received), blended over m losses in float64 (xhap.estimators.handover).
+ * hold (the last force received), blended over m losses in float64 (xhap.handover).
  * Writes `out`; the estimate stays what the window keeps. */
 void xm_handover(const xm_model *m, uint64_t k, const float *est, const float *hold, float *out);
 
