@@ -191,3 +191,31 @@ def test_resume_with_a_weight_average_equals_straight_run(tmp_path):
     with pytest.raises(XhapError, match="train.ema"):       # the recipe must be the same
         train("xhap", split, cfg.replace(**{"train.epochs": 3, "train.ema": 0.0}),
               tmp_path / "b", progress=False, resume=True)
+
+
+def test_mirror_turns_each_window_by_a_symmetry_of_the_horizontal_plane():
+    """Against a naive loop with the 2x2 matrices of the square's 8 symmetries: force window,
+    targets, operator position and velocity turned alike per row; z and nothing else kept."""
+    from xhap.training.augment import mirror
+
+    rng = np.random.default_rng(0)
+    xt = rng.normal(size=(64, 5, 3)).astype(np.float32)
+    xo = rng.normal(size=(64, 7, 6)).astype(np.float32)
+    y = rng.normal(size=(64, 3, 3)).astype(np.float32)
+    a, b, c = mirror(xt, xo, y, np.random.default_rng(9))
+    draws = np.random.default_rng(9)
+    swap, flip = draws.random(64) < 0.5, draws.random((64, 2)) < 0.5
+    seen = set()
+    for i in range(64):
+        M = np.eye(2)[::-1] if swap[i] else np.eye(2)
+        M = np.diag(np.where(flip[i], -1.0, 1.0)) @ M          # swap first, then the signs
+        seen.add(tuple(M.ravel()))
+        for got, src, cols in ((a, xt, [(0, 2)]), (c, y, [(0, 2)]), (b, xo, [(0, 2), (3, 5)])):
+            want = src[i].astype(np.float64).copy()
+            for lo, hi in cols:
+                want[:, lo:hi] = want[:, lo:hi] @ M.T
+            assert np.allclose(got[i], want), i
+    assert len(seen) == 8                                       # every symmetry drawn
+    assert np.array_equal(a[..., 2], xt[..., 2]) and np.array_equal(b[..., 2], xo[..., 2])
+    assert np.array_equal(b[..., 5], xo[..., 5])
+    assert not np.shares_memory(a, xt)                          # the batch is not changed

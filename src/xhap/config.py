@@ -141,6 +141,10 @@ class TrainConfig:
     ridge_alpha: float = field(default=1.0, metadata=_range(0.0, 1e12))
     # wall-time cap per model (minutes; 0: none): whichever of the epochs and this ends first
     budget_min: float = field(default=0.0, metadata=_range(0.0, 1e6))
+    # "mirror": each training window turned by a random symmetry of the horizontal plane (x, y
+    # swapped and/or signs flipped, force and operator alike; z, the gravity axis, kept):
+    # xhap.training.augment
+    augment: str = field(default="none", metadata=_choice("none", "mirror"))
 
     def validate(self, prefix: str) -> None:
         if self.output == "absolute" and self.base not in ("auto", "none"):

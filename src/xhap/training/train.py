@@ -32,6 +32,7 @@ from ..estimators.base import zero_correction
 from ..windows import Split, WindowSet, fingerprint
 from . import selection as SEL
 from . import start as S
+from .augment import mirror
 from .loss import composite_loss, horizon_weights, teacher_forcing_prob
 
 
@@ -96,7 +97,7 @@ def _load_optim(path: Path, opt: torch.optim.Optimizer) -> None:
 def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
            gen: torch.Generator, desc: str | None,
            deadline: float | None = None, t_start: float = 0.0,
-           avg=None) -> tuple[float, int]:
+           avg=None, aug_rng: np.random.Generator | None = None) -> tuple[float, int]:
     """One pass over the windows ``order`` in batches: rollout, composite loss, Adam step
     (and the weights' moving average ``avg``, when training keeps one).
     Returns (summed batch loss, batches); ``desc`` shows a progress bar; past ``deadline``
@@ -118,7 +119,10 @@ def _epoch(module, opt, ws: WindowSet, order: np.ndarray, tc, eps: float,
     for i in batches:
         if deadline is not None and nb and time.perf_counter() > deadline:
             break
-        xt, xo, y = (torch.from_numpy(a).to(dev) for a in ws.gather(order[i:i + tc.batch_size]))
+        batch = ws.gather(order[i:i + tc.batch_size])
+        if aug_rng is not None:                 # train.augment (xhap.training.augment)
+            batch = mirror(*batch, aug_rng)
+        xt, xo, y = (torch.from_numpy(a).to(dev) for a in batch)
         e = eps
         if deadline is not None:
             e = max(0.0, min(eps, 1.0 - (time.perf_counter() - t_start) / (deadline - t_start)))
@@ -188,7 +192,7 @@ def _checkpoint(last: Path, name: str, L: int, tc=None):
     if man.get("window") != L:
         raise XhapError(f"{last}: checkpoint window {man.get('window')} != data.window {L}")
     was = man.get("train", {})
-    for k in ("output", "base", "horizon", "horizon_decay", "ema"):
+    for k in ("output", "base", "horizon", "horizon_decay", "ema", "augment"):
         if tc is not None and k in was and was[k] != getattr(tc, k):
             raise XhapError(f"{last}: checkpoint trained with train.{k} = {was[k]!r}, this run "
                             f"has {getattr(tc, k)!r} (resume with the same recipe)")
@@ -280,9 +284,10 @@ def train(name: str, split: Split, cfg: Config, out_dir: str | Path, epochs: int
         n = len(train_ws) if tc.windows_per_epoch == 0 else min(tc.windows_per_epoch,
                                                                  len(train_ws))
         order = rng.choice(len(train_ws), n, replace=False)
+        aug = rng_for(cfg.seed, "augment", name, epoch) if tc.augment == "mirror" else None
         run_loss, nb = _epoch(module, opt, train_ws, order, tc, eps, gen,
                               f"{name} epoch {epoch + 1}/{E}" if progress else None, deadline,
-                              t_start, avg)
+                              t_start, avg, aug)
         lr = opt.param_groups[0]["lr"]           # the rate this epoch trained at
         sched.step()
         val, one = select(kept)
