@@ -17,10 +17,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import subprocess
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+from bench_user_data import xhap  # the benchmark beside this one (same folder)
 
 from xhap.activities import ACTIVITIES
 from xhap.config import rng_for
@@ -32,13 +32,6 @@ from xhap.traces.virtual import SCENE_PROFILES, simulate_virtual
 SETS = {"falcon-viscous": ("falcon", "stiff-contact", 4.0, 77),
         "omni-light-viscous": ("omni", "light-contact", 2.0, 88)}
 REPS, DURATION_S = 3, 120.0
-
-
-def xhap(*args: str) -> str:
-    r = subprocess.run([sys.executable, "-m", "xhap", *args], capture_output=True, text=True)
-    if r.returncode:
-        raise SystemExit(f"xhap {' '.join(args)} failed:\n{r.stderr[-2000:]}")
-    return r.stdout
 
 
 def _session(job):
