@@ -119,7 +119,7 @@ def test_function_level_imports_are_counted():
     """Function-level imports of the package's own modules are for import cost (torch,
     scipy, matplotlib behind a command that may not need them); the count is kept in sight
     so that a new one is a decision, not a habit (raise LIMIT in the same commit)."""
-    LIMIT = 148   # +4: the hand-over (export, fixed receivers), the selection verdict
+    LIMIT = 149   # +5: the hand-over (export, teleop, fixed receivers), the selection verdict
     n = sum(len(local) for _, local in _graph().values())
     assert n <= LIMIT, f"{n} function-level imports of package modules (limit {LIMIT})"
 

@@ -92,3 +92,25 @@ def test_a_removed_train_key_is_one_clear_error(tmp_path, text):
     assert "random weights" in msg
     with pytest.raises(ConfigError, match="removed"):
         Config().replace(**{"train.init": "pretrained"})
+
+
+def test_component_tables_refuse_what_they_cannot_hold(tmp_path):
+    """A key named like the tables' own field is refused (it would vanish), and a table for a
+    built-in loss model, which reads [link.loss]'s flat keys, is refused where it is built."""
+    from xhap.config import load
+    from xhap.link import loss_model
+
+    p = tmp_path / "c.toml"
+    p.write_text("[link.loss]\ncomponents = [1]\n")
+    with pytest.raises(ConfigError, match="link.loss.components"):
+        load(p)
+    p.write_text('[link.loss]\nmodel = "gilbert-elliott"\n[link.loss.gilbert-elliott]\n'
+                 "p_gb = 0.5\n")
+    cfg = load(p)
+    assert cfg.link.loss.table("gilbert-elliott") == {"p_gb": 0.5}
+    assert load(p).to_toml() == cfg.to_toml() and "[link.loss.gilbert-elliott]" in cfg.to_toml()
+    with pytest.raises(ConfigError, match="reads the keys of"):
+        loss_model(cfg.link)
+    p.write_text('[link.loss.nobody]\nx = 1\n')
+    with pytest.raises(ConfigError, match="no loss model is named 'nobody'"):
+        loss_model(load(p).link)

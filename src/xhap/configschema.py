@@ -34,8 +34,10 @@ def from_dict(raw: dict[str, Any], cls: type, prefix: str = "") -> Any:
     names = {f.name: f for f in dataclasses.fields(cls)}
     extra = getattr(cls, "COMPONENT_TABLES", None)
     for key in raw:
-        if key not in names and not (extra and isinstance(raw[key], dict)):
-            raise ConfigError(_join(prefix, key), f"unknown key (known: {', '.join(names)})")
+        component = bool(extra) and key not in names and isinstance(raw[key], dict)
+        if key == extra or not (key in names or component):
+            raise ConfigError(_join(prefix, key), f"unknown key (known: "
+                              f"{', '.join(n for n in names if n != extra)})")
     values = {}
     if extra:        # hashable (a config is a cache key): ((name, ((key, value), ...)), ...)
         values[extra] = tuple((k, tuple(_plain_table(_join(prefix, k), v).items()))

@@ -37,9 +37,12 @@ class Registry(Generic[T]):
         if not self._plugged:
             self._plugged = True
             for name, cls in plugins.load(self.group):
-                if name in self._own:
-                    warn(f"plugin {self.kind} {name!r} ({self.group}) takes a name already "
-                         f"registered; left out")
+                if self._own.get(name) is cls:          # it registered itself on import
+                    continue
+                if name in self._own or not isinstance(cls, type):
+                    warn(f"plugin {self.kind} {name!r} ({self.group}): "
+                         + ("takes a name already registered" if name in self._own
+                            else f"{cls!r} is not a class") + "; left out")
                     continue
                 cls.name = name
                 self._own[name] = cls

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import socket
 import sys
+from pathlib import Path
 
+from .. import handover
 from ..errors import XhapError
 from .common import (
     add_json_arg,
@@ -147,6 +149,7 @@ def _estimator(args, ds=None):
     """The estimator on its backend (weights from --weights-dir when given); a warning when
     its weights were trained on other data than ``ds``."""
     from ..estimators.loading import foreign_weights, weights_path
+    from ..estimators.spec import shipped_path
     from ..realtime.backends import open_estimator
 
     cfg = config_from(args, **data_override(args))
@@ -168,7 +171,13 @@ def _estimator(args, ds=None):
     else:
         est = open_estimator(args.model, args.backend, weights, cfg.data.world)
     w = foreign_weights(args.model, est, ds) if ds is not None else None
-    for line in notes + ([w] if w else []):
+    # its hand-over in a burst (restoration.handover: the recorded choice, none or N)
+    folder = Path(args.weights_dir) if args.weights_dir else shipped_path(args.model,
+                                                                           cfg.data.world).parent
+    ho, why = handover.resolve(cfg.restoration.handover, cfg.restoration.handover_blend, est,
+                               args.model, folder)
+    handover.attach(est, ho)
+    for line in notes + ([w] if w else []) + ([why] if why else []):
         warn(line)
     return est, est.backend
 

@@ -38,8 +38,8 @@ class LossModel:
     lost among steps ``0 .. steps-1``; every random draw from ``(seed, stream)``.
     ``snr_driven``: ``snr_db`` (the mean SNR, dB) moves the losses; a model that is not
     ignores it. Its parameters are its constructor's keywords, set in its own table
-    ``[link.loss.NAME]`` (:meth:`from_config`; the built-ins also read the flat keys of
-    ``[link.loss]``)."""
+    ``[link.loss.NAME]`` (:meth:`from_config`; the built-ins override it and read the flat
+    keys of ``[link.loss]`` instead, and a table for one is refused)."""
 
     name: ClassVar[str] = ""
     snr_driven: ClassVar[bool] = False
@@ -63,6 +63,9 @@ def loss_model(link: LinkConfig) -> LossModel:
         if name not in LOSS_MODELS:
             raise ConfigError(f"link.loss.{name}", f"no loss model is named {name!r} "
                                                    f"(known: {', '.join(LOSS_MODELS.names())})")
+        if "from_config" in vars(LOSS_MODELS.get(name)):     # a built-in: its keys are flat
+            raise ConfigError(f"link.loss.{name}", f"the {name} model reads the keys of "
+                                                   f"[link.loss] itself, not a table of its own")
     return LOSS_MODELS.get(link.loss.model).from_config(link)
 
 

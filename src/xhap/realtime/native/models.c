@@ -241,9 +241,9 @@ int xm_open(xm_model *m, const xb_bundle *b, xhap_error *err) {
 void xm_handover(const xm_model *m, uint64_t k, const float *est, const float *hold,
                  float *out) {
     if (m->ho_n < 0 || k <= (uint64_t)m->ho_n) {
-        memcpy(out, est, 3 * sizeof(float));
+        if (out != est) memcpy(out, est, 3 * sizeof(float)); /* out may be est */
     } else if (m->ho_m == 0 || k - (uint64_t)m->ho_n >= (uint64_t)m->ho_m) {
-        memcpy(out, hold, 3 * sizeof(float));
+        memmove(out, hold, 3 * sizeof(float));
     } else {
         const double w = (double)(k - (uint64_t)m->ho_n) / (double)m->ho_m;
         for (int c = 0; c < 3; c++) out[c] = (float)((1.0 - w) * (double)est[c] + w * hold[c]);
