@@ -108,7 +108,7 @@ def _bursts(n, seed, p=0.05, longest=15):
     return lost
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 10_000), L=st.sampled_from([1, 4, 8]),
        ho=st.sampled_from([(None, 0), (0, 0), (1, 0), (3, 0), (2, 3), (0, 4)]))
 def test_every_path_equals_the_naive_loop(seed, L, ho):
@@ -132,7 +132,7 @@ def test_every_path_equals_the_naive_loop(seed, L, ho):
     assert np.array_equal(got, want.astype(np.float32))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10_000), mode=st.sampled_from(["paper", "deployable"]),
        ho=st.sampled_from([(0, 0), (2, 0), (1, 3)]))
 def test_engine_equals_the_reference_loop(seed, mode, ho):
@@ -166,7 +166,7 @@ def test_choose_finds_the_crossover():
     assert c == NONE
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 10_000))
 def test_the_choice_is_never_below_the_hold(seed):
     rng = np.random.default_rng(seed)

@@ -238,7 +238,7 @@ def select_best(ds, weights_dir: str | None = None, world: str | None = None,
 
 
 def selection_verdict(ests: dict, split: Split, default_window: int = 20,
-                      stride: int = 50) -> dict:
+                      stride: int = 100) -> dict:
     """:func:`best_receivers` over the receivers ``ests`` ({name: estimator}) on every
     ``stride``-th window of ``split``'s selection sessions, scored as the run reports them
     (Table II's criterion, restoration at 0.05 N, then MSE) on what each shows for an
